@@ -1,0 +1,100 @@
+"""An environment as a frozen bundle of pure functions, with gymnax 1.0's step contract."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import chex
+import jax
+import jax.numpy as jnp
+
+from jaxplan import dynamics, render, rewards, spaces
+from jaxplan.geometry import polyline_distance
+from jaxplan.params import EnvParams
+from jaxplan.scenarios import ScenarioFn
+from jaxplan.state import EnvState
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Environment:
+    """A ball world made of four replaceable parts, each a plain function.
+
+    Attributes:
+      scenario: `(key, params) -> EnvState`, the initial-state generator.
+      reward: `(prev_state, action, state, params) -> f32[]`; see `jaxplan.rewards.compose`.
+      sensor: `(state, params) -> observation`; the default is the egocentric image.
+      obstacle_motion: `(key, state, params) -> ObstacleMotion`, a piecewise-linear path per step.
+      default_params: the params `reset` and `step` use when given none.
+      final_observation: also render the pre-reset state into info["final_observation"].
+        Off by default: it renders twice per step, and info["final_state"] holds the same
+        information for a fraction of the cost (render it with `observe` where needed).
+      name: for messages and logs.
+    """
+
+    scenario: ScenarioFn
+    reward: rewards.RewardFn = rewards.default_reward
+    sensor: render.SensorFn = render.egocentric_image
+    obstacle_motion: dynamics.MotionFn = dynamics.bouncing_motion
+    default_params: EnvParams = EnvParams()
+    final_observation: bool = False
+    name: str = "custom"
+
+    def reset_env(self, key: jax.Array, params: EnvParams) -> EnvState:
+        """A fresh state from the scenario generator."""
+        return self.scenario(key, params)
+
+    def step_env(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams) -> EnvState:
+        """One transition of the world, without reset."""
+        return dynamics.transition(key, state, action, params, self.obstacle_motion)
+
+    def observe(self, state: EnvState, params: EnvParams | None = None) -> jax.Array:
+        """The sensor's reading of a state."""
+        return self.sensor(state, self.default_params if params is None else params)
+
+    def reset(self, key: jax.Array, params: EnvParams | None = None) -> tuple[jax.Array, EnvState]:
+        """Returns (observation, state)."""
+        params = self.default_params if params is None else params
+        state = self.reset_env(key, params)
+        return self.sensor(state, params), state
+
+    def step(
+        self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None
+    ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, jax.Array, dict[str, Any]]:
+        """Returns (obs, state, reward, terminated, truncated, info), resetting finished episodes.
+
+        On a reset step the observation and state are the new episode's; info["final_state"]
+        is the state the old episode ended in, for bootstrapping. The sensor runs once.
+        """
+        params = self.default_params if params is None else params
+        chex.assert_rank(action, 0)
+        key_step, key_reset = jax.random.split(key)
+        stepped = self.step_env(key_step, state, action, params)
+        reward = self.reward(state, action, stepped, params)
+        terminated = stepped.collided | stepped.reached_goal
+        truncated = (stepped.time >= params.max_steps) & ~terminated
+        done = terminated | truncated
+        fresh = self.reset_env(key_reset, params)
+        next_state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, stepped)
+        info = {
+            "final_state": stepped,
+            "success": stepped.reached_goal,
+            "collision": stepped.collided,
+            "distance_to_reference": polyline_distance(stepped.robot_pos, stepped.path),
+            "clearance": dynamics.clearance(stepped),
+        }
+        if self.final_observation:
+            info["final_observation"] = self.sensor(stepped, params)
+        return self.sensor(next_state, params), next_state, reward, terminated, truncated, info
+
+    def action_space(self, params: EnvParams | None = None) -> spaces.Discrete:
+        params = self.default_params if params is None else params
+        return spaces.Discrete(params.num_actions)
+
+    def observation_space(self, params: EnvParams | None = None) -> spaces.Box:
+        """The space of `sensor` outputs, found by tracing it once (no computation)."""
+        params = self.default_params if params is None else params
+        shape = jax.eval_shape(lambda key: self.reset(key, params)[0], jax.random.key(0))
+        high = 255 if jnp.issubdtype(shape.dtype, jnp.integer) else jnp.inf
+        low = 0 if jnp.issubdtype(shape.dtype, jnp.integer) else -jnp.inf
+        return spaces.Box(low, high, shape.shape, shape.dtype)

@@ -1,0 +1,155 @@
+"""The ball world's per-task constants, validated when they are built."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import numpy as np
+from flax import struct
+
+LAYERS = ("obstacles", "obstacles_prev", "path", "goal", "outside")
+"""What a sensor channel can draw; a channel spec joins layers with '+'."""
+
+
+@struct.dataclass
+class EnvParams:
+    """Constants of one ball-world task; every field has a unit and a default.
+
+    Fields marked static decide array shapes or the action set, so changing one
+    recompiles. All others are traced and may differ across a vmapped batch.
+    """
+
+    # Arena: the rectangle [0, arena_width] x [0, arena_height].
+    arena_width: float = 10.0  # m
+    arena_height: float = 10.0  # m
+    dt: float = 0.2  # s per environment step
+    max_steps: int = 200  # steps before an episode is truncated
+
+    # Robot: a holonomic disk; each action sets its velocity for one step.
+    robot_radius: float = 0.3  # m
+    robot_speed: float = 1.0  # m/s, full speed of the action set
+    action_speed_fractions: tuple[float, ...] = struct.field(pytree_node=False, default=(1.0,))  # of robot_speed
+    num_headings: int = struct.field(pytree_node=False, default=8)  # headings per speed, evenly spaced
+
+    # Task: start and goal of the straight reference trajectory.
+    start: tuple[float, float] = (1.0, 1.0)  # m
+    goal: tuple[float, float] = (9.0, 9.0)  # m
+    position_noise: float = 0.3  # m, uniform jitter of start and goal in random scenarios
+    goal_radius: float = 0.4  # m, reached when the robot's centre comes this close
+    max_path_points: int = struct.field(pytree_node=False, default=8)  # polyline capacity of the reference
+
+    # Obstacles: a fixed number of slots, of which num_obstacles are active.
+    max_obstacles: int = struct.field(pytree_node=False, default=8)  # slots (static shape)
+    num_obstacles: int = 1  # active obstacles in random scenarios
+    obstacle_radius_min: float = 0.3  # m
+    obstacle_radius_max: float = 0.5  # m
+    obstacle_speed_min: float = 0.4  # m/s
+    obstacle_speed_max: float = 1.0  # m/s
+
+    # Reward weights (see jaxplan.rewards); the total is clipped to [reward_min, reward_max].
+    goal_reward: float = 10.0  # on reaching the goal
+    collision_reward: float = -6.0  # on touching an obstacle or the arena's edge
+    progress_weight: float = 1.0  # per m of distance to the goal gained
+    deviation_weight: float = 0.5  # per m of distance from the reference, per s
+    time_weight: float = 0.1  # per s
+    reward_min: float = -6.0
+    reward_max: float = 10.0
+
+    # Sensor: an egocentric image centred on the robot, axes aligned with the arena.
+    image_size: int = struct.field(pytree_node=False, default=80)  # pixels per side
+    pixel_size: float = 0.1  # m per pixel
+    path_width_px: float = 1.5  # drawn width of the reference, pixels
+    channels: tuple[str, ...] = struct.field(
+        pytree_node=False,
+        default=("obstacles+outside", "obstacles_prev+outside", "path+goal"),
+    )  # one image channel per entry, each a '+'-joined union of LAYERS
+
+    @property
+    def num_actions(self) -> int:
+        return 1 + len(self.action_speed_fractions) * self.num_headings
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+def _concrete(value: Any) -> np.ndarray | None:
+    """A numpy view of `value`, or None while tracing (tracers cannot be checked)."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    if isinstance(value, (bool, int, float, np.ndarray, np.generic, jax.Array)):
+        array = np.asarray(value)
+        return array if array.dtype.kind in "biuf" else None
+    return None
+
+
+def _check(params: EnvParams, name: str, ok: Any, allowed: str) -> None:
+    value = _concrete(getattr(params, name))
+    if value is not None and not np.all(ok(value)):
+        raise ValueError(f"EnvParams.{name} must be {allowed}, got {getattr(params, name)!r}")
+
+
+def _validate(params: EnvParams) -> None:
+    """Raise ValueError naming the field for any value outside its range."""
+    positive = lambda v: np.isfinite(v) & (v > 0)  # noqa: E731
+    for name, unit in (
+        ("arena_width", "m"), ("arena_height", "m"), ("dt", "s"), ("robot_radius", "m"),
+        ("goal_radius", "m"), ("obstacle_radius_min", "m"), ("pixel_size", "m per pixel"),
+        ("path_width_px", "pixels"),
+    ):
+        _check(params, name, positive, f"finite and > 0 ({unit})")
+    _check(params, "max_steps", lambda v: v >= 1, ">= 1")
+    _check(params, "robot_speed", lambda v: v >= 0, ">= 0 (m/s)")
+    _check(params, "position_noise", lambda v: v >= 0, ">= 0 (m)")
+    _check(params, "obstacle_speed_min", lambda v: v >= 0, ">= 0 (m/s)")
+
+    for low, high in (("obstacle_radius_min", "obstacle_radius_max"),
+                      ("obstacle_speed_min", "obstacle_speed_max"),
+                      ("reward_min", "reward_max")):
+        low_value = _concrete(getattr(params, low))
+        high_value = _concrete(getattr(params, high))
+        if low_value is not None and high_value is not None and np.any(high_value < low_value):
+            raise ValueError(f"EnvParams.{high} must be >= {low} ({low_value}), got {high_value}")
+
+    if params.max_obstacles < 0:
+        raise ValueError(f"EnvParams.max_obstacles must be >= 0, got {params.max_obstacles}")
+    _check(params, "num_obstacles", lambda v: (v >= 0) & (v <= params.max_obstacles),
+           f"in [0, max_obstacles={params.max_obstacles}]")
+    if params.max_path_points < 2:
+        raise ValueError(f"EnvParams.max_path_points must be >= 2, got {params.max_path_points}")
+    if params.num_headings < 1:
+        raise ValueError(f"EnvParams.num_headings must be >= 1, got {params.num_headings}")
+    if not params.action_speed_fractions or any(not 0 < f <= 1 for f in params.action_speed_fractions):
+        raise ValueError("EnvParams.action_speed_fractions must be a non-empty tuple of values in (0, 1], "
+                         f"got {params.action_speed_fractions!r}")
+    if not 8 <= params.image_size <= 512:
+        raise ValueError(f"EnvParams.image_size must be in [8, 512] pixels, got {params.image_size}")
+    if not params.channels:
+        raise ValueError("EnvParams.channels must name at least one channel")
+    for spec in params.channels:
+        unknown = [layer for layer in spec.split("+") if layer not in LAYERS]
+        if unknown:
+            raise ValueError(f"EnvParams.channels entry {spec!r} names unknown layers {unknown}; allowed: {LAYERS}")
+
+    arena = [_concrete(params.arena_width), _concrete(params.arena_height)]
+    radius = _concrete(params.robot_radius)
+    if radius is not None and all(a is not None for a in arena):
+        if np.any(np.minimum(*arena) <= 2 * radius):
+            raise ValueError(f"EnvParams.robot_radius must be < half the arena's shorter side, got {radius}")
+    pixel = _concrete(params.pixel_size)
+    if pixel is not None and all(a is not None for a in arena):
+        window = params.image_size * pixel
+        limit = 2 * np.maximum(*arena)
+        if np.any(window > limit):
+            raise ValueError(
+                f"EnvParams.pixel_size gives a sensor window of {np.max(window):.3g} m (image_size * pixel_size), "
+                f"which must be at most twice the arena's longer side ({np.max(limit):.3g} m)")
+    # Obstacles bounce at most once per axis and step (jaxplan.dynamics); faster ones would tunnel.
+    dt, speed, r_max = (_concrete(params.dt), _concrete(params.obstacle_speed_max),
+                        _concrete(params.obstacle_radius_max))
+    if all(v is not None for v in (dt, speed, r_max, *arena)):
+        room = np.minimum(*arena) - 2 * r_max
+        if np.any(speed * dt >= room):
+            raise ValueError(
+                f"EnvParams.obstacle_speed_max * dt must be < the arena's shorter side minus an obstacle's "
+                f"diameter ({np.min(room):.3g} m), got {np.max(speed * dt):.3g} m")

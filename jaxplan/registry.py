@@ -1,0 +1,49 @@
+"""Named environments: `make(name, **overrides) -> (env, params)`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from jaxplan import scenarios
+from jaxplan.environment import Environment
+from jaxplan.params import EnvParams
+
+_REGISTRY: dict[str, tuple[scenarios.ScenarioFn, dict[str, Any]]] = {}
+
+
+def register(name: str, scenario: scenarios.ScenarioFn, **param_defaults: Any) -> None:
+    """Add a scenario under `name`, with the EnvParams fields it changes from the defaults."""
+    EnvParams(**param_defaults)  # fail now, not at make()
+    _REGISTRY[name] = (scenario, param_defaults)
+
+
+def registered() -> tuple[str, ...]:
+    """Names `make` accepts."""
+    return tuple(_REGISTRY)
+
+
+def make(name: str, **overrides: Any) -> tuple[Environment, EnvParams]:
+    """The environment called `name` and its params, with EnvParams fields overridden.
+
+    Raises ValueError for an unknown name, an unknown field or a value out of range.
+    """
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown environment {name!r}; registered: {', '.join(_REGISTRY)}")
+    scenario, defaults = _REGISTRY[name]
+    fields = EnvParams.__dataclass_fields__
+    unknown = sorted(set(overrides) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown EnvParams field(s) {unknown}; see help(jaxplan.EnvParams)")
+    params = EnvParams(**{**defaults, **overrides})
+    return Environment(scenario=scenario, default_params=params, name=name), params
+
+
+register("crossing", scenarios.crossing, num_obstacles=1)
+register("head_on_exact", scenarios.head_on_exact, num_obstacles=1, position_noise=0.0)
+register("crossing_angle", scenarios.crossing_angle, num_obstacles=1)
+register("overtaking", scenarios.overtaking, num_obstacles=1)
+register("circle_crossing", scenarios.circle_crossing, num_obstacles=6)
+register("random", scenarios.random_movers, num_obstacles=6)
+register("clutter", scenarios.clutter, num_obstacles=6)
+register("trap", scenarios.trap, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,
+         max_steps=300)

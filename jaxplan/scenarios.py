@@ -1,0 +1,233 @@
+"""Scenario generators: `(key, params) -> EnvState`, kept apart from the dynamics.
+
+Each places a robot, a goal, a straight reference trajectory and obstacles. None
+starts in collision: each places its obstacles clear of the robot by construction,
+and `_clear_of_robot` deactivates any obstacle that user params might still push
+onto the robot (never triggered with the registered defaults; a test checks).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan.params import EnvParams
+from jaxplan.state import EnvState, new_state
+
+ScenarioFn = Callable[[jax.Array, EnvParams], EnvState]
+
+START_CLEARANCE = 0.5  # m of free space around the robot's disk at reset
+
+
+def _rotate(vector: jax.Array, angle: jax.Array) -> jax.Array:
+    cos, sin = jnp.cos(angle), jnp.sin(angle)
+    return jnp.stack([cos * vector[..., 0] - sin * vector[..., 1], sin * vector[..., 0] + cos * vector[..., 1]], -1)
+
+
+def _endpoints(key: jax.Array, params: EnvParams, noise: jax.Array | float | None = None):
+    """Jittered start and goal, the path's length, unit direction and left normal."""
+    noise = params.position_noise if noise is None else noise
+    key_start, key_goal = jax.random.split(key)
+    start = jnp.asarray(params.start, jnp.float32) + jax.random.uniform(key_start, (2,), minval=-1, maxval=1) * noise
+    goal = jnp.asarray(params.goal, jnp.float32) + jax.random.uniform(key_goal, (2,), minval=-1, maxval=1) * noise
+    length = jnp.linalg.norm(goal - start)
+    unit = (goal - start) / jnp.maximum(length, 1e-6)
+    normal = jnp.stack([-unit[1], unit[0]])
+    return start, goal, length, unit, normal
+
+
+def _uniform(key: jax.Array, shape: tuple[int, ...], low, high) -> jax.Array:
+    return jax.random.uniform(key, shape, minval=low, maxval=high)
+
+
+def _inside(pos: jax.Array, radius: jax.Array, params: EnvParams) -> jax.Array:
+    """Clip obstacle centres (M, 2) so that their disks lie in the arena."""
+    high = jnp.stack([params.arena_width, params.arena_height])
+    return jnp.clip(pos, radius[:, None], high - radius[:, None])
+
+
+def _slots(params: EnvParams, pos, vel, radius, active) -> tuple[jax.Array, ...]:
+    """Pad M obstacles to params.max_obstacles inactive slots."""
+    count = pos.shape[0]
+    if count > params.max_obstacles:
+        raise ValueError(f"this scenario places {count} obstacles but EnvParams.max_obstacles is "
+                         f"{params.max_obstacles}; raise it to at least {count}")
+    pad = params.max_obstacles - count
+    return (jnp.pad(pos, ((0, pad), (0, 0))), jnp.pad(vel, ((0, pad), (0, 0))),
+            jnp.pad(radius, (0, pad), constant_values=params.obstacle_radius_min),
+            jnp.pad(jnp.asarray(active, bool), (0, pad)))
+
+
+def _clear_of_robot(state: EnvState, params: EnvParams) -> EnvState:
+    gap = jnp.linalg.norm(state.obstacle_pos - state.robot_pos, axis=-1) - state.obstacle_radius
+    clear = gap > params.robot_radius + START_CLEARANCE
+    return state.replace(obstacle_active=state.obstacle_active & clear)
+
+
+def _finish(params: EnvParams, start, goal, pos, vel, radius, active) -> EnvState:
+    pos, vel, radius, active = _slots(params, pos, vel, radius, active)
+    state = new_state(params, start, goal, pos, vel, radius, active)
+    return _clear_of_robot(state, params)
+
+
+def _head_on(key: jax.Array, params: EnvParams, start, length, unit, normal, noise: bool):
+    """One obstacle near the far end of the path, heading back along it."""
+    key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
+    scale = 1.0 if noise else 0.0
+    along = jnp.where(noise, _uniform(key_s, (), 0.75, 0.9), 0.8) * length
+    offset = _uniform(key_off, (), -0.3, 0.3) * scale
+    heading = _rotate(-unit, _uniform(key_angle, (), -0.17, 0.17) * scale)  # +-10 degrees
+    speed = jnp.where(noise, _uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max),
+                      params.obstacle_speed_max)
+    radius = jnp.where(noise, _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max),
+                       (params.obstacle_radius_min + params.obstacle_radius_max) / 2 * jnp.ones(1))
+    pos = _inside((start + along * unit + offset * normal)[None], radius, params)
+    return pos, (speed * heading)[None], radius
+
+
+def crossing(key: jax.Array, params: EnvParams) -> EnvState:
+    """The paper's figure 4: start bottom-left, goal top-right, one ball coming head-on, with noise."""
+    key_ends, key_obstacle = jax.random.split(key)
+    start, goal, length, unit, normal = _endpoints(key_ends, params)
+    pos, vel, radius = _head_on(key_obstacle, params, start, length, unit, normal, noise=True)
+    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+
+
+def head_on_exact(key: jax.Array, params: EnvParams) -> EnvState:
+    """Deterministic head-on: no noise, the ball exactly on the path at obstacle_speed_max."""
+    start, goal, length, unit, normal = _endpoints(key, params, noise=0.0)
+    pos, vel, radius = _head_on(key, params, start, length, unit, normal, noise=False)
+    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+
+
+def _exit_distance(point: jax.Array, direction: jax.Array, margin: jax.Array, params: EnvParams) -> jax.Array:
+    """How far one can go from `point` along `direction` staying `margin` inside the arena."""
+    high = jnp.stack([params.arena_width, params.arena_height]) - margin
+    safe = jnp.where(jnp.abs(direction) < 1e-9, 1e-9, direction)
+    to_wall = jnp.where(direction > 0, (high - point) / safe, (margin - point) / safe)
+    return jnp.maximum(jnp.min(jnp.where(jnp.abs(direction) < 1e-9, jnp.inf, to_wall)), 0.0)
+
+
+def crossing_angle(key: jax.Array, params: EnvParams) -> EnvState:
+    """A ball crossing the path at 45, 90 or 135 degrees, timed to meet the robot there."""
+    key_ends, key_angle, key_side, key_meet, key_speed, key_radius = jax.random.split(key, 6)
+    start, goal, length, unit, normal = _endpoints(key_ends, params)
+    angle = jnp.deg2rad(jax.random.choice(key_angle, jnp.array([45.0, 90.0, 135.0])))
+    side = jnp.where(jax.random.bernoulli(key_side), 1.0, -1.0)
+    heading = _rotate(unit, side * angle)
+    meet = start + _uniform(key_meet, (), 0.4, 0.6) * length * unit
+    meet_time = jnp.linalg.norm(meet - start) / jnp.maximum(params.robot_speed, 1e-6)
+    radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
+    room = _exit_distance(meet, -heading, radius[0], params)
+    speed = jnp.minimum(_uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max),
+                        room / jnp.maximum(meet_time, 1e-6))
+    pos = (meet - heading * speed * meet_time)[None]
+    return _finish(params, start, goal, pos, (speed * heading)[None], radius, jnp.ones(1, bool))
+
+
+def overtaking(key: jax.Array, params: EnvParams) -> EnvState:
+    """A slow leader (0.2 to 0.4 m/s) on the path 2 to 3 m ahead, going the robot's way."""
+    key_ends, key_ahead, key_speed, key_radius = jax.random.split(key, 4)
+    start, goal, length, unit, normal = _endpoints(key_ends, params)
+    radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
+    pos = _inside((start + _uniform(key_ahead, (), 2.0, 3.0) * unit)[None], radius, params)
+    vel = (_uniform(key_speed, (), 0.2, 0.4) * unit)[None]
+    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+
+
+def circle_crossing(key: jax.Array, params: EnvParams) -> EnvState:
+    """num_obstacles balls on a 4 m circle round the arena's centre, each heading for its antipode."""
+    key_ends, key_phase, key_jitter, key_speed, key_radius = jax.random.split(key, 5)
+    start, goal, *_ = _endpoints(key_ends, params)
+    slots = params.max_obstacles
+    index = jnp.arange(slots)
+    count = jnp.maximum(params.num_obstacles, 1).astype(jnp.float32)
+    angle = (_uniform(key_phase, (), 0, 2 * np.pi) + 2 * np.pi * index.astype(jnp.float32) / count
+             + _uniform(key_jitter, (slots,), -0.2, 0.2))
+    direction = jnp.stack([jnp.cos(angle), jnp.sin(angle)], -1)
+    centre = jnp.stack([params.arena_width, params.arena_height]) / 2
+    radius = _uniform(key_radius, (slots,), params.obstacle_radius_min, params.obstacle_radius_max)
+    speed = _uniform(key_speed, (slots, 1), params.obstacle_speed_min, params.obstacle_speed_max)
+    pos = _inside(centre + 4.0 * direction, radius, params)
+    return _finish(params, start, goal, pos, -speed * direction, radius, index < params.num_obstacles)
+
+
+def random_movers(key: jax.Array, params: EnvParams, candidates: int = 32) -> EnvState:
+    """num_obstacles movers at uniform positions clear of the robot, uniform headings and speeds.
+
+    Each position is the first of `candidates` uniform draws that keeps START_CLEARANCE
+    plus one metre to the robot; if none does (vanishingly rare), the arena corner
+    farthest from the robot.
+    """
+    key_ends, key_pos, key_heading, key_speed, key_radius = jax.random.split(key, 5)
+    start, goal, *_ = _endpoints(key_ends, params)
+    slots = params.max_obstacles
+    radius = _uniform(key_radius, (slots,), params.obstacle_radius_min, params.obstacle_radius_max)
+    high = jnp.stack([params.arena_width, params.arena_height])
+    unit_draws = jax.random.uniform(key_pos, (candidates, slots, 2))
+    draws = radius[:, None] + unit_draws * (high - 2 * radius[:, None])
+    gap = jnp.linalg.norm(draws - start, axis=-1) - radius - params.robot_radius
+    ok = gap > START_CLEARANCE + 1.0
+    corner = jnp.where(start > high / 2, 0.0, high)
+    fallback = _inside(jnp.broadcast_to(corner, (slots, 2)), radius, params)
+    pos = jnp.where(ok.any(0)[:, None], draws[jnp.argmax(ok, 0), jnp.arange(slots)], fallback)
+    heading = _uniform(key_heading, (slots,), 0, 2 * np.pi)
+    speed = _uniform(key_speed, (slots, 1), params.obstacle_speed_min, params.obstacle_speed_max)
+    vel = speed * jnp.stack([jnp.cos(heading), jnp.sin(heading)], -1)
+    return _finish(params, start, goal, pos, vel, radius, jnp.arange(slots) < params.num_obstacles)
+
+
+CLUTTER_BAND = 0.8  # m, largest lateral offset of a static disk's centre from the path
+
+
+def clutter(key: jax.Array, params: EnvParams) -> EnvState:
+    """num_obstacles - 1 static disks near the middle of the path, plus one head-on mover.
+
+    The static disks' centres stay within CLUTTER_BAND of the path on its middle 40%, so
+    a detour of about 2 m to either side is always free of them: a feasible gap.
+    """
+    key_ends, key_along, key_off, key_radius, key_mover = jax.random.split(key, 5)
+    start, goal, length, unit, normal = _endpoints(key_ends, params)
+    slots = params.max_obstacles
+    statics = jnp.maximum(params.num_obstacles - 1, 0)
+    index = jnp.arange(slots)
+    spacing = 0.4 / jnp.maximum(statics - 1, 1).astype(jnp.float32)
+    fraction = 0.3 + spacing * index.astype(jnp.float32) + _uniform(key_along, (slots,), -0.02, 0.02)
+    offset = _uniform(key_off, (slots,), -CLUTTER_BAND, CLUTTER_BAND)
+    radius = _uniform(key_radius, (slots,), params.obstacle_radius_min, params.obstacle_radius_max)
+    pos = _inside(start + (fraction * length)[:, None] * unit + offset[:, None] * normal, radius, params)
+    mover_pos, mover_vel, mover_radius = _head_on(key_mover, params, start, length, unit, normal, noise=True)
+    is_mover = index == statics
+    pos = jnp.where(is_mover[:, None], mover_pos, pos)
+    vel = jnp.where(is_mover[:, None], mover_vel, 0.0)
+    radius = jnp.where(is_mover, mover_radius, radius)
+    return _finish(params, start, goal, pos, vel, radius, index <= statics)
+
+
+TRAP_DISK_RADIUS = 0.25  # m; disks 0.35 m apart overlap, leaving no gap a robot fits through
+
+
+def _trap_layout() -> np.ndarray:
+    """A U of disk centres in (along, across) path coordinates, open toward the robot."""
+    base = [(0.0, across) for across in np.linspace(-1.4, 1.4, 9)]
+    arms = [(-0.35 * k, side * 1.4) for k in range(1, 6) for side in (-1.0, 1.0)]
+    return np.array(base + arms, np.float32)
+
+
+TRAP_DISKS = len(_trap_layout())
+
+
+def trap(key: jax.Array, params: EnvParams) -> EnvState:
+    """A U-shaped wall of static disks across the path at 60% of its length, open toward the robot.
+
+    Straight attraction to the goal leads into the U: the local minimum of potential fields.
+    """
+    start, goal, length, unit, normal = _endpoints(key, params)
+    layout = jnp.asarray(_trap_layout())
+    centre = start + 0.6 * length * unit
+    pos = centre + layout[:, 0:1] * unit + layout[:, 1:2] * normal
+    radius = jnp.full(TRAP_DISKS, TRAP_DISK_RADIUS)
+    return _finish(params, start, goal, pos, jnp.zeros_like(pos), radius, jnp.ones(TRAP_DISKS, bool))

@@ -1,0 +1,54 @@
+"""Bad params stop with a ValueError that names the field, before anything is traced."""
+
+import pytest
+
+import jaxplan
+from jaxplan import EnvParams
+
+
+@pytest.mark.parametrize(
+    "overrides, field",
+    [
+        ({"robot_radius": -0.1}, "robot_radius"),
+        ({"obstacle_radius_min": -0.2}, "obstacle_radius_min"),
+        ({"obstacle_radius_min": 0.6, "obstacle_radius_max": 0.5}, "obstacle_radius_max"),
+        ({"num_obstacles": 9, "max_obstacles": 8}, "num_obstacles"),
+        ({"image_size": 400, "pixel_size": 0.1}, "pixel_size"),  # a 40 m window in a 10 m arena
+        ({"dt": 0.0}, "dt"),
+        ({"dt": float("inf")}, "dt"),
+        ({"max_steps": 0}, "max_steps"),
+        ({"channels": ("obstacles+walls",)}, "channels"),
+        ({"action_speed_fractions": (0.5, 1.5)}, "action_speed_fractions"),
+        ({"obstacle_speed_max": 50.0}, "obstacle_speed_max"),
+    ],
+)
+def test_bad_params_name_the_field(overrides, field):
+    with pytest.raises(ValueError, match=f"EnvParams.{field}"):
+        EnvParams(**overrides)
+    with pytest.raises(ValueError, match=f"EnvParams.{field}"):
+        jaxplan.make("crossing", **overrides)
+
+
+def test_replace_validates_too():
+    with pytest.raises(ValueError, match="EnvParams.dt"):
+        EnvParams().replace(dt=-1.0)
+
+
+def test_unknown_environment_and_field():
+    with pytest.raises(ValueError, match="unknown environment 'nope'.*crossing"):
+        jaxplan.make("nope")
+    with pytest.raises(ValueError, match="unknown EnvParams field.*radius_of_robot"):
+        jaxplan.make("crossing", radius_of_robot=0.3)
+
+
+def test_scenario_needing_more_slots_says_so():
+    env, params = jaxplan.make("trap", max_obstacles=8, num_obstacles=8)
+    import jax
+
+    with pytest.raises(ValueError, match="max_obstacles"):
+        env.reset(jax.random.key(0), params)
+
+
+def test_action_counts():
+    assert EnvParams().num_actions == 9
+    assert EnvParams(action_speed_fractions=(0.5, 1.0)).num_actions == 17
