@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from jaxplan import scenarios
 from jaxplan.environment import Environment
 from jaxplan.params import EnvParams
 
-_REGISTRY: dict[str, tuple[scenarios.ScenarioFn, dict[str, Any]]] = {}
+_REGISTRY: dict[str, tuple[Environment, dict[str, Any]]] = {}
 
 
-def register(name: str, scenario: scenarios.ScenarioFn, **param_defaults: Any) -> None:
-    """Add a scenario under `name`, with the EnvParams fields it changes from the defaults."""
-    EnvParams(**param_defaults)  # fail now, not at make()
-    _REGISTRY[name] = (scenario, param_defaults)
+def register(name: str, scenario: scenarios.ScenarioFn, *, parts: dict[str, Any] | None = None,
+             **param_defaults: Any) -> None:
+    """Add a scenario under `name`, with the EnvParams fields it changes from the defaults.
+
+    `parts` replaces other Environment fields (reward, sensor, obstacle_motion).
+    """
+    params = EnvParams(**param_defaults)  # fail now, not at make()
+    env = Environment(scenario=scenario, default_params=params, name=name, **(parts or {}))
+    _REGISTRY[name] = (env, param_defaults)
 
 
 def registered() -> tuple[str, ...]:
@@ -29,13 +35,13 @@ def make(name: str, **overrides: Any) -> tuple[Environment, EnvParams]:
     """
     if name not in _REGISTRY:
         raise ValueError(f"unknown environment {name!r}; registered: {', '.join(_REGISTRY)}")
-    scenario, defaults = _REGISTRY[name]
+    env, defaults = _REGISTRY[name]
     fields = EnvParams.__dataclass_fields__
     unknown = sorted(set(overrides) - set(fields))
     if unknown:
         raise ValueError(f"unknown EnvParams field(s) {unknown}; see help(jaxplan.EnvParams)")
     params = EnvParams(**{**defaults, **overrides})
-    return Environment(scenario=scenario, default_params=params, name=name), params
+    return dataclasses.replace(env, default_params=params), params
 
 
 register("crossing", scenarios.crossing, num_obstacles=1)

@@ -11,7 +11,8 @@ Pixel (row, col) shows the world point at its centre; row 0 is the top (largest 
 
 from __future__ import annotations
 
-from typing import Callable
+import functools
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -81,29 +82,44 @@ def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array
 
 
 def runs_to_bits(lo: jax.Array, hi: jax.Array, first_col_x: jax.Array, params: EnvParams) -> jax.Array:
-    """Row bitmasks (R, words) uint32 of the union of x-intervals (M, R).
+    """Row bitmasks (words, R) uint32 of the union of x-intervals (M, R).
 
     Column c covers x = first_col_x + c * pixel_size; a pixel is set when its centre lies
-    in an interval. Bit b of word w is column 32 * w + b.
+    in an interval. Bit b of word w is column 32 * w + b. Rows stay the minor axis
+    throughout, which XLA's CPU backend vectorises well.
     """
     size = params.image_size
-    words = -(-size // _WORD)
     first = jnp.clip(jnp.ceil((lo - first_col_x) / params.pixel_size), 0, size).astype(jnp.int32)
     last = jnp.clip(jnp.floor((hi - first_col_x) / params.pixel_size), -1, size - 1).astype(jnp.int32)
-    base = _WORD * jnp.arange(words, dtype=jnp.int32)
-    below_first = jnp.clip(first[..., None] - base, 0, _WORD).astype(jnp.uint32)
-    below_end = jnp.clip(last[..., None] + 1 - base, 0, _WORD).astype(jnp.uint32)
     one = jnp.uint32(1)
-    # (1 << k) - 1 sets the k lowest bits; XLA defines 1 << 32 as 0, so k = 32 sets all.
-    bits = ((one << below_end) - one) & ~((one << below_first) - one)
-    return jnp.bitwise_or.reduce(bits, axis=0)
+    words = []
+    for base in range(0, size, _WORD):
+        below_first = jnp.clip(first - base, 0, _WORD).astype(jnp.uint32)
+        below_end = jnp.clip(last + 1 - base, 0, _WORD).astype(jnp.uint32)
+        # (1 << k) - 1 sets the k lowest bits; XLA defines 1 << 32 as 0, so k = 32 sets all.
+        bits = ((one << below_end) - one) & ~((one << below_first) - one)
+        # An unrolled OR, not a reduce: XLA's CPU backend vectorises a fused reduce over a
+        # short axis only for some lengths (8 yes, 7 no: six times slower).
+        words.append(functools.reduce(jnp.bitwise_or, [bits[m] for m in range(bits.shape[0])]))
+    return jnp.stack(words)
 
 
 def bits_to_pixels(bits: jax.Array, size: int) -> jax.Array:
-    """Row bitmasks (R, words) to a (R, size) uint8 image of 0 and 255."""
+    """Row bitmasks (C, words, R) of C channels to an (R, size, C) uint8 image of 0 and 255.
+
+    Up to four channels are packed as the bytes of one uint32 per pixel and bitcast:
+    XLA's CPU backend writes that interleaved layout several times faster than a stack.
+    """
     shifts = jnp.arange(_WORD, dtype=jnp.uint32)
-    pixels = (bits[..., None] >> shifts) & jnp.uint32(1)
-    return (pixels.reshape(bits.shape[0], -1)[:, :size] * 255).astype(jnp.uint8)
+    planes = []
+    for first in range(0, bits.shape[0], 4):
+        packed = jnp.zeros((bits.shape[2], bits.shape[1], _WORD), jnp.uint32)
+        for byte, channel in enumerate(bits[first:first + 4]):
+            set_bits = (channel.T[..., None] >> shifts) & jnp.uint32(1)
+            packed = packed | (set_bits * jnp.uint32(255 << (8 * byte)))
+        pixels = jax.lax.bitcast_convert_type(packed.reshape(bits.shape[2], -1)[:, :size], jnp.uint8)
+        planes.append(pixels[..., :min(4, bits.shape[0] - first)])
+    return planes[0] if len(planes) == 1 else jnp.concatenate(planes, axis=-1)
 
 
 def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, Callable[[], tuple]]:
@@ -147,5 +163,7 @@ def egocentric_image(state: EnvState, params: EnvParams) -> jax.Array:
         union = bits[spec.split("+")[0]]
         for layer in spec.split("+")[1:]:
             union = union | bits[layer]
-        channels.append(bits_to_pixels(union, size))
-    return jnp.stack(channels, axis=-1)
+        channels.append(union)
+    # Materialise the few bitmask words: fused into the per-pixel loop below, XLA's CPU
+    # backend would recompute every shape's run for every pixel.
+    return bits_to_pixels(jax.lax.optimization_barrier(jnp.stack(channels)), size)

@@ -7,7 +7,7 @@ its weight from EnvParams; `compose` sums terms and clips the total to
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp

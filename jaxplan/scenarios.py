@@ -8,7 +8,7 @@ onto the robot (never triggered with the registered defaults; a test checks).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -155,7 +155,7 @@ def circle_crossing(key: jax.Array, params: EnvParams) -> EnvState:
     return _finish(params, start, goal, pos, -speed * direction, radius, index < params.num_obstacles)
 
 
-def random_movers(key: jax.Array, params: EnvParams, candidates: int = 32) -> EnvState:
+def random_movers(key: jax.Array, params: EnvParams, candidates: int = 8) -> EnvState:
     """num_obstacles movers at uniform positions clear of the robot, uniform headings and speeds.
 
     Each position is the first of `candidates` uniform draws that keeps START_CLEARANCE

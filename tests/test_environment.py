@@ -39,13 +39,14 @@ def test_jit_and_no_jit_agree(crossing, jitted):
 def test_vmapped_step_equals_per_env_steps(crossing):
     env, params = crossing
     keys = jax.random.split(jax.random.key(4), 6)
-    obs, states = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+    obs, states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, params)
     actions = jnp.arange(6, dtype=jnp.int32)
     batched = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))(keys, states, actions, params)
     step = jax.jit(env.step)
     for i in range(6):
-        single = step(keys[i], jax.tree.map(lambda x: x[i], states), actions[i], params)
-        chex.assert_trees_all_close(jax.tree.map(lambda x: x[i], batched), single, atol=1e-5)
+        pick = lambda x, i=i: x[i]
+        single = step(keys[i], jax.tree.map(pick, states), actions[i], params)
+        chex.assert_trees_all_close(jax.tree.map(pick, batched), single, atol=1e-5)
 
 
 def test_step_and_reset_compile_once(crossing):
