@@ -44,6 +44,11 @@ class Environment:
         """A fresh state from the scenario generator."""
         return self.scenario(key, params)
 
+    def reset_for_step(self, key: jax.Array, params: EnvParams) -> EnvState:
+        """The state `step(key, ...)` resets to if the episode ends: a pure function of the key,
+        so a replay buffer can regenerate it instead of storing it."""
+        return self.reset_env(jax.random.split(key)[1], params)
+
     def step_env(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams) -> EnvState:
         """One transition of the world, without reset."""
         return dynamics.transition(key, state, action, params, self.obstacle_motion)
@@ -68,13 +73,12 @@ class Environment:
         """
         params = self.default_params if params is None else params
         chex.assert_rank(action, 0)
-        key_step, key_reset = jax.random.split(key)
-        stepped = self.step_env(key_step, state, action, params)
+        stepped = self.step_env(jax.random.split(key)[0], state, action, params)
         reward = self.reward(state, action, stepped, params)
         terminated = stepped.collided | stepped.reached_goal
         truncated = (stepped.time >= params.max_steps) & ~terminated
         done = terminated | truncated
-        fresh = self.reset_env(key_reset, params)
+        fresh = self.reset_for_step(key, params)
         next_state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, stepped)
         info = {
             "final_state": stepped,

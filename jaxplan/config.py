@@ -1,0 +1,119 @@
+"""The trainer's typed configuration and its presets."""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Every knob of a DQN run; `python -m jaxplan.train --help` lists them as flags.
+
+    Counts are in environment steps (one step of one environment) unless named otherwise.
+    """
+
+    env: str = "crossing"  # a name from jaxplan.registered()
+    num_envs: int = 16  # environments stepped in parallel
+    total_env_steps: int = 300_000  # length of the run
+    learning_starts: int = 10_000  # env steps of random-ish play before the first update
+    env_steps_per_update: int = 4  # one gradient update per this many env steps (the paper's 4)
+    buffer_size: int = 100_000  # replay capacity in transitions (the paper's 200,000)
+    batch_size: int = 32  # transitions per update (the paper's 32)
+    gamma: float = 0.97  # discount per step
+    n_step: int = 1  # n-step returns; 1 is plain Q-learning
+    learning_rate: float = 5e-4
+    optimizer: str = "adam"  # "adam" or "sgd" (the paper's)
+    max_grad_norm: float = 10.0  # global-norm gradient clipping; 0 turns it off
+    loss: str = "huber"  # "huber" or "squared" (the paper's)
+    double_dqn: bool = True  # the online net picks the bootstrap action, the target net values it
+    dueling: bool = False  # value + advantage head
+    target_update_period: int = 500  # updates between hard target copies (used when target_tau is 1)
+    target_tau: float = 1.0  # < 1: Polyak averaging with this rate after every update
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.02
+    epsilon_fraction: float = 0.25  # share of total_env_steps over which epsilon decays linearly
+    conv_features: tuple[int, ...] = (32, 64, 64)  # Nature-DQN torso
+    hidden: int = 512  # the first dense layer
+    conv_impl: str = "auto"  # "patches" (CPU-fast), "xla", or "auto" (patches on CPU only)
+    seed: int = 0
+    num_seeds: int = 1  # seeds trained side by side in one program (vmap)
+    log_every: int = 10_000  # env steps per compiled chunk: logging, progress and checkpoints happen between
+    checkpoint_every: int = 50_000  # env steps; a multiple of log_every
+    eval_episodes: int = 1_000  # greedy episodes on held-out seeds at the end
+    eval_seed: int = 1_000_003  # root of the held-out evaluation seeds, apart from training's
+    run_dir: str = ""  # empty: runs/<env>-<time>
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @property
+    def iterations(self) -> int:
+        """Vectorised env steps (each one step of every env) in the run."""
+        return self.total_env_steps // self.num_envs
+
+    @property
+    def chunk_iterations(self) -> int:
+        return self.log_every // self.num_envs
+
+    @property
+    def warmup_iterations(self) -> int:
+        return -(-self.learning_starts // self.num_envs)
+
+    @property
+    def updates_per_iteration(self) -> int:
+        return max(1, self.num_envs // self.env_steps_per_update)
+
+    @property
+    def iterations_per_update(self) -> int:
+        return max(1, self.env_steps_per_update // self.num_envs)
+
+
+PRESETS: dict[str, dict] = {
+    "default": {},
+    # The paper's figures: batch 32, replay 200,000, 6,000,000 updates of plain SGD on the squared TD
+    # error, one update every 4 env steps (24,000,000 env steps), Nature-size network.
+    "paper": dict(num_envs=1, batch_size=32, buffer_size=200_000, total_env_steps=24_000_000,
+                  env_steps_per_update=4, optimizer="sgd", learning_rate=2.5e-3, loss="squared",
+                  double_dqn=False, learning_starts=50_000, target_update_period=2_500, gamma=0.99,
+                  epsilon_fraction=0.04, log_every=100_000, checkpoint_every=1_000_000),
+}
+
+
+def _validate(config: TrainConfig) -> None:
+    """ValueError naming the field and its allowed range."""
+
+    def need(ok: bool, field: str, allowed: str) -> None:
+        if not ok:
+            raise ValueError(f"TrainConfig.{field} must be {allowed}, got {getattr(config, field)!r}")
+
+    for field in ("num_envs", "total_env_steps", "env_steps_per_update", "buffer_size", "batch_size", "n_step",
+                  "target_update_period", "num_seeds", "log_every", "checkpoint_every", "hidden"):
+        need(isinstance(getattr(config, field), int) and getattr(config, field) >= 1, field, "an integer >= 1")
+    need(config.learning_starts >= 0, "learning_starts", ">= 0")
+    need(config.eval_episodes >= 0, "eval_episodes", ">= 0")
+    need(0.0 < config.gamma <= 1.0, "gamma", "in (0, 1]")
+    need(config.learning_rate > 0, "learning_rate", "> 0")
+    need(config.max_grad_norm >= 0, "max_grad_norm", ">= 0")
+    need(0.0 < config.target_tau <= 1.0, "target_tau", "in (0, 1]")
+    for field in ("epsilon_start", "epsilon_end"):
+        need(0.0 <= getattr(config, field) <= 1.0, field, "in [0, 1]")
+    need(0.0 < config.epsilon_fraction <= 1.0, "epsilon_fraction", "in (0, 1]")
+    need(config.optimizer in ("adam", "sgd"), "optimizer", "'adam' or 'sgd'")
+    need(config.loss in ("huber", "squared"), "loss", "'huber' or 'squared'")
+    need(config.conv_impl in ("auto", "patches", "xla"), "conv_impl", "'auto', 'patches' or 'xla'")
+    need(len(config.conv_features) == 3 and all(f >= 1 for f in config.conv_features), "conv_features",
+         "three positive widths (the paper's three conv layers)")
+    need(config.log_every % config.num_envs == 0, "log_every", f"a multiple of num_envs ({config.num_envs})")
+    need(config.total_env_steps % config.log_every == 0, "total_env_steps",
+         f"a multiple of log_every ({config.log_every})")
+    need(config.checkpoint_every % config.log_every == 0, "checkpoint_every",
+         f"a multiple of log_every ({config.log_every})")
+    k, n = config.env_steps_per_update, config.num_envs
+    need(k % n == 0 or n % k == 0, "env_steps_per_update", f"a divisor or a multiple of num_envs ({n})")
+    need(config.batch_size <= config.buffer_size, "batch_size", f"<= buffer_size ({config.buffer_size})")
+    need(config.buffer_size % config.num_envs == 0, "buffer_size", f"a multiple of num_envs ({config.num_envs})")
+    need(config.buffer_size // config.num_envs > config.n_step + 1, "buffer_size",
+         f"more than (n_step + 1) * num_envs ({(config.n_step + 1) * config.num_envs})")
+    from jaxplan.registry import registered  # late: the registry imports the world
+
+    need(config.env in registered(), "env", f"one of {', '.join(registered())}")

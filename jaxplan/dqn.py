@@ -1,0 +1,284 @@
+"""The fused DQN trainer: collect, add and learn inside one `jax.lax.scan`.
+
+`make_train(config)` returns a `Trainer` whose `train(key)` is jittable and vmappable
+over keys (PureJaxRL's shape); `run(state, first_iteration, n)` is the same scan cut
+into chunks, so the host can log and checkpoint between them. The scanned body calls
+named steps (`collect_step`, `learn_step`) that take and return explicit state.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxplan import losses
+from jaxplan.config import TrainConfig
+from jaxplan.environment import Environment
+from jaxplan.networks import QNetwork
+from jaxplan.params import EnvParams
+from jaxplan.registry import make
+from jaxplan.replay import ReplayBuffer, ReplayState, make_replay_buffer
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a run carries from one step to the next; checkpointed whole."""
+
+    params: Any
+    target_params: Any
+    opt_state: Any
+    replay: ReplayState
+    env_state: Any  # batched over num_envs
+    obs: jax.Array  # (num_envs, ...) current observations
+    episode_return: jax.Array  # (num_envs,) float32, return so far of the running episodes
+    episode_length: jax.Array  # (num_envs,) int32
+    updates: jax.Array  # () int32, gradient updates so far
+    key: jax.Array  # (2,) uint32 raw key data: plain arrays checkpoint anywhere
+
+
+@dataclasses.dataclass(frozen=True)
+class Codec:
+    """How one env step becomes a replay item, and a sampled window a batch of transitions.
+
+    State replay (the ball world): each item keeps the world state after the step and the
+    step's key; the state before step t is the state after t - 1, or the reset that key
+    produced. Frames are rendered at sample time, so none is stored. Frame replay (any
+    env with the gymnax-style step): each item keeps the observation and the final
+    observation of the step.
+    """
+
+    encode: Callable[..., dict]
+    decode: Callable[[dict], tuple]
+    sequence_length: int
+
+
+def state_codec(env: Environment, env_params: EnvParams, n_step: int) -> Codec:
+    def encode(obs, step_keys, action, reward, terminated, truncated, info):
+        del obs
+        return {"final_state": info["final_state"], "step_key": jax.random.key_data(step_keys), "action": action,
+                "reward": reward, "terminated": terminated, "truncated": truncated}
+
+    def decode(window):
+        observe = jax.vmap(env.observe, in_axes=(0, None))
+        previous = jax.tree.map(lambda x: x[:, 0], window)
+        reset = jax.vmap(env.reset_for_step, in_axes=(0, None))(jax.random.wrap_key_data(previous["step_key"]),
+                                                                  env_params)
+        ended = previous["terminated"] | previous["truncated"]
+        state_tm1 = jax.tree.map(lambda r, f: jnp.where(_expand(ended, r), r, f), reset, previous["final_state"])
+        steps = jax.tree.map(lambda x: x[:, 1:], window)
+
+        def next_obs(last):
+            pick = jax.tree.map(lambda x: x[jnp.arange(x.shape[0]), last], steps["final_state"])
+            return observe(pick, env_params)
+
+        return observe(state_tm1, env_params), steps, next_obs
+
+    return Codec(encode, decode, n_step + 1)
+
+
+def frame_codec(n_step: int) -> Codec:
+    def encode(obs, step_keys, action, reward, terminated, truncated, info):
+        if "final_observation" not in info:
+            raise ValueError("frame replay needs info['final_observation'] from env.step, to bootstrap correctly "
+                             "at truncations")
+        return {"obs": obs, "next_obs": info["final_observation"], "action": action, "reward": reward,
+                "terminated": terminated, "truncated": truncated}
+
+    def decode(window):
+        def next_obs(last):
+            return window["next_obs"][jnp.arange(last.shape[0]), last]
+
+        return window["obs"][:, 0], window, next_obs
+
+    return Codec(encode, decode, n_step)
+
+
+def _optax_promotion():
+    """optax mixes int counts with float constants, which strict dtype promotion (our tests'
+    setting) rejects; its calls run under standard promotion."""
+    return jax.numpy_dtype_promotion("standard")
+
+
+def _expand(flag: jax.Array, like: jax.Array) -> jax.Array:
+    return flag.reshape(flag.shape + (1,) * (like.ndim - flag.ndim))
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+    """The pieces of a DQN run, all static; its methods are pure and jittable."""
+
+    config: TrainConfig
+    env: Any
+    env_params: Any
+    network: QNetwork
+    optimizer: optax.GradientTransformation
+    buffer: ReplayBuffer
+    codec: Codec
+    epsilon: optax.Schedule
+
+    def init(self, key: jax.Array) -> TrainState:
+        return init_state(self, key)
+
+    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int) -> tuple[TrainState, dict]:
+        """`num_iterations` vectorised env steps (static) from `first_iteration` (traced, unbatched)."""
+        iterations = first_iteration + jnp.arange(num_iterations, dtype=jnp.int32)
+        return jax.lax.scan(lambda s, i: iteration_step(self, s, i), state, iterations)
+
+    def train(self, key: jax.Array) -> tuple[TrainState, dict]:
+        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds."""
+        return self.run(self.init(key), jnp.int32(0), self.config.iterations)
+
+
+def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
+    """A Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
+
+    Environments with `observe` and `reset_for_step` (the ball world) get state replay;
+    any other gymnax-style environment gets frame replay.
+    """
+    if env is None:
+        env, env_params = make(config.env)
+    elif env_params is None:
+        env_params = env.default_params
+    num_actions = env.action_space(env_params).n
+    conv_impl = config.conv_impl
+    if conv_impl == "auto":
+        conv_impl = "patches" if jax.default_backend() == "cpu" else "xla"
+    network = QNetwork(num_actions, conv_features=config.conv_features, hidden=config.hidden,
+                       dueling=config.dueling, conv_impl=conv_impl)
+    base = optax.adam(config.learning_rate) if config.optimizer == "adam" else optax.sgd(config.learning_rate)
+    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), base) if config.max_grad_norm else base
+    stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")
+    codec = state_codec(env, env_params, config.n_step) if stateful else frame_codec(config.n_step)
+    buffer = make_replay_buffer(config.buffer_size, config.num_envs, config.batch_size, codec.sequence_length)
+    epsilon = optax.linear_schedule(config.epsilon_start, config.epsilon_end,
+                                    max(1, int(config.epsilon_fraction * config.total_env_steps)))
+    return Trainer(config, env, env_params, network, optimizer, buffer, codec, epsilon)
+
+
+def init_state(trainer: Trainer, key: jax.Array) -> TrainState:
+    """Fresh parameters, environments and an empty buffer; every key named by its use."""
+    config = trainer.config
+    key_env, key_net, key_run = jax.random.split(key, 3)
+    reset = jax.vmap(trainer.env.reset, in_axes=(0, None))
+    obs, env_state = reset(jax.random.split(key_env, config.num_envs), trainer.env_params)
+    params = trainer.network.init(key_net, obs[:1])
+    example = jax.eval_shape(lambda: _env_step(trainer, env_state, obs, jnp.zeros(config.num_envs, jnp.int32),
+                                               jax.random.key(0))[0])
+    return TrainState(
+        params=params, target_params=params, opt_state=trainer.optimizer.init(params),
+        replay=trainer.buffer.init(example), env_state=env_state, obs=obs,
+        episode_return=jnp.zeros(config.num_envs, jnp.float32),
+        episode_length=jnp.zeros(config.num_envs, jnp.int32),
+        updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run))
+
+
+def _env_step(trainer: Trainer, env_state, obs, actions, key):
+    """One vectorised step and the replay item it makes."""
+    step_keys = jax.random.split(key, trainer.config.num_envs)
+    step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
+    next_obs, env_state, reward, terminated, truncated, info = step(step_keys, env_state, actions, trainer.env_params)
+    item = trainer.codec.encode(obs, step_keys, actions, reward, terminated, truncated, info)
+    return item, (next_obs, env_state, reward, terminated, truncated, info)
+
+
+def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array) -> jax.Array:
+    """argmax q per row, or a uniform action with probability epsilon."""
+    key_explore, key_action = jax.random.split(key)
+    random_action = jax.random.randint(key_action, q.shape[:1], 0, q.shape[-1])
+    explore = jax.random.uniform(key_explore, q.shape[:1]) < epsilon
+    return jnp.where(explore, random_action, jnp.argmax(q, -1)).astype(jnp.int32)
+
+
+def collect_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, dict]:
+    """Act epsilon-greedily in every env, step (auto-reset), add to replay; episode tallies."""
+    key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
+    with _optax_promotion():
+        epsilon = trainer.epsilon(iteration * trainer.config.num_envs).astype(jnp.float32)
+    actions = epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    item, (obs, env_state, reward, terminated, truncated, info) = _env_step(trainer, state.env_state, state.obs,
+                                                                            actions, key_step)
+    done = terminated | truncated
+    episode_return = state.episode_return + reward
+    episode_length = state.episode_length + 1
+    flag = lambda name: jnp.sum(done & info.get(name, jnp.zeros_like(done)))  # noqa: E731
+    metrics = {
+        "episodes": jnp.sum(done), "return_sum": jnp.sum(jnp.where(done, episode_return, 0.0)),
+        "length_sum": jnp.sum(jnp.where(done, episode_length, 0)), "successes": flag("success"),
+        "collisions": flag("collision"), "timeouts": jnp.sum(truncated), "epsilon": epsilon,
+    }
+    state = state.replace(
+        replay=trainer.buffer.add(state.replay, item), env_state=env_state, obs=obs,
+        episode_return=jnp.where(done, 0.0, episode_return), episode_length=jnp.where(done, 0, episode_length),
+        key=jax.random.key_data(key))
+    return state, metrics
+
+
+def td_loss(trainer: Trainer, params, target_params, obs_tm1, a_tm1, r_t, discount_t, obs_t):
+    """Mean TD loss over the batch, and the batch's mean max-Q (the paper's figure 3)."""
+    q_tm1 = trainer.network.apply(params, obs_tm1)
+    q_t_value = trainer.network.apply(target_params, obs_t)
+    if trainer.config.double_dqn:
+        q_t_selector = trainer.network.apply(params, obs_t)
+        td = jax.vmap(losses.double_q_learning_td)(q_tm1, a_tm1, r_t, discount_t, q_t_value, q_t_selector)
+    else:
+        td = jax.vmap(losses.q_learning_td)(q_tm1, a_tm1, r_t, discount_t, q_t_value)
+    loss = losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td)
+    return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
+
+
+def learn_step(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
+    """Sample a batch, take one gradient step, update the target network."""
+    config = trainer.config
+    key, key_sample = jax.random.split(jax.random.wrap_key_data(state.key))
+    window = trainer.buffer.sample(state.replay, key_sample)
+    obs_tm1, steps, next_obs = trainer.codec.decode(window)
+    done = steps["terminated"] | steps["truncated"]
+    reward, discount, last = jax.vmap(losses.n_step_target, in_axes=(0, 0, 0, None))(
+        steps["reward"], steps["terminated"], done, config.gamma)
+    (loss, mean_q), grads = jax.value_and_grad(functools.partial(td_loss, trainer), has_aux=True)(
+        state.params, state.target_params, obs_tm1, steps["action"][:, 0], reward, discount, next_obs(last))
+    count = state.updates + 1
+    with _optax_promotion():
+        updates, opt_state = trainer.optimizer.update(grads, state.opt_state, state.params)
+        params = optax.apply_updates(state.params, updates)
+        if config.target_tau < 1.0:
+            target = optax.incremental_update(params, state.target_params, config.target_tau)
+        else:
+            target = optax.periodic_update(params, state.target_params, count, config.target_update_period)
+    state = state.replace(params=params, target_params=target, opt_state=opt_state, updates=count,
+                          key=jax.random.key_data(key))
+    return state, {"loss": loss, "mean_q": mean_q}
+
+
+def learn_burst(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
+    """updates_per_iteration learn steps; their mean loss and Q."""
+    state, metrics = jax.lax.scan(lambda s, _: learn_step(trainer, s), state, None,
+                                  trainer.config.updates_per_iteration)
+    metrics = jax.tree.map(jnp.mean, metrics)
+    return state, {**metrics, "updated": jnp.ones((), bool)}
+
+
+def _no_learning(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
+    return state, {"loss": jnp.zeros(()), "mean_q": jnp.zeros(()), "updated": jnp.zeros((), bool)}
+
+
+def iteration_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, dict]:
+    """The scanned body: collect, then learn on schedule once warm.
+
+    `iteration` comes from the scan's inputs, never from the (possibly seed-batched)
+    carry, so the cond below stays a real branch under vmap instead of a select.
+    """
+    config = trainer.config
+    state, metrics = collect_step(trainer, state, iteration)
+    warm = iteration >= max(config.warmup_iterations, trainer.codec.sequence_length)
+    due = (iteration % config.iterations_per_update) == 0
+    state, learned = jax.lax.cond(warm & due, functools.partial(learn_burst, trainer),
+                                  functools.partial(_no_learning, trainer), state)
+    return state, {**metrics, **learned}

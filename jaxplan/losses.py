@@ -1,0 +1,59 @@
+"""TD errors and losses, unbatched as in rlax: vmap them over a batch at the call site."""
+
+from __future__ import annotations
+
+import chex
+import jax
+import jax.numpy as jnp
+
+
+def q_learning_td(q_tm1: jax.Array, a_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array,
+                  q_t: jax.Array) -> jax.Array:
+    """r_t + discount_t * max_a q_t[a] - q_tm1[a_tm1], the target held fixed (paper eqs. 7-8)."""
+    chex.assert_rank([q_tm1, a_tm1, r_t, discount_t, q_t], [1, 0, 0, 0, 1])
+    target = jax.lax.stop_gradient(r_t + discount_t * jnp.max(q_t))
+    return target - q_tm1[a_tm1]
+
+
+def double_q_learning_td(q_tm1: jax.Array, a_tm1: jax.Array, r_t: jax.Array, discount_t: jax.Array,
+                         q_t_value: jax.Array, q_t_selector: jax.Array) -> jax.Array:
+    """Double DQN: the online net picks argmax_a q_t_selector, the target net values it."""
+    chex.assert_rank([q_tm1, a_tm1, r_t, discount_t, q_t_value, q_t_selector], [1, 0, 0, 0, 1, 1])
+    target = r_t + discount_t * q_t_value[jnp.argmax(q_t_selector)]
+    return jax.lax.stop_gradient(target) - q_tm1[a_tm1]
+
+
+def squared_loss(td_error: jax.Array) -> jax.Array:
+    """0.5 * td^2: the paper's loss."""
+    return 0.5 * td_error**2
+
+
+def huber_loss(td_error: jax.Array, delta: float = 1.0) -> jax.Array:
+    """Quadratic within delta, linear beyond: gradients stay bounded."""
+    magnitude = jnp.abs(td_error)
+    quadratic = jnp.minimum(magnitude, delta)
+    return 0.5 * quadratic**2 + delta * (magnitude - quadratic)
+
+
+def n_step_target(r: jax.Array, terminated: jax.Array, done: jax.Array, gamma: float) -> tuple[jax.Array, ...]:
+    """Discounted return over a window of n steps that stops at the first episode end.
+
+    Args:
+      r: (n,) rewards r_{t+1} .. r_{t+n} of the steps from s_t.
+      terminated: (n,) whether each step ended in a terminal state (no bootstrap).
+      done: (n,) whether each step ended the episode (terminated or truncated).
+      gamma: discount per step.
+
+    Returns:
+      (reward, discount, last): the summed discounted reward, the discount to apply to the
+      bootstrap value, and the index of the step whose next state to bootstrap from.
+    """
+    chex.assert_rank([r, terminated, done], 1)
+    n = r.shape[0]
+    ended_before = jnp.concatenate([jnp.zeros(1, bool), jnp.cumsum(done[:-1]) > 0])
+    alive = ~ended_before
+    powers = gamma ** jnp.arange(n, dtype=jnp.float32)
+    reward = jnp.sum(jnp.where(alive, powers * r, 0.0))
+    last = jnp.where(jnp.any(done), jnp.argmax(done), n - 1)
+    discount = jnp.where(terminated[last], 0.0, gamma ** (last + 1).astype(jnp.float32))
+    return reward, discount, last

@@ -1,0 +1,250 @@
+"""`python -m jaxplan.train`: train a DQN planner, with progress, metrics, checkpoints and evaluation.
+
+The compiled scan runs in chunks of `log_every` env steps; between chunks the host
+prints progress, appends metrics and writes checkpoints. Nothing impure runs inside.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import functools
+import json
+import os
+import sys
+import time
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import checkpoint, evaluation
+from jaxplan.config import PRESETS, TrainConfig
+from jaxplan.dqn import Trainer, make_train
+
+METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
+                 "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Bad flags end with one line and exit code 2, not a usage dump."""
+
+    def error(self, message: str) -> None:  # noqa: D401
+        sys.stderr.write(f"error: {message}\n")
+        sys.exit(2)
+
+
+def _field_comments() -> dict[str, str]:
+    """Each TrainConfig field's trailing comment, for --help."""
+    import inspect
+
+    comments = {}
+    for line in inspect.getsource(TrainConfig).splitlines():
+        name, sep, rest = line.strip().partition(":")
+        if sep and name.isidentifier() and "#" in rest:
+            comments[name] = rest.split("#", 1)[1].strip()
+    return comments
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m jaxplan.train", description=__doc__.splitlines()[0],
+                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--preset", choices=sorted(PRESETS), default="default",
+                        help="starting values; flags given explicitly override them")
+    parser.add_argument("--resume", metavar="RUN_DIR", default=None,
+                        help="continue the run in RUN_DIR from its latest checkpoint (its config is reused)")
+    comments = _field_comments()
+    for field in dataclasses.fields(TrainConfig):
+        flag = "--" + field.name.replace("_", "-")
+        help_text = comments.get(field.name, "")
+        if isinstance(field.default, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,
+                                help=f"{help_text} (default: {field.default})")
+        elif isinstance(field.default, tuple):
+            parser.add_argument(flag, type=lambda text: tuple(int(v) for v in text.split(",")),
+                                default=argparse.SUPPRESS, metavar="A,B,C",
+                                help=f"{help_text} (default: {','.join(map(str, field.default))})")
+        else:
+            parser.add_argument(flag, type=type(field.default), default=argparse.SUPPRESS,
+                                help=f"{help_text} (default: {field.default!r})")
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> TrainConfig:
+    """The preset's values, overridden by the flags that were given."""
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    return TrainConfig(**{**PRESETS[args.preset], **given})
+
+
+class Progress:
+    """A one-line progress bar on stderr (a line per update when stderr is not a terminal)."""
+
+    def __init__(self, total: int):
+        self.total = total
+        self.tty = sys.stderr.isatty()
+
+    def update(self, steps: int, row: dict) -> None:
+        """`row["steps_per_s"]` is the last chunk's rate, which excludes the first chunk's compile."""
+        fraction = steps / self.total
+        rate = row["steps_per_s"]
+        eta = (self.total - steps) / max(rate, 1e-9)
+        bar = "#" * int(24 * fraction) + "." * (24 - int(24 * fraction))
+        text = (f"[{bar}] {100 * fraction:5.1f}% {steps}/{self.total} | {rate:6.0f} env steps/s | "
+                f"eps {row['epsilon']:.3f} | loss {row['loss']:.4f} | Q {row['mean_q']:.2f} | "
+                f"return {row['episode_return']:.2f} | success {row['success_rate']:.2f} | ETA {eta / 60:.1f} min")
+        sys.stderr.write(("\r" + text) if self.tty else (text + "\n"))
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+
+
+def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float, updates: np.ndarray) -> list[dict]:
+    """One metrics row per seed from a chunk's stacked per-iteration metrics (seed, iteration)."""
+    rows = []
+    for seed in range(metrics["episodes"].shape[0]):
+        m = {k: v[seed] for k, v in metrics.items()}
+        episodes = int(m["episodes"].sum())
+        per_episode = functools.partial(_per_episode, m, episodes)
+        updated = m["updated"]
+        rows.append({
+            "env_steps": env_steps, "seed": seed, "wall_s": round(wall_s, 2), "steps_per_s": round(steps_per_s, 1),
+            "epsilon": float(m["epsilon"][-1]),
+            "loss": float(m["loss"][updated].mean()) if updated.any() else float("nan"),
+            "mean_q": float(m["mean_q"][updated].mean()) if updated.any() else float("nan"),
+            "episodes": episodes, "episode_return": per_episode("return_sum"),
+            "episode_length": per_episode("length_sum"), "success_rate": per_episode("successes"),
+            "collision_rate": per_episode("collisions"), "timeout_rate": per_episode("timeouts"),
+            "updates": int(updates[seed]),
+        })
+    return rows
+
+
+def _per_episode(metrics: dict, episodes: int, name: str) -> float:
+    return float(metrics[name].sum() / episodes) if episodes else float("nan")
+
+
+def _mean_over_seeds(rows: list[dict], name: str) -> float:
+    values = [r[name] for r in rows if np.isfinite(r[name])]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def _write_metrics(run_dir: str, rows: list[dict]) -> None:
+    """metrics.jsonl (the record) and metrics.csv (for spreadsheets), rewritten whole, atomically."""
+    for name, write in (("metrics.jsonl", lambda f: f.writelines(json.dumps(r) + "\n" for r in rows)),
+                        ("metrics.csv", lambda f: _csv(f, rows))):
+        path = os.path.join(run_dir, name)
+        with open(path + ".tmp", "w") as f:
+            write(f)
+        os.replace(path + ".tmp", path)
+
+
+def _csv(f, rows: list[dict]) -> None:
+    writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+    writer.writeheader()
+    writer.writerows(rows)
+
+
+def _read_metrics(run_dir: str) -> list[dict]:
+    path = os.path.join(run_dir, "metrics.jsonl")
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def evaluate_policy(trainer: Trainer, params: Any, episodes: int, seed: int, batch: int = 250) -> dict:
+    """Greedy success, collision and timeout rates and mean deviation on held-out episodes."""
+    if not hasattr(trainer.env, "reset_env") or episodes == 0:
+        return {}
+    rollout = jax.jit(lambda p, key, n: evaluation.rollout(
+        trainer.env, trainer.env_params, evaluation.greedy_q_policy(trainer.network, p), key, n), static_argnums=2)
+    parts = []
+    for start in range(0, episodes, batch):
+        parts.append(rollout(params, jax.random.fold_in(jax.random.key(seed), start), min(batch, episodes - start)))
+    stats = jax.tree.map(lambda *xs: jnp.concatenate(xs), *parts)
+    return evaluation.summarise(stats)
+
+
+def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None) -> dict:
+    """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed."""
+    trainer = make_train(config) if trainer is None else trainer
+    seeds = config.num_seeds
+    keys = jax.random.split(jax.random.key(config.seed), seeds)
+    init = jax.jit(jax.vmap(trainer.init))
+    run = jax.jit(jax.vmap(functools.partial(trainer.run, num_iterations=config.chunk_iterations),
+                           in_axes=(0, None)))
+    ckpt_dir = os.path.join(run_dir, "checkpoints")
+    state = init(keys)
+    iteration, rows, wall_before = 0, [], 0.0
+    if resume:
+        step = checkpoint.latest_step(ckpt_dir)
+        state, meta = checkpoint.restore(ckpt_dir, step, state)
+        iteration, wall_before = int(meta["iteration"]), float(meta["wall_s"])
+        rows = [r for r in _read_metrics(run_dir) if r["env_steps"] <= iteration * config.num_envs]
+        print(f"resuming {run_dir} at env step {iteration * config.num_envs}", file=sys.stderr)
+    progress = Progress(config.total_env_steps)
+    started = time.perf_counter()
+    while iteration < config.iterations:
+        chunk_start = time.perf_counter()
+        state, metrics = run(state, jnp.int32(iteration))
+        metrics = jax.tree.map(np.asarray, metrics)
+        iteration += config.chunk_iterations
+        env_steps = iteration * config.num_envs
+        seconds = time.perf_counter() - chunk_start
+        wall = wall_before + time.perf_counter() - started
+        new_rows = chunk_rows(metrics, env_steps, wall, config.log_every * seeds / seconds,
+                              np.asarray(state.updates))
+        rows.extend(new_rows)
+        _write_metrics(run_dir, rows)
+        progress.update(env_steps, {k: _mean_over_seeds(new_rows, k) for k in new_rows[0]})
+        if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
+            checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
+    progress.close()
+    results = {}
+    for seed in range(seeds):
+        params = jax.tree.map(lambda x, s=seed: x[s], state.params)
+        results[f"seed_{seed}"] = evaluate_policy(trainer, params, config.eval_episodes, config.eval_seed)
+    results["train_wall_s"] = round(wall_before + time.perf_counter() - started, 1)
+    with open(os.path.join(run_dir, "eval.json"), "w") as f:
+        json.dump(results, f, indent=2)
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
+        if args.resume:
+            with open(os.path.join(args.resume, "config.json")) as f:
+                saved = json.load(f)
+            config, run_dir = TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()}), \
+                args.resume
+            if checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) is None:
+                raise ValueError(f"--resume: no checkpoint in {run_dir}/checkpoints")
+        else:
+            config = config_from_args(args)
+            run_dir = config.run_dir or os.path.join("runs", f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+        trainer = make_train(config)
+    except (ValueError, OSError) as error:
+        sys.stderr.write(f"error: {error}\n")
+        return 2
+    if not args.resume:
+        os.makedirs(run_dir, exist_ok=True)
+        with open(os.path.join(run_dir, "config.json"), "w") as f:
+            json.dump(dataclasses.asdict(config), f, indent=2)
+    print(f"run folder: {run_dir}", file=sys.stderr)
+    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer)
+    for seed, summary in results.items():
+        if isinstance(summary, dict) and summary:
+            print(f"{seed}: greedy on {summary['episodes']} held-out {config.env} episodes: "
+                  f"success {summary['success_rate']:.3f}, collision {summary['collision_rate']:.3f}, "
+                  f"timeout {summary['timeout_rate']:.3f}, mean deviation {summary['mean_deviation_m']:.3f} m")
+    print(f"trained in {results['train_wall_s']} s; results in {run_dir}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

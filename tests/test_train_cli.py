@@ -1,0 +1,93 @@
+"""`python -m jaxplan.train` end to end: metrics, checkpoints, exact resume, clear errors."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jaxplan import checkpoint, train
+
+TINY = ["--num-envs", "4", "--total-env-steps", "96", "--log-every", "32", "--checkpoint-every", "32",
+        "--learning-starts", "16", "--buffer-size", "64", "--batch-size", "8", "--conv-features", "4,4,4",
+        "--hidden", "8", "--eval-episodes", "8"]
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    run_dir = str(tmp_path_factory.mktemp("run"))
+    assert train.main(TINY + ["--run-dir", run_dir]) == 0
+    return run_dir
+
+
+def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
+    with open(os.path.join(finished_run, "metrics.jsonl")) as f:
+        rows = [json.loads(line) for line in f]
+    assert [r["env_steps"] for r in rows] == [32, 64, 96]
+    assert rows[-1]["updates"] > 0 and np.isfinite(rows[-1]["loss"])
+    assert set(train.METRIC_FIELDS) <= set(rows[0])
+    with open(os.path.join(finished_run, "metrics.csv")) as f:
+        assert f.readline().strip().split(",") == list(train.METRIC_FIELDS)
+        assert len(f.readlines()) == 3
+    assert checkpoint.latest_step(os.path.join(finished_run, "checkpoints")) == 96
+    with open(os.path.join(finished_run, "eval.json")) as f:
+        result = json.load(f)["seed_0"]
+    assert result["episodes"] == 8
+    assert np.isclose(result["success_rate"] + result["collision_rate"] + result["timeout_rate"], 1.0)
+    with open(os.path.join(finished_run, "config.json")) as f:
+        assert json.load(f)["num_envs"] == 4
+
+
+def test_resume_continues_bit_identically(finished_run, tmp_path):
+    # A copy of the finished run that "died" after its second checkpoint.
+    resumed = str(tmp_path / "resumed")
+    shutil.copytree(finished_run, resumed)
+    shutil.rmtree(os.path.join(resumed, "checkpoints", "96"))
+    assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == 64
+    assert train.main(["--resume", resumed]) == 0
+    with open(os.path.join(finished_run, "config.json")) as f:
+        config = train.TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.load(f).items()})
+    trainer = train.make_train(config)
+    import jax
+
+    like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
+    original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), 96, like)
+    again, meta = checkpoint.restore(os.path.join(resumed, "checkpoints"), 96, like)
+    assert meta["iteration"] == 24
+    for a, b in zip(jax.tree.leaves(original), jax.tree.leaves(again)):
+        np.testing.assert_array_equal(a, b)
+    with open(os.path.join(resumed, "metrics.jsonl")) as f:
+        assert [json.loads(line)["env_steps"] for line in f] == [32, 64, 96]
+
+
+@pytest.mark.parametrize("flags, field", [
+    (["--batch-size", "128", "--buffer-size", "64"], "batch_size"),
+    (["--num-envs", "0"], "num_envs"),
+    (["--learning-rate", "-0.1"], "learning_rate"),
+    (["--env", "nowhere"], "env"),
+])
+def test_bad_config_is_one_line_exit_2(flags, field, capsys):
+    code = train.main(flags)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and err[0].startswith("error:") and field in err[0] and "Traceback" not in err[0]
+
+
+def test_bad_flag_value_from_the_shell():
+    result = subprocess.run([sys.executable, "-m", "jaxplan.train", "--num-envs", "many"], capture_output=True,
+                            text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip().startswith("error:") and "num-envs" in result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_help_lists_every_field_with_its_meaning(capsys):
+    with pytest.raises(SystemExit):
+        train.main(["--help"])
+    out = capsys.readouterr().out
+    for flag, meaning in (("--buffer-size", "replay capacity"), ("--double-dqn", "online net picks"),
+                          ("--preset", "starting values")):
+        assert flag in out and meaning in out
