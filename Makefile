@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint train bench-env clean
+.PHONY: install test lint train bench-env bench-train clean
 
 install: $(STAMP)
 
@@ -25,6 +25,11 @@ train: $(STAMP)
 
 bench-env: $(STAMP)
 	$(PY) benchmarks/env_throughput.py
+
+# The PyTorch baseline is optional: without torch the benchmark skips that comparison.
+bench-train: $(STAMP)
+	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch baseline"
+	$(PY) benchmarks/train_throughput.py
 
 clean:
 	rm -rf $(VENV) *.egg-info

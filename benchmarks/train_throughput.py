@@ -1,0 +1,165 @@
+"""End-to-end DQN throughput: the fused scan against a Python loop of jitted steps.
+
+Run: `make bench-train` (or `python benchmarks/train_throughput.py --quick`). Reports env
+steps/s and updates/s of the fused loop at the paper's settings (1 env, batch 32, one
+update every 4 env steps, 80x80x3, the Nature network) and at a many-env setting, with
+compile time apart; side by side in the same run, a non-fused loop calling jitted
+act / step / add / update functions each step, and, if PyTorch is installed, an
+SB3-style PyTorch DQN on the NumPy world (benchmarks/torch_dqn.py). Also the update's
+achieved FLOP/s (XLA's cost analysis) against the measured float32 matmul rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from jaxplan import dqn  # noqa: E402
+from jaxplan.config import TrainConfig  # noqa: E402
+
+PAPER = TrainConfig(num_envs=1, batch_size=32, env_steps_per_update=4, buffer_size=20_000, learning_starts=0,
+                    total_env_steps=1_000_000, log_every=1_000, checkpoint_every=1_000, double_dqn=False)
+
+
+def matmul_flops_per_s(size: int = 2048, repeats: int = 5) -> float:
+    a = jax.random.normal(jax.random.key(0), (size, size), jnp.float32)
+    matmul = jax.jit(lambda x: x @ x)
+    jax.block_until_ready(matmul(a))
+    best = min(_timed(lambda: jax.block_until_ready(matmul(a))) for _ in range(repeats))
+    return 2 * size**3 / best
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def fused(config: TrainConfig, iterations: int) -> dict:
+    """The scan: `iterations` vectorised steps with their updates, after a compile."""
+    trainer = dqn.make_train(config)
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    # Fill the buffer past one batch before timing, so every timed iteration updates on schedule.
+    start = time.perf_counter()
+    run = jax.jit(functools.partial(trainer.run, num_iterations=iterations)).lower(state, jnp.int32(0)).compile()
+    compile_s = time.perf_counter() - start
+    state, _ = run(state, jnp.int32(0))
+    jax.block_until_ready(state)
+    seconds = min(_timed(lambda: jax.block_until_ready(run(state, jnp.int32(iterations)))) for _ in range(2))
+    updates = iterations * config.updates_per_iteration / config.iterations_per_update
+    return {"env_steps_per_s": iterations * config.num_envs / seconds, "updates_per_s": updates / seconds,
+            "compile_s": compile_s}
+
+
+def unfused(config: TrainConfig, iterations: int) -> dict:
+    """A Python loop over jitted act, env step, replay add and update, as a user would write it."""
+    trainer = dqn.make_train(config)
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    net, env, env_params = trainer.network, trainer.env, trainer.env_params
+
+    @jax.jit
+    def act(params, obs, key, epsilon):
+        return dqn.epsilon_greedy(key, net.apply(params, obs), epsilon)
+
+    env_step = jax.jit(functools.partial(dqn._env_step, trainer))
+    add = jax.jit(trainer.buffer.add)
+    update = jax.jit(functools.partial(dqn.learn_step, trainer))
+
+    def loop(state, first):
+        key = jax.random.key(1)
+        env_state, obs, replay = state.env_state, state.obs, state.replay
+        for i in range(first, first + iterations):
+            key, key_act, key_step = jax.random.split(key, 3)
+            actions = act(state.params, obs, key_act, 0.1)
+            item, (obs, env_state, *_) = env_step(env_state, obs, actions, key_step)
+            replay = add(replay, item)
+            state = state.replace(replay=replay)
+            if i % config.iterations_per_update == 0:
+                for _ in range(config.updates_per_iteration):
+                    state, _ = update(state)
+        return jax.block_until_ready(state.replace(env_state=env_state, obs=obs))
+
+    state = loop(state, 0)  # compiles, and fills the buffer
+    seconds = _timed(lambda: loop(state, iterations))
+    updates = iterations * config.updates_per_iteration / config.iterations_per_update
+    return {"env_steps_per_s": iterations * config.num_envs / seconds, "updates_per_s": updates / seconds}
+
+
+def update_flops(config: TrainConfig) -> tuple[float, float]:
+    """(FLOPs of one update by XLA's cost analysis, seconds per update measured)."""
+    trainer = dqn.make_train(config)
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    fill = jax.jit(functools.partial(trainer.run, num_iterations=64))
+    state, _ = fill(state, jnp.int32(0))
+    compiled = jax.jit(functools.partial(dqn.learn_step, trainer)).lower(state).compile()
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    jax.block_until_ready(compiled(state))
+    seconds = min(_timed(lambda: jax.block_until_ready(compiled(state))) for _ in range(10))
+    return float(cost["flops"]), seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer iterations (a smoke run)")
+    parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
+    args = parser.parse_args()
+    scale = 4 if args.quick else 1
+    settings = {
+        "paper (1 env, batch 32, 1 update / 4 steps)": (PAPER, 800 // scale),
+        "many envs (64 envs, batch 32, 1 update / 4 steps)": (dataclasses.replace(PAPER, num_envs=64,
+                                                                                  log_every=6_400), 20 // scale),
+    }
+    results = {"device": str(jax.devices()[0]), "matmul_flops_per_s": matmul_flops_per_s(), "settings": {}}
+    for name, (config, iterations) in settings.items():
+        row = {"fused": fused(config, iterations), "unfused": unfused(config, iterations)}
+        row["fused_over_unfused"] = row["fused"]["env_steps_per_s"] / row["unfused"]["env_steps_per_s"]
+        results["settings"][name] = row
+        print(f"{name}: fused {row['fused']['env_steps_per_s']:.0f} env steps/s "
+              f"({row['fused']['updates_per_s']:.1f} updates/s, compile {row['fused']['compile_s']:.1f} s), "
+              f"unfused {row['unfused']['env_steps_per_s']:.0f} env steps/s, x{row['fused_over_unfused']:.2f}",
+              flush=True)
+    flops, seconds = update_flops(PAPER)
+    acting = dqn.make_train(PAPER)
+    act_flops = jax.jit(lambda p, o: acting.network.apply(p, o)).lower(
+        *_params_and_obs(acting)).compile().cost_analysis()
+    act_flops = float((act_flops[0] if isinstance(act_flops, list) else act_flops)["flops"])
+    per_env_step = flops / PAPER.env_steps_per_update + act_flops
+    roofline = results["matmul_flops_per_s"] / per_env_step
+    results.update(update_flops=flops, update_seconds=seconds, act_flops=act_flops,
+                   flops_per_env_step=per_env_step, roofline_env_steps_per_s=roofline)
+    print(f"\nupdate: {flops / 1e9:.3f} GFLOP in {seconds * 1e3:.1f} ms = {flops / seconds / 1e9:.1f} GFLOP/s; "
+          f"f32 matmul {results['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s; {per_env_step / 1e9:.3f} GFLOP per env "
+          f"step at the paper's settings, so the roofline is {roofline:.0f} env steps/s")
+    try:
+        import torch_dqn
+
+        results["torch"] = torch_dqn.benchmark(steps=2_000 // scale)
+        paper_fused = results["settings"][next(iter(settings))]["fused"]["env_steps_per_s"]
+        results["fused_over_torch"] = paper_fused / results["torch"]["env_steps_per_s"]
+        print(f"PyTorch {results['torch']['version']} SB3-style DQN: {results['torch']['env_steps_per_s']:.0f} env "
+              f"steps/s; fused JAX at the paper's settings x{results['fused_over_torch']:.2f}")
+    except ImportError as error:
+        print(f"PyTorch comparison skipped: {error}")
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(results, f, indent=2)
+
+
+def _params_and_obs(trainer):
+    state = jax.jit(trainer.init)(jax.random.key(0))
+    return state.params, state.obs
+
+
+if __name__ == "__main__":
+    main()

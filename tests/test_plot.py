@@ -1,0 +1,26 @@
+"""Training curves are written as readable PNGs."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxplan import plot
+
+pytest.importorskip("matplotlib")
+
+
+def test_plot_writes_readable_pngs(tmp_path):
+    rows = [{"env_steps": 100 * (i + 1), "seed": seed, "loss": float("nan") if i == 0 else 1.0 / (i + 1),
+             "mean_q": 0.1 * i, "episode_return": float(i), "success_rate": i / 10, "collision_rate": 0.1}
+            for seed in range(2) for i in range(10)]
+    (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    paths = plot.plot_run(str(tmp_path))
+    assert [p.rsplit("/", 1)[1] for p in paths] == ["loss.png", "mean_q.png", "curves.png"]
+    import matplotlib.image
+
+    for path in paths:
+        image = matplotlib.image.imread(path)
+        assert image.ndim == 3 and image.shape[0] > 200 and image.shape[1] > 400
+        assert np.std(image) > 0.01  # not blank
+    assert plot.main([str(tmp_path / "missing")]) == 2
