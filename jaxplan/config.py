@@ -14,9 +14,9 @@ class TrainConfig:
 
     env: str = "crossing"  # a name from jaxplan.registered()
     num_envs: int = 16  # environments stepped in parallel
-    total_env_steps: int = 300_000  # length of the run
+    total_env_steps: int = 200_000  # length of the run
     learning_starts: int = 10_000  # env steps of random-ish play before the first update
-    env_steps_per_update: int = 4  # one gradient update per this many env steps (the paper's 4)
+    env_steps_per_update: int = 8  # one gradient update per this many env steps (the paper: 4)
     buffer_size: int = 100_000  # replay capacity in transitions (the paper's 200,000)
     batch_size: int = 32  # transitions per update (the paper's 32)
     gamma: float = 0.97  # discount per step
