@@ -13,10 +13,10 @@ import time
 import jax
 import numpy as np
 import torch
+from numpy_world import NumpyWorld
 from torch import nn
 
 import jaxplan
-from numpy_world import NumpyWorld
 
 
 def nature_network(num_actions: int) -> nn.Module:

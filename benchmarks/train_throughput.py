@@ -21,7 +21,6 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from jaxplan import dqn  # noqa: E402
@@ -65,7 +64,7 @@ def unfused(config: TrainConfig, iterations: int) -> dict:
     """A Python loop over jitted act, env step, replay add and update, as a user would write it."""
     trainer = dqn.make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
-    net, env, env_params = trainer.network, trainer.env, trainer.env_params
+    net = trainer.network
 
     @jax.jit
     def act(params, obs, key, epsilon):
@@ -109,6 +108,25 @@ def update_flops(config: TrainConfig) -> tuple[float, float]:
     return float(cost["flops"]), seconds
 
 
+def analytic_flops(config: TrainConfig, image: int = 80, channels: int = 3, actions: int = 9) -> tuple[float, float]:
+    """(forward FLOPs per observation, FLOPs per update) counted from the layer shapes.
+
+    An update is the online network's forward and backward on the batch (the backward
+    costs two forwards, less the first layer's input gradient, which is never needed)
+    and the target network's forward on the next observations (twice with Double DQN).
+    """
+    size, inputs, layers = image, channels, []
+    for features, kernel, stride in zip(config.conv_features, (8, 4, 3), (4, 2, 1)):
+        size = (size - kernel) // stride + 1
+        layers.append(2 * size * size * features * kernel * kernel * inputs)
+        inputs = features
+    layers += [2 * size * size * inputs * config.hidden, 2 * config.hidden * actions]
+    forward = float(sum(layers))
+    backward = 2 * forward - layers[0]
+    targets = 2 if config.double_dqn else 1
+    return forward, config.batch_size * (forward + backward + targets * forward)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer iterations (a smoke run)")
@@ -117,8 +135,9 @@ def main() -> None:
     scale = 4 if args.quick else 1
     settings = {
         "paper (1 env, batch 32, 1 update / 4 steps)": (PAPER, 800 // scale),
-        "many envs (64 envs, batch 32, 1 update / 4 steps)": (dataclasses.replace(PAPER, num_envs=64,
-                                                                                  log_every=6_400), 20 // scale),
+        "many envs (64 envs, batch 32, 1 update / 4 steps)": (dataclasses.replace(
+            PAPER, num_envs=64, buffer_size=19_200, total_env_steps=640_000, log_every=6_400, checkpoint_every=6_400),
+            20 // scale),
     }
     results = {"device": str(jax.devices()[0]), "matmul_flops_per_s": matmul_flops_per_s(), "settings": {}}
     for name, (config, iterations) in settings.items():
@@ -134,18 +153,21 @@ def main() -> None:
     act_flops = jax.jit(lambda p, o: acting.network.apply(p, o)).lower(
         *_params_and_obs(acting)).compile().cost_analysis()
     act_flops = float((act_flops[0] if isinstance(act_flops, list) else act_flops)["flops"])
-    per_env_step = flops / PAPER.env_steps_per_update + act_flops
+    forward, update = analytic_flops(PAPER)
+    per_env_step = update / PAPER.env_steps_per_update + forward
     roofline = results["matmul_flops_per_s"] / per_env_step
-    results.update(update_flops=flops, update_seconds=seconds, act_flops=act_flops,
-                   flops_per_env_step=per_env_step, roofline_env_steps_per_s=roofline)
-    print(f"\nupdate: {flops / 1e9:.3f} GFLOP in {seconds * 1e3:.1f} ms = {flops / seconds / 1e9:.1f} GFLOP/s; "
-          f"f32 matmul {results['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s; {per_env_step / 1e9:.3f} GFLOP per env "
-          f"step at the paper's settings, so the roofline is {roofline:.0f} env steps/s")
+    paper_fused = results["settings"][next(iter(settings))]["fused"]["env_steps_per_s"]
+    results.update(xla_update_flops=flops, xla_act_flops=act_flops, update_seconds=seconds, update_flops=update,
+                   flops_per_env_step=per_env_step, roofline_env_steps_per_s=roofline,
+                   fraction_of_roofline=paper_fused / roofline)
+    print(f"\nupdate: {update / 1e9:.3f} GFLOP by layer shapes ({flops / 1e9:.3f} by XLA's cost analysis) in "
+          f"{seconds * 1e3:.1f} ms = {update / seconds / 1e9:.1f} GFLOP/s; f32 matmul "
+          f"{results['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s. {per_env_step / 1e9:.3f} GFLOP per env step at the "
+          f"paper's settings: roofline {roofline:.0f} env steps/s; fused reaches {100 * paper_fused / roofline:.0f}%")
     try:
         import torch_dqn
 
         results["torch"] = torch_dqn.benchmark(steps=2_000 // scale)
-        paper_fused = results["settings"][next(iter(settings))]["fused"]["env_steps_per_s"]
         results["fused_over_torch"] = paper_fused / results["torch"]["env_steps_per_s"]
         print(f"PyTorch {results['torch']['version']} SB3-style DQN: {results['torch']['env_steps_per_s']:.0f} env "
               f"steps/s; fused JAX at the paper's settings x{results['fused_over_torch']:.2f}")

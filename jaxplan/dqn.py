@@ -25,6 +25,7 @@ from jaxplan.networks import QNetwork
 from jaxplan.params import EnvParams
 from jaxplan.registry import make
 from jaxplan.replay import ReplayBuffer, ReplayState, make_replay_buffer
+from jaxplan.tree import select
 
 
 @struct.dataclass
@@ -71,7 +72,7 @@ def state_codec(env: Environment, env_params: EnvParams, n_step: int) -> Codec:
         reset = jax.vmap(env.reset_for_step, in_axes=(0, None))(jax.random.wrap_key_data(previous["step_key"]),
                                                                   env_params)
         ended = previous["terminated"] | previous["truncated"]
-        state_tm1 = jax.tree.map(lambda r, f: jnp.where(_expand(ended, r), r, f), reset, previous["final_state"])
+        state_tm1 = select(ended, reset, previous["final_state"])
         steps = jax.tree.map(lambda x: x[:, 1:], window)
 
         def next_obs(last):
@@ -104,10 +105,6 @@ def _optax_promotion():
     """optax mixes int counts with float constants, which strict dtype promotion (our tests'
     setting) rejects; its calls run under standard promotion."""
     return jax.numpy_dtype_promotion("standard")
-
-
-def _expand(flag: jax.Array, like: jax.Array) -> jax.Array:
-    return flag.reshape(flag.shape + (1,) * (like.ndim - flag.ndim))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -8,9 +8,11 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxplan import dynamics
 from jaxplan.environment import Environment
 from jaxplan.geometry import polyline_distance
 from jaxplan.params import EnvParams
+from jaxplan.tree import select
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (key, observations (B, ...)) -> actions (B,)
 
@@ -51,7 +53,7 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
         stepped = step(jax.random.split(key_step, episodes), states, actions, params)
         reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
         deviation = jax.vmap(polyline_distance)(stepped.robot_pos, stepped.path)
-        clearance = jax.vmap(_clearance)(stepped)
+        clearance = jax.vmap(dynamics.clearance)(stepped)
         timeout = (stepped.time >= params.max_steps) & ~stepped.collided & ~stepped.reached_goal
         stats = EpisodeStats(
             success=stats.success | (live & stepped.reached_goal),
@@ -61,21 +63,11 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
             episode_return=stats.episode_return + jnp.where(live, reward, 0.0),
             mean_deviation=stats.mean_deviation + jnp.where(live, deviation, 0.0),
             min_clearance=jnp.where(live, jnp.minimum(stats.min_clearance, clearance), stats.min_clearance))
-        states = jax.tree.map(lambda new, old: jnp.where(_expand(live, new), new, old), stepped, states)
+        states = select(live, stepped, states)
         return states, stats, t + 1, key
 
     _, stats, _, _ = jax.lax.while_loop(running, body, (states, stats, jnp.int32(0), key_run))
     return stats.replace(mean_deviation=stats.mean_deviation / jnp.maximum(stats.length, 1).astype(jnp.float32))
-
-
-def _clearance(state):
-    from jaxplan.dynamics import clearance
-
-    return clearance(state)
-
-
-def _expand(flag: jax.Array, like: jax.Array) -> jax.Array:
-    return flag.reshape(flag.shape + (1,) * (like.ndim - flag.ndim))
 
 
 def summarise(stats: EpisodeStats) -> dict[str, float]:

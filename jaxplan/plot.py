@@ -13,7 +13,7 @@ import os
 import sys
 
 PANELS = (("loss", "TD loss"), ("mean_q", "average max Q"), ("episode_return", "episode return"),
-          ("success_rate", "success rate"), ("collision_rate", "collision rate"))
+          ("success_rate", "success rate (training)"), ("collision_rate", "collision rate (training)"))
 
 
 def load_rows(run_dir: str) -> list[dict]:
@@ -27,7 +27,9 @@ def plot_run(run_dir: str) -> list[str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
+    thousands = FuncFormatter(lambda x, _: f"{x / 1000:g}k")
     rows = load_rows(run_dir)
     seeds = sorted({r["seed"] for r in rows})
 
@@ -42,6 +44,7 @@ def plot_run(run_dir: str) -> list[str]:
         for seed, x, y in series(name):
             ax.plot(x, y, label=f"seed {seed}")
         ax.set(xlabel="environment steps", ylabel=title, title=title)
+        ax.xaxis.set_major_formatter(thousands)
         ax.grid(alpha=0.3)
         if len(seeds) > 1:
             ax.legend()
@@ -55,6 +58,7 @@ def plot_run(run_dir: str) -> list[str]:
         for seed, x, y in series(name):
             ax.plot(x, y, label=f"seed {seed}")
         ax.set(xlabel="environment steps", title=title)
+        ax.xaxis.set_major_formatter(thousands)
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path = os.path.join(run_dir, "curves.png")

@@ -73,6 +73,11 @@ def _finish(params: EnvParams, start, goal, pos, vel, radius, active) -> EnvStat
     return _clear_of_robot(state, params)
 
 
+def _single(params: EnvParams) -> jax.Array:
+    """The active flag of a one-obstacle scenario: off when num_obstacles is 0."""
+    return jnp.arange(1) < params.num_obstacles
+
+
 def _head_on(key: jax.Array, params: EnvParams, start, length, unit, normal, noise: bool):
     """One obstacle near the far end of the path, heading back along it."""
     key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
@@ -93,14 +98,14 @@ def crossing(key: jax.Array, params: EnvParams) -> EnvState:
     key_ends, key_obstacle = jax.random.split(key)
     start, goal, length, unit, normal = _endpoints(key_ends, params)
     pos, vel, radius = _head_on(key_obstacle, params, start, length, unit, normal, noise=True)
-    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+    return _finish(params, start, goal, pos, vel, radius, _single(params))
 
 
 def head_on_exact(key: jax.Array, params: EnvParams) -> EnvState:
     """Deterministic head-on: no noise, the ball exactly on the path at obstacle_speed_max."""
     start, goal, length, unit, normal = _endpoints(key, params, noise=0.0)
     pos, vel, radius = _head_on(key, params, start, length, unit, normal, noise=False)
-    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+    return _finish(params, start, goal, pos, vel, radius, _single(params))
 
 
 def _exit_distance(point: jax.Array, direction: jax.Array, margin: jax.Array, params: EnvParams) -> jax.Array:
@@ -125,7 +130,7 @@ def crossing_angle(key: jax.Array, params: EnvParams) -> EnvState:
     speed = jnp.minimum(_uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max),
                         room / jnp.maximum(meet_time, 1e-6))
     pos = (meet - heading * speed * meet_time)[None]
-    return _finish(params, start, goal, pos, (speed * heading)[None], radius, jnp.ones(1, bool))
+    return _finish(params, start, goal, pos, (speed * heading)[None], radius, _single(params))
 
 
 def overtaking(key: jax.Array, params: EnvParams) -> EnvState:
@@ -135,7 +140,7 @@ def overtaking(key: jax.Array, params: EnvParams) -> EnvState:
     radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
     pos = _inside((start + _uniform(key_ahead, (), 2.0, 3.0) * unit)[None], radius, params)
     vel = (_uniform(key_speed, (), 0.2, 0.4) * unit)[None]
-    return _finish(params, start, goal, pos, vel, radius, jnp.ones(1, bool))
+    return _finish(params, start, goal, pos, vel, radius, _single(params))
 
 
 def circle_crossing(key: jax.Array, params: EnvParams) -> EnvState:
