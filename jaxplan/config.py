@@ -21,7 +21,7 @@ class TrainConfig:
     batch_size: int = 32  # transitions per update (the paper's 32)
     gamma: float = 0.97  # discount per step
     n_step: int = 1  # n-step returns; 1 is plain Q-learning
-    learning_rate: float = 5e-4
+    learning_rate: float = 5e-4  # optimiser step size
     optimizer: str = "adam"  # "adam" or "sgd" (the paper's)
     max_grad_norm: float = 10.0  # global-norm gradient clipping; 0 turns it off
     loss: str = "huber"  # "huber" or "squared" (the paper's)
@@ -29,13 +29,13 @@ class TrainConfig:
     dueling: bool = False  # value + advantage head
     target_update_period: int = 500  # updates between hard target copies (used when target_tau is 1)
     target_tau: float = 1.0  # < 1: Polyak averaging with this rate after every update
-    epsilon_start: float = 1.0
-    epsilon_end: float = 0.02
+    epsilon_start: float = 1.0  # exploration rate at the first step
+    epsilon_end: float = 0.02  # exploration rate once the decay is over
     epsilon_fraction: float = 0.25  # share of total_env_steps over which epsilon decays linearly
     conv_features: tuple[int, ...] = (32, 64, 64)  # Nature-DQN torso
     hidden: int = 512  # the first dense layer
     conv_impl: str = "auto"  # "patches" (CPU-fast), "xla", or "auto" (patches on CPU only)
-    seed: int = 0
+    seed: int = 0  # root of the training keys
     num_seeds: int = 1  # seeds trained side by side in one program (vmap)
     log_every: int = 10_000  # env steps per compiled chunk: logging, progress and checkpoints happen between
     checkpoint_every: int = 50_000  # env steps; a multiple of log_every

@@ -23,6 +23,7 @@ import numpy as np
 from jaxplan import checkpoint, evaluation
 from jaxplan.config import PRESETS, TrainConfig
 from jaxplan.dqn import Trainer, make_train
+from jaxplan.registry import registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates")
@@ -59,6 +60,8 @@ def build_parser() -> argparse.ArgumentParser:
     for field in dataclasses.fields(TrainConfig):
         flag = "--" + field.name.replace("_", "-")
         help_text = comments.get(field.name, "")
+        if field.name == "env":
+            help_text = f"one of {', '.join(registered())}"
         if isinstance(field.default, bool):
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,
                                 help=f"{help_text} (default: {field.default})")
