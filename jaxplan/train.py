@@ -242,7 +242,9 @@ def main(argv: list[str] | None = None) -> int:
     results = train(config, run_dir, resume=bool(args.resume), trainer=trainer)
     for seed, summary in results.items():
         if isinstance(summary, dict) and summary:
-            print(f"{seed}: greedy on {summary['episodes']} held-out {config.env} episodes: "
+            index = seed.removeprefix("seed_")
+            print(f"seed index {index} (root seed {config.seed}): greedy on {summary['episodes']} held-out "
+                  f"{config.env} episodes: "
                   f"success {summary['success_rate']:.3f}, collision {summary['collision_rate']:.3f}, "
                   f"timeout {summary['timeout_rate']:.3f}, mean deviation {summary['mean_deviation_m']:.3f} m")
     print(f"trained in {results['train_wall_s']} s; results in {run_dir}")
