@@ -12,9 +12,10 @@ from jaxplan import dynamics
 from jaxplan.environment import Environment
 from jaxplan.geometry import polyline_distance
 from jaxplan.params import EnvParams
+from jaxplan.state import EnvState
 from jaxplan.tree import select
 
-Policy = Callable[[jax.Array, jax.Array], jax.Array]  # (key, observations (B, ...)) -> actions (B,)
+Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]  # (key, obs (B, ...), states (B)) -> actions (B,)
 
 
 @struct.dataclass
@@ -48,7 +49,7 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
         key, key_act, key_step = jax.random.split(key, 3)
         live = ~(stats.success | stats.collision | stats.timeout)
         obs = jax.vmap(env.observe, in_axes=(0, None))(states, params)
-        actions = policy(key_act, obs)
+        actions = policy(key_act, obs, states)  # a policy that ignores obs costs no render under jit
         step = jax.vmap(env.step_env, in_axes=(0, 0, 0, None))
         stepped = step(jax.random.split(key_step, episodes), states, actions, params)
         reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
@@ -85,4 +86,4 @@ def summarise(stats: EpisodeStats) -> dict[str, float]:
 
 def greedy_q_policy(network, network_params) -> Policy:
     """argmax_a Q(obs, a)."""
-    return lambda key, obs: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)
+    return lambda key, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)

@@ -9,7 +9,7 @@ from jaxplan import evaluation
 
 
 def _constant(action):
-    return lambda key, obs: jnp.full(obs.shape[0], action, jnp.int32)
+    return lambda key, obs, states: jnp.full(obs.shape[0], action, jnp.int32)
 
 
 def _run(action, episodes=3):
@@ -41,7 +41,7 @@ def test_into_the_wall():
 
 def test_fixed_seeds_are_deterministic():
     env, params = jaxplan.make("crossing")
-    policy = lambda key, obs: jax.random.randint(key, obs.shape[:1], 0, 9)  # noqa: E731
+    policy = lambda key, obs, states: jax.random.randint(key, obs.shape[:1], 0, 9)  # noqa: E731
     rollout = jax.jit(lambda key: evaluation.rollout(env, params, policy, key, 16))
     first, second = rollout(jax.random.key(5)), rollout(jax.random.key(5))
     for a, b in zip(jax.tree.leaves(first), jax.tree.leaves(second)):

@@ -1,0 +1,46 @@
+"""Classical planners: each solves the trivial case, and each fails where it must."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxplan
+from jaxplan import evaluation, planners
+
+
+def _outcomes(planner, scenario, episodes=8, **overrides):
+    env, params = jaxplan.make(scenario, **overrides)
+    rollout = jax.jit(lambda key: evaluation.rollout(env, params, planners.planner_policy(planner, params), key,
+                                                     episodes))
+    return rollout(jax.random.key(0))
+
+
+def test_lookahead_point_by_hand():
+    params = jaxplan.EnvParams(max_path_points=3)
+    state = jaxplan.new_state(params, jnp.array([1.0, 1.5]), jnp.array([4.0, 3.0]), jnp.zeros((8, 2)),
+                              jnp.zeros((8, 2)), jnp.ones(8), jnp.zeros(8, bool),
+                              path=jnp.array([[0.0, 1.0], [4.0, 1.0], [4.0, 3.0]]))
+    # Closest point (1, 1); 1 m on is (2, 1); 4 m on turns the corner to (4, 2); past the end stays at the end.
+    np.testing.assert_allclose(planners.lookahead_point(state, 1.0), [2.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(planners.lookahead_point(state, 4.0), [4.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(planners.lookahead_point(state, 50.0), [4.0, 3.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("name", sorted(planners.PLANNERS))
+def test_every_planner_reaches_an_empty_goal(name):
+    stats = _outcomes(planners.PLANNERS[name], "crossing", num_obstacles=0)
+    assert np.all(stats.success), name
+
+
+def test_potential_field_is_trapped_and_follower_crashes():
+    trapped = _outcomes(planners.PLANNERS["potential_field"], "trap")
+    assert np.mean(trapped.success) <= 0.25 and not np.any(trapped.collision)  # stuck in the U: timeouts
+    crashed = _outcomes(planners.reference_follower, "head_on_exact")
+    assert np.all(crashed.collision)
+
+
+@pytest.mark.parametrize("name", ["vortex_field", "velocity_obstacle"])
+def test_symmetry_breaking_planners_pass_a_head_on_ball(name):
+    stats = _outcomes(planners.PLANNERS[name], "head_on_exact")
+    assert np.all(stats.success), name
