@@ -79,16 +79,17 @@ def _single(params: EnvParams) -> jax.Array:
 
 
 def _head_on(key: jax.Array, params: EnvParams, start, length, unit, normal, noise: bool):
-    """One obstacle near the far end of the path, heading back along it."""
-    key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
-    scale = 1.0 if noise else 0.0
-    along = jnp.where(noise, _uniform(key_s, (), 0.75, 0.9), 0.8) * length
-    offset = _uniform(key_off, (), -0.3, 0.3) * scale
-    heading = _rotate(-unit, _uniform(key_angle, (), -0.17, 0.17) * scale)  # +-10 degrees
-    speed = jnp.where(noise, _uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max),
-                      params.obstacle_speed_max)
-    radius = jnp.where(noise, _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max),
-                       (params.obstacle_radius_min + params.obstacle_radius_max) / 2 * jnp.ones(1))
+    """One obstacle near the far end of the path, heading back along it; exactly on it without noise."""
+    if noise:
+        key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
+        along = _uniform(key_s, (), 0.75, 0.9) * length
+        offset = _uniform(key_off, (), -0.3, 0.3)
+        heading = _rotate(-unit, _uniform(key_angle, (), -0.17, 0.17))  # +-10 degrees
+        speed = _uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max)
+        radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
+    else:
+        along, offset, heading, speed = 0.8 * length, 0.0, -unit, params.obstacle_speed_max
+        radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
     pos = _inside((start + along * unit + offset * normal)[None], radius, params)
     return pos, (speed * heading)[None], radius
 
