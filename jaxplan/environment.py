@@ -53,6 +53,12 @@ class Environment:
         """One transition of the world, without reset."""
         return dynamics.transition(key, state, action, params, self.obstacle_motion)
 
+    def episode_end(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
+        """(terminated, truncated) for a stepped state: a collision or the goal ends it, the step
+        limit cuts it."""
+        terminated = state.collided | state.reached_goal
+        return terminated, (state.time >= params.max_steps) & ~terminated
+
     def observe(self, state: EnvState, params: EnvParams | None = None) -> jax.Array:
         """The sensor's reading of a state."""
         return self.sensor(state, self.default_params if params is None else params)
@@ -75,8 +81,7 @@ class Environment:
         chex.assert_rank(action, 0)
         stepped = self.step_env(jax.random.split(key)[0], state, action, params)
         reward = self.reward(state, action, stepped, params)
-        terminated = stepped.collided | stepped.reached_goal
-        truncated = (stepped.time >= params.max_steps) & ~terminated
+        terminated, truncated = self.episode_end(stepped, params)
         done = terminated | truncated
         fresh = self.reset_for_step(key, params)
         next_state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, stepped)

@@ -55,7 +55,7 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
         reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
         deviation = jax.vmap(polyline_distance)(stepped.robot_pos, stepped.path)
         clearance = jax.vmap(dynamics.clearance)(stepped)
-        timeout = (stepped.time >= params.max_steps) & ~stepped.collided & ~stepped.reached_goal
+        _, timeout = env.episode_end(stepped, params)
         stats = EpisodeStats(
             success=stats.success | (live & stepped.reached_goal),
             collision=stats.collision | (live & stepped.collided),
