@@ -113,7 +113,7 @@ def transition(key: jax.Array, state: EnvState, action: jax.Array, params: EnvPa
     )
 
 
-def clearance(state: EnvState) -> jax.Array:
-    """Edge-to-edge distance from the robot to the nearest active obstacle; inf if none."""
-    gaps = jnp.linalg.norm(state.obstacle_pos - state.robot_pos, axis=-1) - state.obstacle_radius
+def clearance(state: EnvState, params: EnvParams) -> jax.Array:
+    """Edge-to-edge distance from the robot's disk to the nearest active obstacle's; inf if none."""
+    gaps = jnp.linalg.norm(state.obstacle_pos - state.robot_pos, axis=-1) - state.obstacle_radius - params.robot_radius
     return jnp.min(jnp.where(state.obstacle_active, gaps, jnp.inf), initial=jnp.inf)

@@ -90,7 +90,7 @@ class Environment:
             "success": stepped.reached_goal,
             "collision": stepped.collided,
             "distance_to_reference": polyline_distance(stepped.robot_pos, stepped.path),
-            "clearance": dynamics.clearance(stepped),
+            "clearance": dynamics.clearance(stepped, params),
         }
         if self.final_observation:
             info["final_observation"] = self.sensor(stepped, params)
