@@ -1,11 +1,17 @@
-"""Greedy evaluation on held-out episodes: success, collision and timeout rates, deviation."""
+"""Held-out episodes of any policy, run once each to their end, and the metrics of the comparison.
+
+Every episode draws its randomness from its own key only, so episode i of a batch is the
+same episode whatever the batch size: a video can re-run exactly the episodes a table counted.
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from jaxplan import dynamics
@@ -15,75 +21,187 @@ from jaxplan.params import EnvParams
 from jaxplan.state import EnvState
 from jaxplan.tree import select
 
-Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]  # (key, obs (B, ...), states (B)) -> actions (B,)
+Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]
+"""(keys (B,), observations (B, ...), states (B)) -> actions (B,) int32, one key per episode."""
+
+# Roots of the episode keys. Training draws from TrainConfig.seed (0 by default) and checks itself on
+# TrainConfig.eval_seed; planner parameters are tuned on VALIDATION_SEED; every reported figure uses
+# TEST_SEED. Distinct roots give unrelated key streams (a test checks the episodes differ).
+VALIDATION_SEED = 2_000_003
+TEST_SEED = 3_000_017
+
+INTRUSION_DISTANCE = 0.2  # m edge to edge: closer than this counts as an intrusion step
 
 
 @struct.dataclass
 class EpisodeStats:
-    """Per-episode outcomes of a batch of episodes, each run exactly once."""
+    """Per-episode outcomes, each (B,)."""
 
-    success: jax.Array  # (B,) bool
-    collision: jax.Array  # (B,) bool
-    timeout: jax.Array  # (B,) bool
-    length: jax.Array  # (B,) int32 steps
-    episode_return: jax.Array  # (B,) float32
-    mean_deviation: jax.Array  # (B,) float32 m, distance to the reference averaged over the episode's steps
-    min_clearance: jax.Array  # (B,) float32 m, edge to edge; inf without obstacles
+    success: jax.Array  # bool
+    collision: jax.Array  # bool
+    timeout: jax.Array  # bool
+    length: jax.Array  # int32 steps
+    episode_return: jax.Array  # float32
+    deviation_mean: jax.Array  # m, distance to the reference averaged over the episode's steps
+    deviation_rms: jax.Array  # m, root mean square of the same
+    deviation_max: jax.Array  # m
+    path_length: jax.Array  # m travelled by the robot
+    reference_length: jax.Array  # m, length of the reference polyline
+    min_clearance: jax.Array  # m edge to edge over the episode; inf without obstacles
+    intrusion_steps: jax.Array  # int32, steps ending closer than INTRUSION_DISTANCE to an obstacle
+
+
+@struct.dataclass
+class Trajectory:
+    """What `record` keeps of each step, time-major: (T + 1, B, ...), index 0 the reset state."""
+
+    robot_pos: jax.Array
+    obstacle_pos: jax.Array
+    obstacle_radius: jax.Array
+    obstacle_active: jax.Array
+    live: jax.Array  # (T + 1, B) bool, the episode had not ended before this state
+    path: jax.Array  # (B, K, 2) reference polyline
+    goal: jax.Array  # (B, 2)
+
+
+def _episode_keys(key: jax.Array, episodes: int) -> tuple[jax.Array, jax.Array]:
+    keys = jax.vmap(jax.random.fold_in, in_axes=(None, 0))(key, jnp.arange(episodes))  # episode i's key
+    pairs = jax.vmap(jax.random.split)(keys)
+    return pairs[:, 0], pairs[:, 1]
+
+
+def _reset(env: Environment, params: EnvParams, key: jax.Array, episodes: int):
+    reset_keys, run_keys = _episode_keys(key, episodes)
+    return jax.vmap(env.reset_env, in_axes=(0, None))(reset_keys, params), run_keys
+
+
+def _advance(env: Environment, params: EnvParams, policy: Policy, states: EnvState, run_keys: jax.Array,
+             t: jax.Array):
+    """One step of every episode: the actions, the stepped states and the rewards."""
+    step_keys = jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, t)))(run_keys)
+    obs = jax.vmap(env.observe, in_axes=(0, None))(states, params)
+    actions = policy(step_keys[:, 0], obs, states)  # a policy that ignores obs costs no render under jit
+    stepped = jax.vmap(env.step_env, in_axes=(0, 0, 0, None))(step_keys[:, 1], states, actions, params)
+    reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
+    return stepped, reward
 
 
 def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, episodes: int) -> EpisodeStats:
     """Run `episodes` episodes side by side to their end (no auto-reset); jittable."""
-    key_reset, key_run = jax.random.split(key)
-    states = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(key_reset, episodes), params)
-    zeros = jnp.zeros(episodes)
-    stats = EpisodeStats(success=zeros > 0, collision=zeros > 0, timeout=zeros > 0,
-                         length=jnp.zeros(episodes, jnp.int32), episode_return=zeros, mean_deviation=zeros,
-                         min_clearance=jnp.full(episodes, jnp.inf))
+    states, run_keys = _reset(env, params, key, episodes)
+    zeros, counts = jnp.zeros(episodes), jnp.zeros(episodes, jnp.int32)
+    path_step = jnp.linalg.norm(jnp.diff(states.path, axis=1), axis=-1)
+    stats = EpisodeStats(success=zeros > 0, collision=zeros > 0, timeout=zeros > 0, length=counts,
+                         episode_return=zeros, deviation_mean=zeros, deviation_rms=zeros, deviation_max=zeros,
+                         path_length=zeros, reference_length=path_step.sum(-1),
+                         min_clearance=jnp.full(episodes, jnp.inf), intrusion_steps=counts)
 
     def running(carry):
-        _, stats, t, _ = carry
+        _, stats, t = carry
         return (t < params.max_steps) & ~jnp.all(stats.success | stats.collision | stats.timeout)
 
     def body(carry):
-        states, stats, t, key = carry
-        key, key_act, key_step = jax.random.split(key, 3)
+        states, stats, t = carry
         live = ~(stats.success | stats.collision | stats.timeout)
-        obs = jax.vmap(env.observe, in_axes=(0, None))(states, params)
-        actions = policy(key_act, obs, states)  # a policy that ignores obs costs no render under jit
-        step = jax.vmap(env.step_env, in_axes=(0, 0, 0, None))
-        stepped = step(jax.random.split(key_step, episodes), states, actions, params)
-        reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
+        stepped, reward = _advance(env, params, policy, states, run_keys, t)
         deviation = jax.vmap(polyline_distance)(stepped.robot_pos, stepped.path)
-        clearance = jax.vmap(dynamics.clearance)(stepped)
+        clearance = jax.vmap(dynamics.clearance, in_axes=(0, None))(stepped, params)
         _, timeout = env.episode_end(stepped, params)
-        stats = EpisodeStats(
+        moved = jnp.linalg.norm(stepped.robot_pos - states.robot_pos, axis=-1)
+        add = lambda total, value: total + jnp.where(live, value, 0)  # noqa: E731
+        stats = stats.replace(
             success=stats.success | (live & stepped.reached_goal),
             collision=stats.collision | (live & stepped.collided),
             timeout=stats.timeout | (live & timeout),
-            length=stats.length + live.astype(jnp.int32),
-            episode_return=stats.episode_return + jnp.where(live, reward, 0.0),
-            mean_deviation=stats.mean_deviation + jnp.where(live, deviation, 0.0),
-            min_clearance=jnp.where(live, jnp.minimum(stats.min_clearance, clearance), stats.min_clearance))
+            length=add(stats.length, 1),
+            episode_return=add(stats.episode_return, reward),
+            deviation_mean=add(stats.deviation_mean, deviation),
+            deviation_rms=add(stats.deviation_rms, deviation**2),
+            deviation_max=jnp.where(live, jnp.maximum(stats.deviation_max, deviation), stats.deviation_max),
+            path_length=add(stats.path_length, moved),
+            min_clearance=jnp.where(live, jnp.minimum(stats.min_clearance, clearance), stats.min_clearance),
+            intrusion_steps=add(stats.intrusion_steps, (clearance < INTRUSION_DISTANCE).astype(jnp.int32)))
+        return select(live, stepped, states), stats, t + 1
+
+    _, stats, _ = jax.lax.while_loop(running, body, (states, stats, jnp.int32(0)))
+    steps = jnp.maximum(stats.length, 1).astype(jnp.float32)
+    return stats.replace(deviation_mean=stats.deviation_mean / steps,
+                         deviation_rms=jnp.sqrt(stats.deviation_rms / steps))
+
+
+def record(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, episodes: int,
+           steps: int) -> Trajectory:
+    """The first `episodes` episodes of `rollout(..., key, n)` (any n >= episodes), step by step.
+
+    Runs exactly `steps` steps; states after an episode's end repeat its last state with
+    live False. Jittable, with `episodes` and `steps` static.
+    """
+    states, run_keys = _reset(env, params, key, episodes)
+
+    def body(carry, t):
+        states, live = carry
+        stepped, _ = _advance(env, params, policy, states, run_keys, t)
+        terminated, truncated = env.episode_end(stepped, params)
         states = select(live, stepped, states)
-        return states, stats, t + 1, key
+        # `live` going in: the state this step makes is part of the episode (its last one included).
+        return (states, live & ~(terminated | truncated)), (states.robot_pos, states.obstacle_pos,
+                                                           states.obstacle_active, live)
 
-    _, stats, _, _ = jax.lax.while_loop(running, body, (states, stats, jnp.int32(0), key_run))
-    return stats.replace(mean_deviation=stats.mean_deviation / jnp.maximum(stats.length, 1).astype(jnp.float32))
+    live0 = jnp.ones(episodes, bool)
+    _, (robot, obstacles, active, live) = jax.lax.scan(body, (states, live0), jnp.arange(steps))
+    first = lambda x0, xs: jnp.concatenate([x0[None], xs])  # noqa: E731
+    radius = jnp.broadcast_to(states.obstacle_radius, (steps + 1,) + states.obstacle_radius.shape)
+    return Trajectory(robot_pos=first(states.robot_pos, robot), obstacle_pos=first(states.obstacle_pos, obstacles),
+                      obstacle_radius=radius, obstacle_active=first(states.obstacle_active, active),
+                      live=first(live0, live), path=states.path, goal=states.goal)
 
 
-def summarise(stats: EpisodeStats) -> dict[str, float]:
-    """Rates and means over the episodes, as plain floats."""
-    return {
-        "episodes": int(stats.success.shape[0]),
-        "success_rate": float(jnp.mean(stats.success)),
-        "collision_rate": float(jnp.mean(stats.collision)),
-        "timeout_rate": float(jnp.mean(stats.timeout)),
-        "mean_return": float(jnp.mean(stats.episode_return)),
-        "mean_length": float(jnp.mean(stats.length)),
-        "mean_deviation_m": float(jnp.mean(stats.mean_deviation)),
-    }
+def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+    """The Wilson score interval of a binomial rate (95% by default)."""
+    if trials == 0:
+        return 0.0, 1.0
+    rate = successes / trials
+    scale = 1 + z**2 / trials
+    centre = (rate + z**2 / (2 * trials)) / scale
+    half = z / scale * math.sqrt(rate * (1 - rate) / trials + z**2 / (4 * trials**2))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _mean(values: np.ndarray) -> float | None:
+    return float(np.mean(values)) if values.size else None
+
+
+def summarise(stats: EpisodeStats, dt: float = 0.2) -> dict:
+    """Rates with 95% Wilson intervals and the comparison's means, as plain JSON values.
+
+    Deviation figures are per-episode (mean, RMS, max over its steps) averaged over episodes;
+    time to goal and path-length ratio count successes only (None when there are none);
+    clearance figures skip episodes without obstacles.
+    """
+    s = jax.tree.map(np.asarray, stats)
+    n = int(s.success.shape[0])
+    out: dict = {"episodes": n}
+    for name in ("success", "collision", "timeout"):
+        count = int(np.sum(getattr(s, name)))
+        out[f"{name}_rate"] = count / n if n else 0.0
+        out[f"{name}_ci95"] = [round(v, 4) for v in wilson_interval(count, n)]
+    won = s.success
+    clearance = s.min_clearance[np.isfinite(s.min_clearance)]
+    out.update({
+        "mean_return": _mean(s.episode_return),
+        "mean_length": _mean(s.length),
+        "time_to_goal_s": _mean(s.length[won] * dt),
+        "path_length_ratio": _mean(s.path_length[won] / np.maximum(s.reference_length[won], 1e-6)),
+        "deviation_mean_m": _mean(s.deviation_mean),
+        "deviation_rms_m": _mean(s.deviation_rms),
+        "deviation_max_m": _mean(s.deviation_max),
+        "clearance_min_mean_m": _mean(clearance),
+        "clearance_min_p5_m": float(np.percentile(clearance, 5)) if clearance.size else None,
+        "intrusion_ratio": float(np.sum(s.intrusion_steps) / max(int(np.sum(s.length)), 1)),
+    })
+    return out
 
 
 def greedy_q_policy(network, network_params) -> Policy:
     """argmax_a Q(obs, a)."""
-    return lambda key, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)
+    return lambda keys, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)

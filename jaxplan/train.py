@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import checkpoint, evaluation
-from jaxplan.config import PRESETS, TrainConfig
+from jaxplan.config import PRESETS, TrainConfig, read_config
 from jaxplan.dqn import Trainer, make_train
 from jaxplan.registry import registered
 
@@ -221,10 +221,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
         if args.resume:
-            with open(os.path.join(args.resume, "config.json")) as f:
-                saved = json.load(f)
-            config, run_dir = TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()}), \
-                args.resume
+            config, run_dir = read_config(args.resume), args.resume
             if checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) is None:
                 raise ValueError(f"--resume: no checkpoint in {run_dir}/checkpoints")
         else:
@@ -246,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"seed index {index} (root seed {config.seed}): greedy on {summary['episodes']} held-out "
                   f"{config.env} episodes: "
                   f"success {summary['success_rate']:.3f}, collision {summary['collision_rate']:.3f}, "
-                  f"timeout {summary['timeout_rate']:.3f}, mean deviation {summary['mean_deviation_m']:.3f} m")
+                  f"timeout {summary['timeout_rate']:.3f}, mean deviation {summary['deviation_mean_m']:.3f} m")
     print(f"trained in {results['train_wall_s']} s; results in {run_dir}")
     return 0
 

@@ -22,3 +22,18 @@ def crossing():
 def jitted(crossing):
     env, _ = crossing
     return jax.jit(env.reset), jax.jit(env.step)
+
+
+TINY_RUN = ["--num-envs", "4", "--total-env-steps", "96", "--log-every", "32", "--checkpoint-every", "32",
+            "--learning-starts", "16", "--buffer-size", "64", "--batch-size", "8", "--conv-features", "4,4,4",
+            "--hidden", "8", "--eval-episodes", "8"]
+
+
+@pytest.fixture(scope="session")
+def finished_run(tmp_path_factory):
+    """A tiny finished `python -m jaxplan.train` run folder, shared by the CLI tests."""
+    from jaxplan import train
+
+    run_dir = str(tmp_path_factory.mktemp("run"))
+    assert train.main(TINY_RUN + ["--run-dir", run_dir]) == 0
+    return run_dir

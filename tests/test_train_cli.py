@@ -11,17 +11,6 @@ import pytest
 
 from jaxplan import checkpoint, train
 
-TINY = ["--num-envs", "4", "--total-env-steps", "96", "--log-every", "32", "--checkpoint-every", "32",
-        "--learning-starts", "16", "--buffer-size", "64", "--batch-size", "8", "--conv-features", "4,4,4",
-        "--hidden", "8", "--eval-episodes", "8"]
-
-
-@pytest.fixture(scope="module")
-def finished_run(tmp_path_factory):
-    run_dir = str(tmp_path_factory.mktemp("run"))
-    assert train.main(TINY + ["--run-dir", run_dir]) == 0
-    return run_dir
-
 
 def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
     with open(os.path.join(finished_run, "metrics.jsonl")) as f:
@@ -48,8 +37,7 @@ def test_resume_continues_bit_identically(finished_run, tmp_path):
     shutil.rmtree(os.path.join(resumed, "checkpoints", "96"))
     assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == 64
     assert train.main(["--resume", resumed]) == 0
-    with open(os.path.join(finished_run, "config.json")) as f:
-        config = train.TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in json.load(f).items()})
+    config = train.read_config(finished_run)
     trainer = train.make_train(config)
     import jax
 
