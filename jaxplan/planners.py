@@ -2,8 +2,9 @@
 
 Each planner is a pure `(key, state, params) -> action` over one world; it reads the
 true world state (positions and velocities of everything), which the DQN never sees.
-`planner_policy` batches one for `jaxplan.evaluation.rollout`. Parameters are defaults
-by hand, not yet tuned on validation seeds; the dynamic-window planner is still to come.
+`planner_policy` batches one for `jaxplan.evaluation.rollout`. The factories' arguments
+may be traced arrays, so one compiled rollout serves a whole tuning grid
+(`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation seeds.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxplan import dynamics
+from jaxplan.geometry import min_distance_linear, polyline_distance
 from jaxplan.params import EnvParams
 from jaxplan.state import EnvState
 
@@ -86,7 +88,7 @@ def time_to_collision(state: EnvState, velocity: jax.Array, params: EnvParams, h
     disc = b**2 - 4 * a * c
     first = (-b - jnp.sqrt(jnp.maximum(disc, 0.0))) / jnp.maximum(2 * a, 1e-9)
     hit = state.obstacle_active & (disc >= 0) & (first >= 0) & (a > 1e-9)
-    hit_time = jnp.where(c <= 0, 0.0, jnp.where(hit, first, jnp.inf))
+    hit_time = jnp.where(state.obstacle_active & (c <= 0), 0.0, jnp.where(hit, first, jnp.inf))
     high = jnp.stack([params.arena_width, params.arena_height]) - params.robot_radius
     wall = jnp.where(velocity > 0, (high - state.robot_pos) / jnp.maximum(velocity, 1e-9),
                      jnp.where(velocity < 0, (params.robot_radius - state.robot_pos) / jnp.minimum(velocity, -1e-9),
@@ -116,20 +118,67 @@ def make_velocity_obstacle(horizon: float = 2.0, lookahead: float = 1.0) -> Plan
     return planner
 
 
+def make_dynamic_window(horizon: float = 1.5, heading_weight: float = 1.0, clearance_weight: float = 1.0,
+                        path_weight: float = 0.5, clearance_cap: float = 1.0, lookahead: float = 1.0) -> Planner:
+    """A discrete dynamic window: score every action held for `horizon` s and take the best admissible one.
+
+    The holonomic robot can switch to any action in one step, so the window is the whole
+    action set. Admissible: no contact within the horizon (as velocity obstacles).
+    Score = heading_weight * cos(angle to the look-ahead point)
+          + clearance_weight * min(clearance over the horizon, clearance_cap) / clearance_cap
+          - path_weight * distance from the reference where the move ends (m),
+    the move ending at the horizon or at the goal, whichever comes first, so that the
+    path's end does not push the robot away from its goal.
+    """
+
+    def planner(key: jax.Array, state: EnvState, params: EnvParams) -> jax.Array:
+        velocities = jnp.asarray(dynamics.action_directions(params)) * params.robot_speed
+        to_target = lookahead_point(state, lookahead) - state.robot_pos
+        unit = to_target / jnp.maximum(jnp.linalg.norm(to_target), 1e-6)
+        heading = velocities @ unit / jnp.maximum(params.robot_speed, 1e-6)
+        ttc = jax.vmap(lambda v: time_to_collision(state, v, params, horizon))(velocities)
+        relative_start = state.obstacle_pos - state.robot_pos  # (N, 2)
+        relative_end = relative_start[None] + (state.obstacle_vel[None] - velocities[:, None]) * horizon
+        gap = min_distance_linear(relative_start[None], relative_end) - state.obstacle_radius - params.robot_radius
+        clearance = jnp.min(jnp.where(state.obstacle_active, gap, jnp.inf), axis=-1, initial=jnp.inf)
+        to_goal = jnp.linalg.norm(state.goal - state.robot_pos) / jnp.maximum(params.robot_speed, 1e-6)
+        end = state.robot_pos + velocities * jnp.minimum(horizon, to_goal)
+        off_path = jax.vmap(polyline_distance, in_axes=(0, None))(end, state.path)
+        score = (heading_weight * heading + clearance_weight * jnp.minimum(clearance, clearance_cap) / clearance_cap
+                 - path_weight * off_path)
+        admissible = jnp.isinf(ttc)
+        return jnp.where(jnp.any(admissible), jnp.argmax(jnp.where(admissible, score, -jnp.inf)),
+                         jnp.argmax(ttc)).astype(jnp.int32)
+
+    return planner
+
+
+FACTORIES: dict[str, Callable[..., Planner]] = {
+    "potential_field": make_potential_field,
+    "vortex_field": make_potential_field,
+    "velocity_obstacle": make_velocity_obstacle,
+    "dynamic_window": make_dynamic_window,
+}
+"""The factory behind each tunable planner."""
+
+TUNED: dict[str, dict[str, float]] = {
+    "potential_field": dict(repulsion=0.1, influence=1.5, lookahead=3.0),
+    "vortex_field": dict(repulsion=0.25, influence=5.0, lookahead=2.0, vortex=1.0),
+    "velocity_obstacle": dict(horizon=2.0, lookahead=8.0),
+    "dynamic_window": dict(horizon=10.0, clearance_weight=0.25, path_weight=0.0, lookahead=5.0),
+}
+"""Each planner's parameters as chosen by `python -m jaxplan.tune_planners` on the validation seeds."""
+
 PLANNERS: dict[str, Planner] = {
     "reference_follower": reference_follower,
-    "potential_field": make_potential_field(),
-    "vortex_field": make_potential_field(vortex=1.0),
-    "velocity_obstacle": make_velocity_obstacle(),
+    **{name: FACTORIES[name](**values) for name, values in TUNED.items()},
 }
-"""Planners by name, with hand-set defaults."""
-
+"""Planners by name, with their tuned parameters."""
 
 def planner_policy(planner: Planner, params: EnvParams):
-    """A batched `(key, obs, states) -> actions` policy for `evaluation.rollout`."""
+    """A batched `(keys, obs, states) -> actions` policy for `evaluation.rollout`."""
 
-    def policy(key: jax.Array, obs: jax.Array, states: EnvState) -> jax.Array:
-        keys = jax.random.split(key, states.robot_pos.shape[0])
+    def policy(keys: jax.Array, obs: jax.Array, states: EnvState) -> jax.Array:
         return jax.vmap(planner, in_axes=(0, 0, None))(keys, states, params)
 
     return policy

@@ -44,3 +44,30 @@ def test_potential_field_is_trapped_and_follower_crashes():
 def test_symmetry_breaking_planners_pass_a_head_on_ball(name):
     stats = _outcomes(planners.PLANNERS[name], "head_on_exact")
     assert np.all(stats.success), name
+
+
+def test_dynamic_window_keeps_clear_of_a_crossing_ball():
+    stats = _outcomes(planners.PLANNERS["dynamic_window"], "crossing_angle")
+    assert np.mean(stats.success) >= 0.75
+    assert np.all(np.asarray(stats.min_clearance)[~np.asarray(stats.collision)] > 0)
+
+
+def test_tuned_values_are_the_recorded_choice():
+    import json
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "planner_tuning.json")
+    with open(path) as f:
+        record = json.load(f)
+    for name, values in planners.TUNED.items():
+        assert record["planners"][name]["chosen"] == values, name
+    assert record["validation_seed"] == evaluation.VALIDATION_SEED != evaluation.TEST_SEED
+
+
+def test_inactive_slots_never_block():
+    # Inactive slots may sit anywhere (bouncing folds them into the arena); one overlapping the robot
+    # must not count as a collision now.
+    params = jaxplan.EnvParams()
+    state = jaxplan.new_state(params, jnp.array([1.0, 1.0]), jnp.array([9.0, 9.0]),
+                              jnp.full((8, 2), 1.1), jnp.zeros((8, 2)), jnp.full(8, 0.3), jnp.zeros(8, bool))
+    assert np.isinf(planners.time_to_collision(state, jnp.array([1.0, 0.0]), params, 2.0))

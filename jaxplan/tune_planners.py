@@ -1,0 +1,106 @@
+"""`python -m jaxplan.tune_planners`: choose each classical planner's parameters on the validation seeds.
+
+Every grid point runs the same validation episodes of every registered scenario (never the
+test seeds of `jaxplan.evaluate`). The score is the success rate averaged over scenarios;
+ties go to the smaller mean deviation. The grid is vmapped, so each planner compiles once
+per scenario. Writes the whole table and the choice to docs/planner_tuning.json; the
+choice is what `jaxplan.planners.TUNED` holds (a test checks the two agree).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import evaluation, planners
+from jaxplan.registry import make, registered
+
+GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
+    "potential_field": dict(repulsion=(0.03, 0.1, 0.25, 0.5), influence=(1.0, 1.5, 2.5, 3.5),
+                            lookahead=(2.0, 3.0, 4.0, 5.0)),
+    "vortex_field": dict(repulsion=(0.25, 0.5, 1.0), influence=(2.5, 3.5, 5.0), lookahead=(1.0, 2.0, 3.0),
+                         vortex=(0.5, 1.0, 2.0)),
+    "velocity_obstacle": dict(horizon=(1.5, 2.0, 3.0), lookahead=(3.0, 5.0, 8.0, 12.0)),
+    "dynamic_window": dict(horizon=(3.5, 5.0, 7.0, 10.0), clearance_weight=(0.25, 0.5, 1.0), path_weight=(0.0,),
+                           lookahead=(2.0, 3.0, 5.0, 8.0)),
+}
+"""Grown over four passes, each extending the last past the edges its choice sat on (the field
+planners' from the third pass on, the others' to a fourth). vortex_field's choice still sits at
+the edge of its grid (influence 5 m, repulsion 0.25), where its score had flattened: 0.884 on the
+second pass, 0.897 on the third."""
+SCENARIOS = tuple(name for name in registered() if name != "mixture")
+
+
+def grid_points(grid: dict[str, tuple[float, ...]]) -> list[dict[str, float]]:
+    return [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+
+
+def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int, seed: int) -> dict:
+    """Success rate and mean deviation (each (len(points),)) of planner `name` at every grid point."""
+    env, params = make(scenario)
+    stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
+
+    def one(values):
+        planner = planners.FACTORIES[name](**values)
+        return evaluation.rollout(env, params, planners.planner_policy(planner, params), key, episodes)
+
+    key = jax.random.key(seed)
+    stats = jax.jit(jax.vmap(one))(stacked)
+    return {"success": np.asarray(jnp.mean(stats.success, -1)),
+            "deviation": np.asarray(jnp.mean(stats.deviation_mean, -1))}
+
+
+def tune(name: str, episodes: int, seed: int) -> dict:
+    points = grid_points(GRIDS[name])
+    per_scenario = {scenario: evaluate_grid(name, points, scenario, episodes, seed) for scenario in SCENARIOS}
+    success = np.mean([r["success"] for r in per_scenario.values()], 0)
+    deviation = np.mean([r["deviation"] for r in per_scenario.values()], 0)
+    best = int(np.lexsort((deviation, -success))[0])
+    return {
+        "chosen": points[best],
+        "chosen_mean_success": round(float(success[best]), 4),
+        "grid": [{**point, "mean_success": round(float(s), 4), "mean_deviation_m": round(float(d), 4),
+                  **{f"success_{k}": round(float(v["success"][i]), 4) for k, v in per_scenario.items()}}
+                 for i, (point, s, d) in enumerate(zip(points, success, deviation))],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m jaxplan.tune_planners", description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100, help="validation episodes per scenario and grid point")
+    parser.add_argument("--out", default="docs/planner_tuning.json")
+    parser.add_argument("--planners", default=",".join(GRIDS), help="comma-separated names")
+    args = parser.parse_args(argv)
+    names = args.planners.split(",")
+    unknown = [n for n in names if n not in GRIDS]
+    if unknown or args.episodes < 1:
+        sys.stderr.write(f"error: --planners must be among {', '.join(GRIDS)} and --episodes >= 1\n")
+        return 2
+    results = {"validation_seed": evaluation.VALIDATION_SEED, "episodes_per_scenario": args.episodes,
+               "scenarios": list(SCENARIOS), "planners": {}}
+    if os.path.exists(args.out):  # tune some planners again, keep the others' records
+        with open(args.out) as f:
+            earlier = json.load(f)
+        if (earlier["validation_seed"], earlier["episodes_per_scenario"]) == (evaluation.VALIDATION_SEED,
+                                                                             args.episodes):
+            results["planners"] = earlier["planners"]
+    for name in names:
+        started = time.perf_counter()
+        results["planners"][name] = tune(name, args.episodes, evaluation.VALIDATION_SEED)
+        print(f"{name}: {results['planners'][name]['chosen']} mean success "
+              f"{results['planners'][name]['chosen_mean_success']:.3f} ({time.perf_counter() - started:.0f} s)")
+    with open(args.out, "w") as f:
+        json.dump(results, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
