@@ -53,3 +53,18 @@ register("random", scenarios.random_movers, num_obstacles=6)
 register("clutter", scenarios.clutter, num_obstacles=6)
 register("trap", scenarios.trap, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,
          max_steps=300)
+
+
+def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
+    """One training distribution over registered scenarios, each with its registered traced params."""
+    static = {name for name, field in EnvParams.__dataclass_fields__.items()
+              if not field.metadata.get("pytree_node", True)}
+    components = [(_REGISTRY[name][0].scenario,
+                   {k: v for k, v in _REGISTRY[name][1].items() if k not in static and k != "max_steps"})
+                  for name in names]
+    return scenarios.mixture(components)
+
+
+MIXTURE = ("crossing", "head_on_exact", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter",
+           "trap")
+register("mixture", _mixture_of(MIXTURE), max_obstacles=scenarios.TRAP_DISKS, max_steps=300)

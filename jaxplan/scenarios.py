@@ -8,7 +8,8 @@ onto the robot (never triggered with the registered defaults; a test checks).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -237,3 +238,52 @@ def trap(key: jax.Array, params: EnvParams) -> EnvState:
     pos = centre + layout[:, 0:1] * unit + layout[:, 1:2] * normal
     radius = jnp.full(TRAP_DISKS, TRAP_DISK_RADIUS)
     return _finish(params, start, goal, pos, jnp.zeros_like(pos), radius, jnp.ones(TRAP_DISKS, bool))
+
+
+def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
+            weights: Sequence[float] | None = None) -> ScenarioFn:
+    """A scenario that draws one of `components` per episode, each with its own params overrides.
+
+    Each component is `(scenario, overrides)`; the overrides may change traced EnvParams
+    fields only (num_obstacles, position_noise, ...), since every episode of the mixture
+    shares the static shapes (max_obstacles, image_size) of the params it is called with.
+    `weights` (default uniform) are relative draw probabilities.
+    """
+    if not components:
+        raise ValueError("mixture needs at least one component")
+    static = {name for name, field in EnvParams.__dataclass_fields__.items()
+              if not field.metadata.get("pytree_node", True)}
+    for scenario, overrides in components:
+        fixed = sorted(set(overrides) & static)
+        if fixed:
+            raise ValueError(f"mixture component {getattr(scenario, '__name__', scenario)!r} overrides static "
+                             f"EnvParams field(s) {fixed}; set them on the mixture's params instead")
+    if weights is None:
+        weights = [1.0] * len(components)
+    if len(weights) != len(components) or any(not w >= 0 for w in weights) or sum(weights) <= 0:
+        raise ValueError(f"mixture weights must be {len(components)} non-negative numbers with a positive sum, "
+                         f"got {weights!r}")
+    probabilities = np.asarray(weights, np.float32) / np.sum(weights)
+
+    def scenario(key: jax.Array, params: EnvParams) -> EnvState:
+        key_pick, key_world = jax.random.split(key)
+        index = jax.random.choice(key_pick, len(components), p=jnp.asarray(probabilities))
+        branches = [lambda k, fn=fn, overrides=overrides: fn(k, params.replace(**overrides))
+                    for fn, overrides in components]
+        return jax.lax.switch(index, branches, key_world)
+
+    return scenario
+
+
+def head_on_delayed(params: EnvParams, speed: jax.Array | float, delay: jax.Array | float) -> EnvState:
+    """`head_on_exact` with the ball at `speed` m/s setting off `delay` s after the robot.
+
+    A ball that waits `delay` s at the head-on point and then moves is, from then on, exactly
+    where one is that starts `speed * delay` m further up the line and never waits; the
+    second is what this places, so the world keeps constant velocities. (Placements that
+    would leave the arena are clipped; `jaxplan.evaluate`'s grid stays inside.)
+    """
+    start, goal, length, unit, normal = _endpoints(jax.random.key(0), params, noise=0.0)
+    radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
+    pos = _inside((start + (0.8 * length + speed * delay) * unit)[None], radius, params)
+    return _finish(params, start, goal, pos, (-speed * unit)[None], radius, _single(params))

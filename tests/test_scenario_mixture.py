@@ -1,0 +1,38 @@
+"""The training mixture of every registered scenario, and the head-on grid's delayed ball."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxplan
+from jaxplan import scenarios
+
+
+def test_mixture_draws_every_component_with_its_own_params():
+    env, params = jaxplan.make("mixture")
+    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(0), 400), params)
+    counts = np.bincount(np.asarray(states.obstacle_active.sum(-1)), minlength=scenarios.TRAP_DISKS + 1)
+    # crossing, head-on, crossing-angle and overtaking place 1 ball; circle, random and clutter 6; the trap 19.
+    assert set(np.flatnonzero(counts)) == {1, 6, scenarios.TRAP_DISKS}
+    assert counts[1] / 400 == pytest.approx(4 / 8, abs=0.08) and counts[19] / 400 == pytest.approx(1 / 8, abs=0.05)
+    exact = np.asarray(states.robot_pos == jnp.array([1.0, 1.0])).all(-1)  # only head_on_exact has no jitter
+    assert exact.mean() == pytest.approx(1 / 8, abs=0.05)
+
+
+def test_mixture_rejects_static_overrides_and_bad_weights():
+    with pytest.raises(ValueError, match="static EnvParams field"):
+        scenarios.mixture([(scenarios.crossing, {"image_size": 40})])
+    with pytest.raises(ValueError, match="weights"):
+        scenarios.mixture([(scenarios.crossing, {})], weights=[-1.0])
+
+
+@pytest.mark.parametrize("speed, delay", [(1.0, 3.0), (0.4, 2.0)])
+def test_delayed_ball_is_where_a_waiting_ball_would_be(speed, delay):
+    _, params = jaxplan.make("head_on_exact")
+    state = scenarios.head_on_delayed(params, speed, delay)
+    waiting_at = scenarios.head_on_delayed(params, speed, 0.0).obstacle_pos[0]
+    # Unclipped (inside the arena), and at the head-on point exactly `delay` s after the start.
+    assert float(jnp.max(state.obstacle_pos[0])) < params.arena_width - state.obstacle_radius[0]
+    np.testing.assert_allclose(state.obstacle_pos[0] + state.obstacle_vel[0] * delay, waiting_at, atol=1e-5)
+    np.testing.assert_allclose(jnp.linalg.norm(state.obstacle_vel[0]), speed, rtol=1e-6)
