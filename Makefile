@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint train bench-env bench-train clean
+.PHONY: install test lint train train-mixture tune-planners evaluate bench-env bench-train clean
 
 install: $(STAMP)
 
@@ -22,6 +22,20 @@ lint: $(STAMP)
 
 train: $(STAMP)
 	$(PY) -m jaxplan.train
+
+# One DQN for every scenario (the comparison's): the `mixture` preset.
+train-mixture: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture --run-dir runs/mixture
+
+tune-planners: $(STAMP)
+	$(PY) -m jaxplan.tune_planners
+
+# The README's comparison: every planner, and the DQN of `make train-mixture`, on 500 test episodes per scenario.
+PLANNER_NAMES := reference_follower potential_field vortex_field velocity_obstacle dynamic_window
+evaluate: $(STAMP)
+	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) --out results/planners
+	$(PY) -m jaxplan.evaluate --policy runs/mixture --video 2 --out results/dqn
+	$(PY) -m jaxplan.evaluate --compare results/dqn/results.json results/planners/results.json --out results/all
 
 bench-env: $(STAMP)
 	$(PY) benchmarks/env_throughput.py

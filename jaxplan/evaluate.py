@@ -1,0 +1,270 @@
+"""`python -m jaxplan.evaluate`: trained DQNs and classical planners on the same test episodes.
+
+    python -m jaxplan.evaluate --policy runs/mixture --policy velocity_obstacle --out results/
+    python -m jaxplan.evaluate --compare results/a.json results/b.json --out results/both
+
+A policy is a run folder of `python -m jaxplan.train` (its latest checkpoint, greedy) or a
+planner name from `jaxplan.planners.PLANNERS`. Every method sees the same episodes: each
+scenario's episodes come from `evaluation.TEST_SEED`, which neither training nor planner
+tuning uses. Writes results.json and results.md to --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import checkpoint, evaluation, planners, scenarios, video
+from jaxplan.config import read_config
+from jaxplan.dqn import make_train
+from jaxplan.params import EnvParams
+from jaxplan.registry import make, registered
+
+SUITE = tuple(name for name in registered() if name != "mixture")
+HEAD_ON_SPEEDS = (0.4, 0.7, 1.0)  # m/s of the ball in the head-on grid
+HEAD_ON_DELAYS = (0.0, 1.0, 2.0, 3.0)  # s between the robot's start and the ball's
+VIDEO_CANDIDATES = 64  # the first this many test episodes are searched for successes and failures to film
+
+
+class Method(NamedTuple):
+    """A policy family and the arrays it is evaluated with (passed to jit, never baked in)."""
+
+    label: str
+    reads: str  # what it observes
+    make_policy: Callable[[Any, EnvParams], evaluation.Policy]
+    policy_params: Any
+    source: dict
+
+
+def planner_method(name: str) -> Method:
+    planner = planners.PLANNERS[name]
+    return Method(name, "true state", lambda _, params: planners.planner_policy(planner, params), None,
+                  {"planner": name, "parameters": planners.TUNED.get(name, {})})
+
+
+def dqn_method(run_dir: str, seed_index: int = 0) -> Method:
+    """The greedy policy of a training run's latest checkpoint (seed `seed_index` of the run)."""
+    config = read_config(run_dir)
+    if not 0 <= seed_index < config.num_seeds:
+        raise ValueError(f"--seed-index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
+    ckpt_dir = os.path.join(run_dir, "checkpoints")
+    step = checkpoint.latest_step(ckpt_dir)
+    if step is None:
+        raise ValueError(f"no checkpoint in {ckpt_dir}")
+    trainer = make_train(config)
+    keys = jax.random.split(jax.random.key(config.seed), config.num_seeds)
+    like = jax.eval_shape(jax.vmap(trainer.init), keys)
+    state, meta = checkpoint.restore(ckpt_dir, step, like)
+    params = jax.tree.map(lambda x: x[seed_index], state.params)
+    label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"
+    return Method(label, "80x80 image",
+                  lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), params,
+                  {"run_dir": run_dir, "env_steps": step, "train_wall_s": meta.get("wall_s"), "trained_on": config.env,
+                   "seed_index": seed_index})
+
+
+def parse_policy(spec: str, seed_index: int) -> Method:
+    if spec in planners.PLANNERS:
+        return planner_method(spec)
+    if os.path.isfile(os.path.join(spec, "config.json")):
+        return dqn_method(spec, seed_index)
+    raise ValueError(f"--policy {spec!r} is neither a planner ({', '.join(planners.PLANNERS)}) nor a run folder "
+                     "with a config.json")
+
+
+def _rollout_fn(method: Method, env, params: EnvParams, episodes: int):
+    return jax.jit(lambda policy_params, key: evaluation.rollout(
+        env, params, method.make_policy(policy_params, params), key, episodes))
+
+
+def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 500, repeats: int = 3) -> float:
+    """Policy decisions per second on `batch` reset states, observation included (best of `repeats`)."""
+    states = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(jax.random.key(0), batch), params)
+    keys = jax.random.split(jax.random.key(1), batch)
+    decide = jax.jit(lambda policy_params, keys, states: method.make_policy(policy_params, params)(
+        keys, jax.vmap(env.observe, in_axes=(0, None))(states, params), states))
+    decide(method.policy_params, keys, states).block_until_ready()
+    best = np.inf
+    for _ in range(repeats):
+        started = time.perf_counter()
+        decide(method.policy_params, keys, states).block_until_ready()
+        best = min(best, time.perf_counter() - started)
+    return batch / best
+
+
+def evaluate_scenario(method: Method, scenario: str, episodes: int, seed: int) -> dict:
+    env, params = make(scenario)
+    stats = _rollout_fn(method, env, params, episodes)(method.policy_params, jax.random.key(seed))
+    summary = evaluation.summarise(stats, dt=float(params.dt))
+    summary["decisions_per_s"] = round(decisions_per_second(method, env, params), 1)
+    return summary
+
+
+def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -> list[dict]:
+    """One deterministic head-on episode per (ball speed, start delay), all cells in one vmapped program."""
+    env, params = make("head_on_exact")
+    cells = [(s, d) for s in speeds for d in delays]
+
+    def cell(policy_params, speed, delay):
+        placed = dataclasses.replace(env, scenario=lambda key, p: scenarios.head_on_delayed(p, speed, delay))
+        return evaluation.rollout(placed, params, method.make_policy(policy_params, params), jax.random.key(0), 1)
+
+    speed, delay = (jnp.asarray(v, jnp.float32) for v in zip(*cells))
+    stats = jax.jit(jax.vmap(cell, in_axes=(None, 0, 0)))(method.policy_params, speed, delay)
+    stats = jax.tree.map(lambda x: np.asarray(x)[:, 0], stats)
+    outcome = np.where(stats.success, "success", np.where(stats.collision, "collision", "timeout"))
+    return [{"speed_m_s": s, "delay_s": d, "outcome": str(outcome[i]),
+             "deviation_max_m": round(float(stats.deviation_max[i]), 3),
+             "min_clearance_m": round(float(stats.min_clearance[i]), 3)} for i, (s, d) in enumerate(cells)]
+
+
+def write_videos(method: Method, scenario: str, seed: int, count: int, out_dir: str) -> list[str]:
+    """GIFs of up to `count` test episodes, half successes and half failures where there are both,
+    and a filmstrip PNG of the first; re-run step by step from the same keys the table counted."""
+    env, params = make(scenario)
+    policy = lambda policy_params: method.make_policy(policy_params, params)  # noqa: E731
+    key = jax.random.key(seed)
+    stats = jax.jit(lambda pp: evaluation.rollout(env, params, policy(pp), key, VIDEO_CANDIDATES))(
+        method.policy_params)
+    success = np.asarray(stats.success)
+    good, bad = np.flatnonzero(success), np.flatnonzero(~success)
+    failures = min(len(bad), count // 2)
+    successes = min(len(good), count - failures)
+    chosen = list(good[:successes]) + list(bad[:min(len(bad), count - successes)])
+    trajectory = jax.jit(lambda pp: evaluation.record(env, params, policy(pp), key, VIDEO_CANDIDATES,
+                                                      int(params.max_steps)))(method.policy_params)
+    written = []
+    name = method.label.replace(":", "_").replace("/", "_")
+    for index in chosen:
+        frames = video.draw_frames(trajectory, int(index), (float(params.arena_width), float(params.arena_height)),
+                                   float(params.robot_radius))
+        outcome = "success" if success[index] else ("collision" if stats.collision[index] else "timeout")
+        path = os.path.join(out_dir, f"{scenario}_{name}_ep{int(index)}_{outcome}.gif")
+        video.write_gif(path, frames, fps=1 / float(params.dt))
+        written.append(path)
+        if len(written) == 1:
+            video.write_filmstrip(path.removesuffix(".gif") + "_filmstrip.png", frames)
+    return written
+
+
+def _fmt(value: Any, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(results: dict) -> str:
+    """One table per scenario, a row per method, and the head-on grids."""
+    methods = results["methods"]
+    lines = [f"Test seed {results['test_seed']}, {results['episodes']} episodes per scenario.", ""]
+    header = ("| method | reads | success [95% CI] | collision | timeout | time to goal s | path ratio | "
+              "deviation mean / RMS / max m | clearance mean / p5 m | intrusion | decisions/s |")
+    for scenario in results["scenarios"]:
+        lines += [f"### {scenario}", "", header, "|" + "---|" * 11]
+        for label, method in methods.items():
+            r = method["scenarios"].get(scenario)
+            if r is None:
+                continue
+            low, high = r["success_ci95"]
+            lines.append(
+                f"| {label} | {method['reads']} | {r['success_rate']:.3f} [{low:.3f}, {high:.3f}] | "
+                f"{r['collision_rate']:.3f} | {r['timeout_rate']:.3f} | {_fmt(r['time_to_goal_s'], 1)} | "
+                f"{_fmt(r['path_length_ratio'], 3)} | {_fmt(r['deviation_mean_m'])} / {_fmt(r['deviation_rms_m'])} / "
+                f"{_fmt(r['deviation_max_m'])} | {_fmt(r['clearance_min_mean_m'])} / {_fmt(r['clearance_min_p5_m'])} | "
+                f"{r['intrusion_ratio']:.3f} | {r['decisions_per_s']:,.0f} |")
+        lines.append("")
+    grids = {label: m["head_on_grid"] for label, m in methods.items() if m.get("head_on_grid")}
+    if grids:
+        lines += ["### head-on grid: outcome (max deviation m) by ball speed and start delay", "",
+                  "| method | speed m/s | " + " | ".join(f"delay {d:g} s" for d in HEAD_ON_DELAYS) + " |",
+                  "|" + "---|" * (2 + len(HEAD_ON_DELAYS))]
+        for label, grid in grids.items():
+            for speed in sorted({c["speed_m_s"] for c in grid}):
+                row = [c for c in grid if c["speed_m_s"] == speed]
+                lines.append(f"| {label} | {speed:g} | " + " | ".join(
+                    f"{c['outcome']} ({c['deviation_max_m']:.2f})" for c in row) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _write(results: dict, out_dir: str) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "results.json"), "w") as f:
+        json.dump(results, f, indent=1)
+    with open(os.path.join(out_dir, "results.md"), "w") as f:
+        f.write(markdown(results))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m jaxplan.evaluate", description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", action="append", default=[],
+                        help=f"a run folder or a planner ({', '.join(planners.PLANNERS)}); repeat to compare")
+    parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(SUITE)})")
+    parser.add_argument("--episodes", type=int, default=500, help="test episodes per scenario (default 500)")
+    parser.add_argument("--seed-index", type=int, default=0, help="which seed of a multi-seed run")
+    parser.add_argument("--video", type=int, default=0, metavar="N", help="write N GIFs per scenario and method")
+    parser.add_argument("--compare", nargs="+", metavar="RESULTS_JSON", help="merge earlier results side by side")
+    parser.add_argument("--out", default="results", help="folder for results.json, results.md and videos")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.compare:
+            merged: dict = {}
+            for path in args.compare:
+                with open(path) as f:
+                    part = json.load(f)
+                if merged and (part["test_seed"], part["episodes"]) != (merged["test_seed"], merged["episodes"]):
+                    raise ValueError(f"--compare: {path} used other test episodes than {args.compare[0]}")
+                merged = {**part, **merged, "methods": {**merged.get("methods", {}), **part["methods"]}}
+                merged["scenarios"] = list(dict.fromkeys(merged["scenarios"] + part["scenarios"]))
+            _write(merged, args.out)
+            print(markdown(merged))
+            return 0
+        if not args.policy:
+            raise ValueError("give at least one --policy (or --compare)")
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        if args.video < 0:
+            raise ValueError(f"--video must be >= 0, got {args.video}")
+        suite = list(SUITE) if args.scenarios == "all" else args.scenarios.split(",")
+        unknown = [s for s in suite if s not in SUITE]
+        if unknown:
+            raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
+        methods = [parse_policy(spec, args.seed_index) for spec in args.policy]
+    except (ValueError, OSError) as error:
+        sys.stderr.write(f"error: {error}\n")
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    results = {"test_seed": evaluation.TEST_SEED, "episodes": args.episodes, "scenarios": suite, "methods": {}}
+    for method in methods:
+        entry = {"reads": method.reads, "source": method.source, "scenarios": {}}
+        for scenario in suite:
+            started = time.perf_counter()
+            entry["scenarios"][scenario] = evaluate_scenario(method, scenario, args.episodes, evaluation.TEST_SEED)
+            r = entry["scenarios"][scenario]
+            print(f"{method.label} {scenario}: success {r['success_rate']:.3f} collision {r['collision_rate']:.3f} "
+                  f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
+            if args.video:
+                entry.setdefault("videos", []).extend(
+                    write_videos(method, scenario, evaluation.TEST_SEED, args.video, args.out))
+        if "head_on_exact" in suite:
+            entry["head_on_grid"] = head_on_grid(method)
+        results["methods"][method.label] = entry
+        _write(results, args.out)
+    print(markdown(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
