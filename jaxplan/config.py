@@ -76,11 +76,11 @@ PRESETS: dict[str, dict] = {
                   env_steps_per_update=4, optimizer="sgd", learning_rate=2.5e-3, loss="squared",
                   double_dqn=False, learning_starts=50_000, target_update_period=2_500, gamma=0.99,
                   epsilon_fraction=0.04, log_every=100_000, checkpoint_every=1_000_000),
-    # One policy for every registered scenario, the trap included: episodes drawn uniformly from all
-    # eight (env "mixture"), 3-step returns, eight times the default's experience, and gamma 0.99:
-    # at 0.98 staying stuck in the trap's U is worth more than the detour out of it under the
-    # default reward (README, "Evaluation"), and a first run at 0.98 never left the U.
-    "mixture": dict(env="mixture", num_envs=32, total_env_steps=1_600_000, learning_starts=20_000,
+    # One policy for every registered scenario, the trap included: episodes drawn uniformly from the
+    # eight and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
+    # times the default's experience, and gamma 0.99: at 0.98 staying stuck in the trap's U is worth
+    # more than the detour out of it under the default reward (README, "Evaluation").
+    "mixture": dict(env="mixture", num_envs=32, total_env_steps=1_200_000, learning_starts=20_000,
                     env_steps_per_update=16, buffer_size=200_000, gamma=0.99, n_step=3,
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
                     checkpoint_every=100_000),

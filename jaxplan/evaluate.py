@@ -28,9 +28,9 @@ from jaxplan import checkpoint, evaluation, planners, scenarios, video
 from jaxplan.config import read_config
 from jaxplan.dqn import make_train
 from jaxplan.params import EnvParams
-from jaxplan.registry import make, registered
+from jaxplan.registry import evaluation_suite, make
 
-SUITE = tuple(name for name in registered() if name != "mixture")
+SUITE = evaluation_suite()
 HEAD_ON_SPEEDS = (0.4, 0.7, 1.0)  # m/s of the ball in the head-on grid
 HEAD_ON_DELAYS = (0.0, 1.0, 2.0, 3.0)  # s between the robot's start and the ball's
 VIDEO_CANDIDATES = 64  # the first this many test episodes are searched for successes and failures to film

@@ -65,6 +65,16 @@ def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
     return scenarios.mixture(components)
 
 
+register("trap_escape", scenarios.trap_escape, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,
+         max_steps=300)
+
 MIXTURE = ("crossing", "head_on_exact", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter",
-           "trap")
+           "trap", "trap_escape")
 register("mixture", _mixture_of(MIXTURE), max_obstacles=scenarios.TRAP_DISKS, max_steps=300)
+
+TRAINING_ONLY = ("trap_escape", "mixture")
+
+
+def evaluation_suite() -> tuple[str, ...]:
+    """The registered scenarios that tests and comparisons run: all but the training aids."""
+    return tuple(name for name in _REGISTRY if name not in TRAINING_ONLY)

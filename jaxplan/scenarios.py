@@ -287,3 +287,27 @@ def head_on_delayed(params: EnvParams, speed: jax.Array | float, delay: jax.Arra
     radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
     pos = _inside((start + (0.8 * length + speed * delay) * unit)[None], radius, params)
     return _finish(params, start, goal, pos, (-speed * unit)[None], radius, _single(params))
+
+
+def trap_escape(key: jax.Array, params: EnvParams) -> EnvState:
+    """The trap with the robot started anywhere within 3 m of the U's mouth side of its path: a
+    training aid (exploring starts), not a test scenario.
+
+    From the trap's own start, epsilon-greedy play almost never finds the way round the U, so a
+    learner never sees that the way exists; started beside or past the U's arms it does, and the
+    values learnt there carry back to the real start. The reference stays the trap's.
+    """
+    key_trap, key_along, key_across = jax.random.split(key, 3)
+    state = trap(key_trap, params)
+    start, goal = state.path[0], state.goal
+    length = jnp.linalg.norm(goal - start)
+    unit = (goal - start) / jnp.maximum(length, 1e-6)
+    normal = jnp.stack([-unit[1], unit[0]])
+    along = _uniform(key_along, (), 0.0, 0.6 * length)
+    across = _uniform(key_across, (), -3.0, 3.0)
+    high = jnp.stack([params.arena_width, params.arena_height])
+    margin = params.robot_radius + START_CLEARANCE
+    robot = jnp.clip(start + along * unit + across * normal, margin, high - margin)
+    gap = jnp.linalg.norm(state.obstacle_pos - robot, axis=-1) - state.obstacle_radius - params.robot_radius
+    robot = jnp.where(jnp.all(gap > START_CLEARANCE), robot, start)  # on a disk: the trap's own start
+    return state.replace(robot_pos=robot)

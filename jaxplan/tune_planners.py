@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import evaluation, planners
-from jaxplan.registry import make, registered
+from jaxplan.registry import evaluation_suite, make
 
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
     "potential_field": dict(repulsion=(0.03, 0.1, 0.25, 0.5), influence=(1.0, 1.5, 2.5, 3.5),
@@ -36,7 +36,7 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 planners' from the third pass on, the others' to a fourth). vortex_field's choice still sits at
 the edge of its grid (influence 5 m, repulsion 0.25), where its score had flattened: 0.884 on the
 second pass, 0.897 on the third."""
-SCENARIOS = tuple(name for name in registered() if name != "mixture")
+SCENARIOS = evaluation_suite()
 
 
 def grid_points(grid: dict[str, tuple[float, ...]]) -> list[dict[str, float]]:

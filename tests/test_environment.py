@@ -136,7 +136,7 @@ def test_placements_never_start_in_collision(name):
         states.obstacle_pos <= high - states.obstacle_radius[..., None] + 1e-5)
     assert np.all(inside | ~states.obstacle_active[..., None])
     # The safety net that deactivates obstacles placed onto the robot never fires with defaults.
-    expected = {"trap": [19], "mixture": [1, 6, 19]}.get(name, [params.num_obstacles])
+    expected = {"trap": [19], "trap_escape": [19], "mixture": [1, 6, 19]}.get(name, [params.num_obstacles])
     assert np.all(np.isin(states.obstacle_active.sum(-1), expected))
 
 

@@ -13,11 +13,12 @@ def test_mixture_draws_every_component_with_its_own_params():
     env, params = jaxplan.make("mixture")
     states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(0), 400), params)
     counts = np.bincount(np.asarray(states.obstacle_active.sum(-1)), minlength=scenarios.TRAP_DISKS + 1)
-    # crossing, head-on, crossing-angle and overtaking place 1 ball; circle, random and clutter 6; the trap 19.
+    # crossing, head-on, crossing-angle and overtaking place 1 ball; circle, random and clutter 6; the trap
+    # and trap_escape 19.
     assert set(np.flatnonzero(counts)) == {1, 6, scenarios.TRAP_DISKS}
-    assert counts[1] / 400 == pytest.approx(4 / 8, abs=0.08) and counts[19] / 400 == pytest.approx(1 / 8, abs=0.05)
+    assert counts[1] / 400 == pytest.approx(4 / 9, abs=0.08) and counts[19] / 400 == pytest.approx(2 / 9, abs=0.06)
     exact = np.asarray(states.robot_pos == jnp.array([1.0, 1.0])).all(-1)  # only head_on_exact has no jitter
-    assert exact.mean() == pytest.approx(1 / 8, abs=0.05)
+    assert exact.mean() == pytest.approx(1 / 9, abs=0.05)
 
 
 def test_mixture_rejects_static_overrides_and_bad_weights():
@@ -36,3 +37,21 @@ def test_delayed_ball_is_where_a_waiting_ball_would_be(speed, delay):
     assert float(jnp.max(state.obstacle_pos[0])) < params.arena_width - state.obstacle_radius[0]
     np.testing.assert_allclose(state.obstacle_pos[0] + state.obstacle_vel[0] * delay, waiting_at, atol=1e-5)
     np.testing.assert_allclose(jnp.linalg.norm(state.obstacle_vel[0]), speed, rtol=1e-6)
+
+
+def test_trap_escape_starts_anywhere_clear_with_the_traps_reference():
+    env, params = jaxplan.make("trap_escape")
+    _, trap_params = jaxplan.make("trap")
+    keys = jax.random.split(jax.random.key(1), 500)
+    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(keys, params)
+    trap_keys = jax.vmap(lambda k: jax.random.split(k, 3)[0])(keys)  # the key trap_escape hands the trap
+    traps = jax.jit(jax.vmap(scenarios.trap, in_axes=(0, None)))(trap_keys, trap_params)
+    np.testing.assert_array_equal(states.path, traps.path)  # same U, same reference, other starts
+    np.testing.assert_array_equal(states.obstacle_pos, traps.obstacle_pos)
+    gap = jnp.linalg.norm(states.obstacle_pos - states.robot_pos[:, None], axis=-1) - states.obstacle_radius
+    assert float(gap.min()) > params.robot_radius + scenarios.START_CLEARANCE - 1e-5
+    start, goal = states.path[:, 0], states.goal
+    unit = (goal - start) / jnp.linalg.norm(goal - start, axis=-1, keepdims=True)
+    offset = states.robot_pos - start
+    across = jnp.abs(offset[:, 0] * unit[:, 1] - offset[:, 1] * unit[:, 0])
+    assert float(jnp.mean(across > 2.0)) > 0.2  # many start beside the U's arms (half-width 1.65 m)
