@@ -33,9 +33,10 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
                            lookahead=(2.0, 3.0, 5.0, 8.0)),
 }
 """Grown over four passes, each extending the last past the edges its choice sat on (the field
-planners' from the third pass on, the others' to a fourth). vortex_field's choice still sits at
-the edge of its grid (influence 5 m, repulsion 0.25), where its score had flattened: 0.884 on the
-second pass, 0.897 on the third."""
+planners' grids are the third pass's, the others' the fourth's). Three choices still sit on an
+edge where the score had flattened: vortex_field's influence (5 m) and repulsion (0.25), 0.884 on
+the second pass and 0.897 on the third; dynamic_window's horizon (10 s) and clearance weight
+(0.25), at 0.999 mean success."""
 SCENARIOS = evaluation_suite()
 
 

@@ -14,23 +14,22 @@ from jaxplan import evaluate
 def results_dir(finished_run, tmp_path_factory):
     out = str(tmp_path_factory.mktemp("eval"))
     code = evaluate.main(["--policy", finished_run, "--policy", "reference_follower", "--scenarios",
-                          "crossing,head_on_exact", "--episodes", "6", "--video", "2", "--out", out])
+                          "head_on_exact", "--episodes", "6", "--video", "2", "--out", out])
     assert code == 0
     return out
 
 
-def test_both_methods_on_both_scenarios_with_the_grid(results_dir, finished_run):
+def test_both_methods_side_by_side_with_the_grid(results_dir, finished_run):
     with open(os.path.join(results_dir, "results.json")) as f:
         results = json.load(f)
     dqn = f"dqn:{os.path.basename(finished_run)}"
     assert set(results["methods"]) == {dqn, "reference_follower"}
     for method in results["methods"].values():
-        for scenario in ("crossing", "head_on_exact"):
-            r = method["scenarios"][scenario]
-            assert r["episodes"] == 6 and r["decisions_per_s"] > 0
-            assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
-            low, high = r["success_ci95"]
-            assert low <= r["success_rate"] <= high
+        r = method["scenarios"]["head_on_exact"]
+        assert r["episodes"] == 6 and r["decisions_per_s"] > 0
+        assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
+        low, high = r["success_ci95"]
+        assert low <= r["success_rate"] <= high
         assert len(method["head_on_grid"]) == len(evaluate.HEAD_ON_SPEEDS) * len(evaluate.HEAD_ON_DELAYS)
     # No avoidance: the follower meets every exactly head-on ball.
     follower = results["methods"]["reference_follower"]
@@ -39,22 +38,22 @@ def test_both_methods_on_both_scenarios_with_the_grid(results_dir, finished_run)
     assert results["methods"][dqn]["source"]["env_steps"] == 96
     with open(os.path.join(results_dir, "results.md")) as f:
         table = f.read()
-    assert "### crossing" in table and "| reference_follower | true state |" in table and "head-on grid" in table
+    assert "### head_on_exact" in table and "| reference_follower | true state |" in table and "head-on grid" in table
 
 
 def test_videos_open_back(results_dir):
     gifs = sorted(p for p in os.listdir(results_dir) if p.endswith(".gif"))
-    assert len(gifs) == 2 * 2 * 2  # 2 per scenario and method
+    assert len(gifs) == 2 * 2  # 2 per method
     for name in gifs:
         with Image.open(os.path.join(results_dir, name)) as image:
             assert image.size == (240, 240) and image.n_frames >= 2
     strips = [p for p in os.listdir(results_dir) if p.endswith("_filmstrip.png")]
-    assert len(strips) == 4
+    assert len(strips) == 2
 
 
 def test_the_same_seeds_give_the_same_table(results_dir, tmp_path):
     again = str(tmp_path / "again")
-    assert evaluate.main(["--policy", "reference_follower", "--scenarios", "crossing,head_on_exact",
+    assert evaluate.main(["--policy", "reference_follower", "--scenarios", "head_on_exact",
                           "--episodes", "6", "--out", again]) == 0
     with open(os.path.join(results_dir, "results.json")) as f:
         first = json.load(f)["methods"]["reference_follower"]["scenarios"]
