@@ -32,9 +32,10 @@ tune-planners: $(STAMP)
 
 # The README's comparison: every planner, and the DQN of `make train-mixture`, on 500 test episodes per scenario.
 PLANNER_NAMES := reference_follower potential_field vortex_field velocity_obstacle dynamic_window
+DQN_RUN ?= runs/mixture
 evaluate: $(STAMP)
-	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) --out results/planners
-	$(PY) -m jaxplan.evaluate --policy runs/mixture --video 2 --out results/dqn
+	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/planners
+	$(PY) -m jaxplan.evaluate --policy $(DQN_RUN) --video 2 --out results/dqn
 	$(PY) -m jaxplan.evaluate --compare results/dqn/results.json results/planners/results.json --out results/all
 
 bench-env: $(STAMP)
