@@ -132,23 +132,20 @@ def write_videos(method: Method, scenario: str, seed: int, count: int, out_dir: 
     """GIFs of up to `count` test episodes, half successes and half failures where there are both,
     and a filmstrip PNG of the first; re-run step by step from the same keys the table counted."""
     env, params = make(scenario)
-    policy = lambda policy_params: method.make_policy(policy_params, params)  # noqa: E731
-    key = jax.random.key(seed)
-    stats = jax.jit(lambda pp: evaluation.rollout(env, params, policy(pp), key, VIDEO_CANDIDATES))(
-        method.policy_params)
-    success = np.asarray(stats.success)
+    trajectory = jax.jit(lambda pp: evaluation.record(env, params, method.make_policy(pp, params),
+                                                      jax.random.key(seed), VIDEO_CANDIDATES,
+                                                      int(params.max_steps)))(method.policy_params)
+    success, collision = np.asarray(trajectory.success), np.asarray(trajectory.collision)
     good, bad = np.flatnonzero(success), np.flatnonzero(~success)
     failures = min(len(bad), count // 2)
     successes = min(len(good), count - failures)
     chosen = list(good[:successes]) + list(bad[:min(len(bad), count - successes)])
-    trajectory = jax.jit(lambda pp: evaluation.record(env, params, policy(pp), key, VIDEO_CANDIDATES,
-                                                      int(params.max_steps)))(method.policy_params)
     written = []
     name = method.label.replace(":", "_").replace("/", "_")
     for index in chosen:
         frames = video.draw_frames(trajectory, int(index), (float(params.arena_width), float(params.arena_height)),
                                    float(params.robot_radius))
-        outcome = "success" if success[index] else ("collision" if stats.collision[index] else "timeout")
+        outcome = "success" if success[index] else ("collision" if collision[index] else "timeout")
         path = os.path.join(out_dir, f"{scenario}_{name}_ep{int(index)}_{outcome}.gif")
         video.write_gif(path, frames, fps=1 / float(params.dt))
         written.append(path)

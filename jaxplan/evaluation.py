@@ -57,11 +57,13 @@ class Trajectory:
 
     robot_pos: jax.Array
     obstacle_pos: jax.Array
-    obstacle_radius: jax.Array
     obstacle_active: jax.Array
     live: jax.Array  # (T + 1, B) bool, the episode had not ended before this state
+    obstacle_radius: jax.Array  # (B, N), constant over an episode
     path: jax.Array  # (B, K, 2) reference polyline
     goal: jax.Array  # (B, 2)
+    success: jax.Array  # (B,) bool, reached the goal within the recorded steps
+    collision: jax.Array  # (B,) bool
 
 
 def _episode_keys(key: jax.Array, episodes: int) -> tuple[jax.Array, jax.Array]:
@@ -148,12 +150,13 @@ def record(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, 
                                                            states.obstacle_active, live)
 
     live0 = jnp.ones(episodes, bool)
-    _, (robot, obstacles, active, live) = jax.lax.scan(body, (states, live0), jnp.arange(steps))
+    (last, _), (robot, obstacles, active, live) = jax.lax.scan(body, (states, live0), jnp.arange(steps))
     first = lambda x0, xs: jnp.concatenate([x0[None], xs])  # noqa: E731
-    radius = jnp.broadcast_to(states.obstacle_radius, (steps + 1,) + states.obstacle_radius.shape)
+    # After its end an episode's state stays its last one, whose flags are its outcome.
     return Trajectory(robot_pos=first(states.robot_pos, robot), obstacle_pos=first(states.obstacle_pos, obstacles),
-                      obstacle_radius=radius, obstacle_active=first(states.obstacle_active, active),
-                      live=first(live0, live), path=states.path, goal=states.goal)
+                      obstacle_active=first(states.obstacle_active, active), live=first(live0, live),
+                      obstacle_radius=states.obstacle_radius, path=states.path, goal=states.goal,
+                      success=last.reached_goal, collision=last.collided)
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:

@@ -73,6 +73,11 @@ class EnvParams:
         _validate(self)
 
 
+STATIC_FIELDS = frozenset(name for name, field in EnvParams.__dataclass_fields__.items()
+                          if not field.metadata.get("pytree_node", True))
+"""EnvParams fields that set shapes or the action set: changing one recompiles."""
+
+
 def _concrete(value: Any) -> np.ndarray | None:
     """A numpy view of `value`, or None while tracing (tracers cannot be checked)."""
     if isinstance(value, jax.core.Tracer):

@@ -7,7 +7,7 @@ from typing import Any
 
 from jaxplan import scenarios
 from jaxplan.environment import Environment
-from jaxplan.params import EnvParams
+from jaxplan.params import STATIC_FIELDS, EnvParams
 
 _REGISTRY: dict[str, tuple[Environment, dict[str, Any]]] = {}
 
@@ -57,10 +57,8 @@ register("trap", scenarios.trap, max_obstacles=scenarios.TRAP_DISKS, num_obstacl
 
 def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
     """One training distribution over registered scenarios, each with its registered traced params."""
-    static = {name for name, field in EnvParams.__dataclass_fields__.items()
-              if not field.metadata.get("pytree_node", True)}
     components = [(_REGISTRY[name][0].scenario,
-                   {k: v for k, v in _REGISTRY[name][1].items() if k not in static and k != "max_steps"})
+                   {k: v for k, v in _REGISTRY[name][1].items() if k not in STATIC_FIELDS and k != "max_steps"})
                   for name in names]
     return scenarios.mixture(components)
 

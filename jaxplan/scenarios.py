@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan.params import EnvParams
+from jaxplan.params import STATIC_FIELDS, EnvParams
 from jaxplan.state import EnvState, new_state
 
 ScenarioFn = Callable[[jax.Array, EnvParams], EnvState]
@@ -79,18 +79,14 @@ def _single(params: EnvParams) -> jax.Array:
     return jnp.arange(1) < params.num_obstacles
 
 
-def _head_on(key: jax.Array, params: EnvParams, start, length, unit, normal, noise: bool):
-    """One obstacle near the far end of the path, heading back along it; exactly on it without noise."""
-    if noise:
-        key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
-        along = _uniform(key_s, (), 0.75, 0.9) * length
-        offset = _uniform(key_off, (), -0.3, 0.3)
-        heading = _rotate(-unit, _uniform(key_angle, (), -0.17, 0.17))  # +-10 degrees
-        speed = _uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max)
-        radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
-    else:
-        along, offset, heading, speed = 0.8 * length, 0.0, -unit, params.obstacle_speed_max
-        radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
+def _head_on(key: jax.Array, params: EnvParams, start, length, unit, normal):
+    """One obstacle near the far end of the path, heading back along it, with noise."""
+    key_s, key_off, key_angle, key_speed, key_radius = jax.random.split(key, 5)
+    along = _uniform(key_s, (), 0.75, 0.9) * length
+    offset = _uniform(key_off, (), -0.3, 0.3)
+    heading = _rotate(-unit, _uniform(key_angle, (), -0.17, 0.17))  # +-10 degrees
+    speed = _uniform(key_speed, (), params.obstacle_speed_min, params.obstacle_speed_max)
+    radius = _uniform(key_radius, (1,), params.obstacle_radius_min, params.obstacle_radius_max)
     pos = _inside((start + along * unit + offset * normal)[None], radius, params)
     return pos, (speed * heading)[None], radius
 
@@ -99,15 +95,28 @@ def crossing(key: jax.Array, params: EnvParams) -> EnvState:
     """The paper's figure 4: start bottom-left, goal top-right, one ball coming head-on, with noise."""
     key_ends, key_obstacle = jax.random.split(key)
     start, goal, length, unit, normal = _endpoints(key_ends, params)
-    pos, vel, radius = _head_on(key_obstacle, params, start, length, unit, normal, noise=True)
+    pos, vel, radius = _head_on(key_obstacle, params, start, length, unit, normal)
     return _finish(params, start, goal, pos, vel, radius, _single(params))
 
 
 def head_on_exact(key: jax.Array, params: EnvParams) -> EnvState:
     """Deterministic head-on: no noise, the ball exactly on the path at obstacle_speed_max."""
-    start, goal, length, unit, normal = _endpoints(key, params, noise=0.0)
-    pos, vel, radius = _head_on(key, params, start, length, unit, normal, noise=False)
-    return _finish(params, start, goal, pos, vel, radius, _single(params))
+    return head_on_delayed(params, params.obstacle_speed_max, 0.0)
+
+
+def head_on_delayed(params: EnvParams, speed: jax.Array | float, delay: jax.Array | float) -> EnvState:
+    """`head_on_exact` with the ball at `speed` m/s setting off `delay` s after the robot.
+
+    A ball that waits `delay` s at the head-on point and then moves is, from then on, exactly
+    where one is that starts `speed * delay` m further up the line and never waits; the
+    second is what this places, so the world keeps constant velocities. (Placements that
+    would leave the arena are clipped; `jaxplan.evaluate`'s grid stays inside.)
+    """
+    start, goal, length, unit, normal = _endpoints(jax.random.key(0), params, noise=0.0)
+    radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
+    pos = _inside((start + (0.8 * length + speed * delay) * unit)[None], radius, params)
+    return _finish(params, start, goal, pos, (-speed * unit)[None], radius, _single(params))
+
 
 
 def _exit_distance(point: jax.Array, direction: jax.Array, margin: jax.Array, params: EnvParams) -> jax.Array:
@@ -206,7 +215,7 @@ def clutter(key: jax.Array, params: EnvParams) -> EnvState:
     offset = _uniform(key_off, (slots,), -CLUTTER_BAND, CLUTTER_BAND)
     radius = _uniform(key_radius, (slots,), params.obstacle_radius_min, params.obstacle_radius_max)
     pos = _inside(start + (fraction * length)[:, None] * unit + offset[:, None] * normal, radius, params)
-    mover_pos, mover_vel, mover_radius = _head_on(key_mover, params, start, length, unit, normal, noise=True)
+    mover_pos, mover_vel, mover_radius = _head_on(key_mover, params, start, length, unit, normal)
     is_mover = index == statics
     pos = jnp.where(is_mover[:, None], mover_pos, pos)
     vel = jnp.where(is_mover[:, None], mover_vel, 0.0)
@@ -251,10 +260,8 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
     """
     if not components:
         raise ValueError("mixture needs at least one component")
-    static = {name for name, field in EnvParams.__dataclass_fields__.items()
-              if not field.metadata.get("pytree_node", True)}
     for scenario, overrides in components:
-        fixed = sorted(set(overrides) & static)
+        fixed = sorted(set(overrides) & STATIC_FIELDS)
         if fixed:
             raise ValueError(f"mixture component {getattr(scenario, '__name__', scenario)!r} overrides static "
                              f"EnvParams field(s) {fixed}; set them on the mixture's params instead")
@@ -273,20 +280,6 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
         return jax.lax.switch(index, branches, key_world)
 
     return scenario
-
-
-def head_on_delayed(params: EnvParams, speed: jax.Array | float, delay: jax.Array | float) -> EnvState:
-    """`head_on_exact` with the ball at `speed` m/s setting off `delay` s after the robot.
-
-    A ball that waits `delay` s at the head-on point and then moves is, from then on, exactly
-    where one is that starts `speed * delay` m further up the line and never waits; the
-    second is what this places, so the world keeps constant velocities. (Placements that
-    would leave the arena are clipped; `jaxplan.evaluate`'s grid stays inside.)
-    """
-    start, goal, length, unit, normal = _endpoints(jax.random.key(0), params, noise=0.0)
-    radius = jnp.full(1, (params.obstacle_radius_min + params.obstacle_radius_max) / 2, jnp.float32)
-    pos = _inside((start + (0.8 * length + speed * delay) * unit)[None], radius, params)
-    return _finish(params, start, goal, pos, (-speed * unit)[None], radius, _single(params))
 
 
 def trap_escape(key: jax.Array, params: EnvParams) -> EnvState:

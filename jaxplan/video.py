@@ -23,7 +23,7 @@ def _episode(trajectory, index: int) -> dict[str, np.ndarray]:
     steps = int(live.sum())
     take = lambda x: np.asarray(x)[:steps, index]  # noqa: E731
     return {"robot": take(trajectory.robot_pos), "obstacles": take(trajectory.obstacle_pos),
-            "radius": take(trajectory.obstacle_radius), "active": take(trajectory.obstacle_active),
+            "radius": np.asarray(trajectory.obstacle_radius)[index], "active": take(trajectory.obstacle_active),
             "path": np.asarray(trajectory.path)[index], "goal": np.asarray(trajectory.goal)[index]}
 
 
@@ -54,7 +54,7 @@ def draw_frames(trajectory, index: int, arena: tuple[float, float], robot_radius
         if t > 0:
             trail[_segment_mask(x, y, episode["robot"][t - 1], episode["robot"][t], line)] = TRAIL
         frame = trail.copy()
-        for pos, radius, active in zip(episode["obstacles"][t], episode["radius"][t], episode["active"][t]):
+        for pos, radius, active in zip(episode["obstacles"][t], episode["radius"], episode["active"][t]):
             if active:
                 frame[np.hypot(x - pos[0], y - pos[1]) <= radius] = OBSTACLE
         robot = episode["robot"][t]

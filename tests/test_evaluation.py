@@ -106,6 +106,7 @@ def test_an_episode_is_the_same_in_any_batch_and_when_recorded():
     moved = np.linalg.norm(np.diff(np.asarray(trajectory.robot_pos), axis=0), axis=-1).sum(0)
     np.testing.assert_allclose(moved[ended], np.asarray(few.path_length)[ended], rtol=1e-5)
     assert last.shape == (5, 2)
+    np.testing.assert_array_equal(np.asarray(trajectory.success)[ended], np.asarray(few.success)[ended])
 
 
 def test_test_episodes_are_not_validation_or_training_episodes():
