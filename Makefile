@@ -4,7 +4,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint train train-mixture tune-planners evaluate bench-env bench-train clean
+.PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
+	bench-env bench-train bench-suite clean
 
 install: $(STAMP)
 
@@ -23,20 +24,35 @@ lint: $(STAMP)
 train: $(STAMP)
 	$(PY) -m jaxplan.train
 
-# One DQN for every scenario (the comparison's): the `mixture` preset.
+# The README's two DQNs; each run's config, validation check and metrics are copied to docs/runs/.
+train-default: $(STAMP)
+	$(PY) -m jaxplan.train --run-dir runs/crossing-default
+	mkdir -p docs/runs/crossing-default && cp $(foreach f,config.json eval.json metrics.csv,runs/crossing-default/$(f)) docs/runs/crossing-default/
+
 train-mixture: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture --run-dir runs/mixture
+	mkdir -p docs/runs/mixture && cp $(foreach f,config.json eval.json metrics.csv,runs/mixture/$(f)) docs/runs/mixture/
 
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
 
-# The README's comparison: every planner, and the DQN of `make train-mixture`, on 500 test episodes per scenario.
+# The README's comparison, on the test split (each run is logged in docs/test_split_log.jsonl): every planner
+# and both DQNs on 500 episodes per suite scenario, merged into docs/results.json and docs/results.md.
 PLANNER_NAMES := reference_follower potential_field vortex_field velocity_obstacle dynamic_window
-DQN_RUN ?= runs/mixture
+DQN_RUNS ?= runs/mixture runs/crossing-default
 evaluate: $(STAMP)
-	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/planners
-	$(PY) -m jaxplan.evaluate --policy $(DQN_RUN) --video 2 --out results/dqn
-	$(PY) -m jaxplan.evaluate --compare results/dqn/results.json results/planners/results.json --out results/all
+	$(PY) -m jaxplan.evaluate --split test $(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/planners
+	$(PY) -m jaxplan.evaluate --split test $(foreach r,$(DQN_RUNS),--policy $(r)) --video 2 --out results/dqn
+	$(PY) -m jaxplan.evaluate --compare results/dqn/results.json results/planners/results.json --out docs
+
+# The same on the validation split: for every design choice; never logged, never reported as final.
+evaluate-validation: $(STAMP)
+	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) $(foreach r,$(DQN_RUNS),--policy $(r)) \
+		--out results/validation
+
+# Rewrite the README's generated blocks from the committed results files (a test checks they agree).
+readme: $(STAMP)
+	$(PY) -m jaxplan.report
 
 bench-env: $(STAMP)
 	$(PY) benchmarks/env_throughput.py
@@ -45,6 +61,10 @@ bench-env: $(STAMP)
 bench-train: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch baseline"
 	$(PY) benchmarks/train_throughput.py
+
+# The suite's size and time from a fresh clone of HEAD, as CI runs it.
+bench-suite: $(STAMP)
+	$(PY) benchmarks/suite_time.py
 
 clean:
 	rm -rf $(VENV) *.egg-info

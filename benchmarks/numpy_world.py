@@ -25,8 +25,8 @@ class NumpyWorld:
             setattr(self, name, np.array(getattr(state, name)))
         self.actions = action_directions(params) * np.float32(params.robot_speed)
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Move, check swept collisions, and render; returns (observations, collided)."""
+    def step(self, action: np.ndarray, render: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
+        """Move, check swept collisions, and render (unless told not to); returns (observations, collided)."""
         p = self.params
         dt = np.float32(p.dt)
         robot_vel = self.actions[action]
@@ -56,7 +56,7 @@ class NumpyWorld:
         self.obstacle_vel = np.where(flipped, -vel, vel)
         self.robot_pos = robot_end
         self.time = self.time + 1
-        return self.render(), collided
+        return (self.render() if render else None), collided
 
     def render(self) -> np.ndarray:
         p = self.params

@@ -8,12 +8,11 @@ timing is what counts here.
 
 from __future__ import annotations
 
-import time
-
 import jax
 import numpy as np
 import torch
 from numpy_world import NumpyWorld
+from timing import REPEATS, median_seconds
 from torch import nn
 
 import jaxplan
@@ -25,7 +24,9 @@ def nature_network(num_actions: int) -> nn.Module:
         nn.Flatten(), nn.Linear(64 * 6 * 6, 512), nn.ReLU(), nn.Linear(512, num_actions))
 
 
-def benchmark(steps: int = 2_000, batch_size: int = 32, buffer_size: int = 20_000, train_every: int = 4) -> dict:
+def benchmark(steps: int = 800, repeats: int = REPEATS, batch_size: int = 32, buffer_size: int = 20_000,
+              train_every: int = 4) -> dict:
+    """Env steps/s: a 200-step warm-up, then `repeats` timed runs of `steps` env steps, the median."""
     env, params = jaxplan.make("crossing")
     pool = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(jax.random.key(0), 256), params)
     pick = lambda i: jax.tree.map(lambda x: np.asarray(x[i % 256])[None], pool)  # noqa: E731
@@ -77,8 +78,12 @@ def benchmark(steps: int = 2_000, batch_size: int = 32, buffer_size: int = 20_00
                 target.load_state_dict(q_net.state_dict())
 
     run(0, 200)  # warm-up
-    start = time.perf_counter()
-    run(200, steps)
-    seconds = time.perf_counter() - start
+    done = [200]
+
+    def timed() -> None:
+        run(done[0], steps)
+        done[0] += steps
+
+    seconds, _ = median_seconds(timed, repeats)
     return {"env_steps_per_s": steps / seconds, "updates_per_s": steps / train_every / seconds,
-            "threads": torch.get_num_threads(), "version": torch.__version__}
+            "env_steps_timed": steps, "threads": torch.get_num_threads(), "version": torch.__version__}

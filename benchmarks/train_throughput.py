@@ -6,7 +6,9 @@ update every 4 env steps, 80x80x3, the Nature network) and at a many-env setting
 compile time apart; side by side in the same run, a non-fused loop calling jitted
 act / step / add / update functions each step, and, if PyTorch is installed, an
 SB3-style PyTorch DQN on the NumPy world (benchmarks/torch_dqn.py). Also the update's
-achieved FLOP/s (XLA's cost analysis) against the measured float32 matmul rate.
+achieved FLOP/s against the measured float32 matmul rate. Every side is timed the same
+way: a warm-up, then `REPEATS` timed runs of the same number of env steps, the median
+reported. Writes benchmarks/results/train_throughput.json with the machine, versions and commit.
 """
 
 from __future__ import annotations
@@ -23,28 +25,23 @@ import jax
 import jax.numpy as jnp
 
 sys.path.insert(0, os.path.dirname(__file__))
-from jaxplan import dqn  # noqa: E402
+from timing import REPEATS, median_seconds  # noqa: E402
+
+from jaxplan import dqn, provenance  # noqa: E402
 from jaxplan.config import TrainConfig  # noqa: E402
 
 PAPER = TrainConfig(num_envs=1, batch_size=32, env_steps_per_update=4, buffer_size=20_000, learning_starts=0,
                     total_env_steps=1_000_000, log_every=1_000, checkpoint_every=1_000, double_dqn=False)
 
 
-def matmul_flops_per_s(size: int = 2048, repeats: int = 5) -> float:
+def matmul_flops_per_s(size: int = 2048, repeats: int = REPEATS) -> float:
     a = jax.random.normal(jax.random.key(0), (size, size), jnp.float32)
     matmul = jax.jit(lambda x: x @ x)
     jax.block_until_ready(matmul(a))
-    best = min(_timed(lambda: jax.block_until_ready(matmul(a))) for _ in range(repeats))
-    return 2 * size**3 / best
+    return 2 * size**3 / median_seconds(lambda: jax.block_until_ready(matmul(a)), repeats)[0]
 
 
-def _timed(fn) -> float:
-    start = time.perf_counter()
-    fn()
-    return time.perf_counter() - start
-
-
-def fused(config: TrainConfig, iterations: int) -> dict:
+def fused(config: TrainConfig, iterations: int, repeats: int) -> dict:
     """The scan: `iterations` vectorised steps with their updates, after a compile."""
     trainer = dqn.make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
@@ -54,13 +51,13 @@ def fused(config: TrainConfig, iterations: int) -> dict:
     compile_s = time.perf_counter() - start
     state, _ = run(state, jnp.int32(0))
     jax.block_until_ready(state)
-    seconds = min(_timed(lambda: jax.block_until_ready(run(state, jnp.int32(iterations)))) for _ in range(2))
+    seconds, _ = median_seconds(lambda: jax.block_until_ready(run(state, jnp.int32(iterations))), repeats)
     updates = iterations * config.updates_per_iteration / config.iterations_per_update
     return {"env_steps_per_s": iterations * config.num_envs / seconds, "updates_per_s": updates / seconds,
             "compile_s": compile_s}
 
 
-def unfused(config: TrainConfig, iterations: int) -> dict:
+def unfused(config: TrainConfig, iterations: int, repeats: int) -> dict:
     """A Python loop over jitted act, env step, replay add and update, as a user would write it."""
     trainer = dqn.make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
@@ -89,12 +86,12 @@ def unfused(config: TrainConfig, iterations: int) -> dict:
         return jax.block_until_ready(state.replace(env_state=env_state, obs=obs))
 
     state = loop(state, 0)  # compiles, and fills the buffer
-    seconds = _timed(lambda: loop(state, iterations))
+    seconds, _ = median_seconds(lambda: loop(state, iterations), repeats)
     updates = iterations * config.updates_per_iteration / config.iterations_per_update
     return {"env_steps_per_s": iterations * config.num_envs / seconds, "updates_per_s": updates / seconds}
 
 
-def update_flops(config: TrainConfig) -> tuple[float, float]:
+def update_flops(config: TrainConfig, repeats: int) -> tuple[float, float]:
     """(FLOPs of one update by XLA's cost analysis, seconds per update measured)."""
     trainer = dqn.make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
@@ -104,7 +101,7 @@ def update_flops(config: TrainConfig) -> tuple[float, float]:
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     jax.block_until_ready(compiled(state))
-    seconds = min(_timed(lambda: jax.block_until_ready(compiled(state))) for _ in range(10))
+    seconds, _ = median_seconds(lambda: jax.block_until_ready(compiled(state)), 2 * repeats)
     return float(cost["flops"]), seconds
 
 
@@ -133,22 +130,26 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/train_throughput.json")
     args = parser.parse_args()
     scale = 4 if args.quick else 1
+    repeats = 2 if args.quick else REPEATS
     settings = {
         "paper (1 env, batch 32, 1 update / 4 steps)": (PAPER, 800 // scale),
         "many envs (64 envs, batch 32, 1 update / 4 steps)": (dataclasses.replace(
             PAPER, num_envs=64, buffer_size=19_200, total_env_steps=640_000, log_every=6_400, checkpoint_every=6_400),
             20 // scale),
     }
-    results = {"device": str(jax.devices()[0]), "matmul_flops_per_s": matmul_flops_per_s(), "settings": {}}
+    results = {"provenance": provenance.provenance(), "command": "make bench-train", "quick": args.quick,
+               "repeats": repeats, "statistic": "median", "matmul_flops_per_s": matmul_flops_per_s(repeats),
+               "settings": {}}
     for name, (config, iterations) in settings.items():
-        row = {"fused": fused(config, iterations), "unfused": unfused(config, iterations)}
+        row = {"fused": fused(config, iterations, repeats), "unfused": unfused(config, iterations, repeats),
+               "env_steps_timed": iterations * config.num_envs}
         row["fused_over_unfused"] = row["fused"]["env_steps_per_s"] / row["unfused"]["env_steps_per_s"]
         results["settings"][name] = row
         print(f"{name}: fused {row['fused']['env_steps_per_s']:.0f} env steps/s "
               f"({row['fused']['updates_per_s']:.1f} updates/s, compile {row['fused']['compile_s']:.1f} s), "
               f"unfused {row['unfused']['env_steps_per_s']:.0f} env steps/s, x{row['fused_over_unfused']:.2f}",
               flush=True)
-    flops, seconds = update_flops(PAPER)
+    flops, seconds = update_flops(PAPER, repeats)
     acting = dqn.make_train(PAPER)
     act_flops = jax.jit(lambda p, o: acting.network.apply(p, o)).lower(
         *_params_and_obs(acting)).compile().cost_analysis()
@@ -167,7 +168,7 @@ def main() -> None:
     try:
         import torch_dqn
 
-        results["torch"] = torch_dqn.benchmark(steps=2_000 // scale)
+        results["torch"] = torch_dqn.benchmark(steps=800 // scale, repeats=repeats)
         results["fused_over_torch"] = paper_fused / results["torch"]["env_steps_per_s"]
         print(f"PyTorch {results['torch']['version']} SB3-style DQN: {results['torch']['env_steps_per_s']:.0f} env "
               f"steps/s; fused JAX at the paper's settings x{results['fused_over_torch']:.2f}")
@@ -175,7 +176,10 @@ def main() -> None:
         print(f"PyTorch comparison skipped: {error}")
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
-        json.dump(results, f, indent=2)
+        json.dump(results, f, indent=1)
+    from jaxplan import report
+
+    print("\n" + report.train_throughput(results))
 
 
 def _params_and_obs(trainer):

@@ -39,8 +39,7 @@ class TrainConfig:
     num_seeds: int = 1  # seeds trained side by side in one program (vmap)
     log_every: int = 10_000  # env steps per compiled chunk: logging, progress and checkpoints happen between
     checkpoint_every: int = 50_000  # env steps; a multiple of log_every
-    eval_episodes: int = 1_000  # greedy episodes on held-out seeds at the end
-    eval_seed: int = 1_000_003  # root of the held-out evaluation seeds, apart from training's
+    eval_episodes: int = 1_000  # greedy validation episodes per scenario at the end (jaxplan.splits)
     run_dir: str = ""  # empty: runs/<env>-<time>
 
     def __post_init__(self) -> None:
@@ -76,14 +75,14 @@ PRESETS: dict[str, dict] = {
                   env_steps_per_update=4, optimizer="sgd", learning_rate=2.5e-3, loss="squared",
                   double_dqn=False, learning_starts=50_000, target_update_period=2_500, gamma=0.99,
                   epsilon_fraction=0.04, log_every=100_000, checkpoint_every=1_000_000),
-    # One policy for every registered scenario, the trap included: episodes drawn uniformly from the
-    # eight and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
+    # One policy for every suite scenario, the trap included: episodes drawn uniformly from the
+    # seven and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
     # times the default's experience, and gamma 0.99: at 0.98 staying stuck in the trap's U is worth
     # more than the detour out of it under the default reward (README, "Evaluation").
     "mixture": dict(env="mixture", num_envs=32, total_env_steps=1_200_000, learning_starts=20_000,
                     env_steps_per_update=16, buffer_size=200_000, gamma=0.99, n_step=3,
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
-                    checkpoint_every=100_000),
+                    checkpoint_every=100_000, eval_episodes=500),
 }
 
 
@@ -94,7 +93,8 @@ def read_config(run_dir: str) -> TrainConfig:
 
     with open(os.path.join(run_dir, "config.json")) as f:
         saved = json.load(f)
-    return TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    retired = {"eval_seed"}  # fields of earlier versions that no longer mean anything
+    return TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items() if k not in retired})
 
 
 def _validate(config: TrainConfig) -> None:
@@ -132,6 +132,10 @@ def _validate(config: TrainConfig) -> None:
     need(config.buffer_size % config.num_envs == 0, "buffer_size", f"a multiple of num_envs ({config.num_envs})")
     need(config.buffer_size // config.num_envs > config.n_step + 1, "buffer_size",
          f"more than (n_step + 1) * num_envs ({(config.n_step + 1) * config.num_envs})")
-    from jaxplan.registry import registered  # late: the registry imports the world
+    need(isinstance(config.seed, int) and config.seed >= 0, "seed", "an integer >= 0")
+    from jaxplan import splits  # late: the registry imports the world
+    from jaxplan.registry import registered
 
+    held_out = sorted({*splits.SPLITS.values(), *splits.RETIRED_TEST_SEEDS})
+    need(config.seed not in held_out, "seed", f"none of the held-out split roots {held_out}")
     need(config.env in registered(), "env", f"one of {', '.join(registered())}")

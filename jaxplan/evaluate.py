@@ -1,12 +1,15 @@
-"""`python -m jaxplan.evaluate`: trained DQNs and classical planners on the same test episodes.
+"""`python -m jaxplan.evaluate`: trained DQNs and classical planners on the same held-out episodes.
 
     python -m jaxplan.evaluate --policy runs/mixture --policy velocity_obstacle --out results/
-    python -m jaxplan.evaluate --compare results/a.json results/b.json --out results/both
+    python -m jaxplan.evaluate --split test --policy runs/mixture --out results/final
+    python -m jaxplan.evaluate --compare results/a/results.json results/b/results.json --out results/both
 
 A policy is a run folder of `python -m jaxplan.train` (its latest checkpoint, greedy) or a
-planner name from `jaxplan.planners.PLANNERS`. Every method sees the same episodes: each
-scenario's episodes come from `evaluation.TEST_SEED`, which neither training nor planner
-tuning uses. Writes results.json and results.md to --out.
+planner name from `jaxplan.planners.PLANNERS`. Every method sees the same episodes of each
+scenario: the validation split unless `--split test` is given (`jaxplan.splits`). A test-split
+run appends a line to the test log (`--test-log`, docs/test_split_log.jsonl by default) before
+it starts, so every look at the test split is on record. Writes results.json and results.md to
+--out; the deterministic head-on cases are reported apart, one episode each, pass or fail.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import checkpoint, evaluation, planners, scenarios, video
+from jaxplan import checkpoint, evaluation, planners, provenance, scenarios, splits, video
 from jaxplan.config import read_config
 from jaxplan.dqn import make_train
 from jaxplan.params import EnvParams
@@ -33,7 +36,8 @@ from jaxplan.registry import evaluation_suite, make
 SUITE = evaluation_suite()
 HEAD_ON_SPEEDS = (0.4, 0.7, 1.0)  # m/s of the ball in the head-on grid
 HEAD_ON_DELAYS = (0.0, 1.0, 2.0, 3.0)  # s between the robot's start and the ball's
-VIDEO_CANDIDATES = 64  # the first this many test episodes are searched for successes and failures to film
+VIDEO_CANDIDATES = 64  # the first this many episodes are searched for successes and failures to film
+TEST_LOG = os.path.join("docs", "test_split_log.jsonl")
 
 
 class Method(NamedTuple):
@@ -62,12 +66,13 @@ def dqn_method(run_dir: str, seed_index: int = 0) -> Method:
     if step is None:
         raise ValueError(f"no checkpoint in {ckpt_dir}")
     trainer = make_train(config)
-    keys = jax.random.split(jax.random.key(config.seed), config.num_seeds)
+    keys = jax.random.split(jax.random.key(config.seed), config.num_seeds)  # as train.seed_keys; shapes only
     like = jax.eval_shape(jax.vmap(trainer.init), keys)
     state, meta = checkpoint.restore(ckpt_dir, step, like)
     params = jax.tree.map(lambda x: x[seed_index], state.params)
     label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"
-    return Method(label, "80x80 image",
+    height, width, channels = trainer.env.observation_space(trainer.env_params).shape
+    return Method(label, f"{height}x{width}x{channels} image",
                   lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), params,
                   {"run_dir": run_dir, "env_steps": step, "train_wall_s": meta.get("wall_s"), "trained_on": config.env,
                    "seed_index": seed_index})
@@ -87,31 +92,36 @@ def _rollout_fn(method: Method, env, params: EnvParams, episodes: int):
         env, params, method.make_policy(policy_params, params), key, episodes))
 
 
-def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 500, repeats: int = 3) -> float:
-    """Policy decisions per second on `batch` reset states, observation included (best of `repeats`)."""
+def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 500, repeats: int = 5) -> float:
+    """Policy decisions per second on `batch` reset states, observation included (median of `repeats`,
+    the same for every method)."""
     states = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(jax.random.key(0), batch), params)
     keys = jax.random.split(jax.random.key(1), batch)
     decide = jax.jit(lambda policy_params, keys, states: method.make_policy(policy_params, params)(
         keys, jax.vmap(env.observe, in_axes=(0, None))(states, params), states))
     decide(method.policy_params, keys, states).block_until_ready()
-    best = np.inf
+    seconds = []
     for _ in range(repeats):
         started = time.perf_counter()
         decide(method.policy_params, keys, states).block_until_ready()
-        best = min(best, time.perf_counter() - started)
-    return batch / best
+        seconds.append(time.perf_counter() - started)
+    return batch / float(np.median(seconds))
 
 
-def evaluate_scenario(method: Method, scenario: str, episodes: int, seed: int) -> dict:
+def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str) -> dict:
     env, params = make(scenario)
-    stats = _rollout_fn(method, env, params, episodes)(method.policy_params, jax.random.key(seed))
+    stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
     summary = evaluation.summarise(stats, dt=float(params.dt))
     summary["decisions_per_s"] = round(decisions_per_second(method, env, params), 1)
     return summary
 
 
 def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -> list[dict]:
-    """One deterministic head-on episode per (ball speed, start delay), all cells in one vmapped program."""
+    """One deterministic head-on episode per (ball speed, start delay), all cells in one vmapped program.
+
+    The cell (obstacle_speed_max, 0 s) is the registered `head_on_exact`. Nothing random is
+    left in these episodes, so they are reported pass or fail, never as rates with intervals.
+    """
     env, params = make("head_on_exact")
     cells = [(s, d) for s in speeds for d in delays]
 
@@ -128,12 +138,13 @@ def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -
              "min_clearance_m": round(float(stats.min_clearance[i]), 3)} for i, (s, d) in enumerate(cells)]
 
 
-def write_videos(method: Method, scenario: str, seed: int, count: int, out_dir: str) -> list[str]:
-    """GIFs of up to `count` test episodes, half successes and half failures where there are both,
-    and a filmstrip PNG of the first; re-run step by step from the same keys the table counted."""
+def write_videos(method: Method, scenario: str, split: str, count: int, candidates: int, out_dir: str) -> list[str]:
+    """GIFs of up to `count` of the first `candidates` episodes, half successes and half failures
+    where there are both, and a filmstrip PNG of the first; re-run step by step from the same keys
+    the table counted."""
     env, params = make(scenario)
     trajectory = jax.jit(lambda pp: evaluation.record(env, params, method.make_policy(pp, params),
-                                                      jax.random.key(seed), VIDEO_CANDIDATES,
+                                                      splits.scenario_key(split, scenario), candidates,
                                                       int(params.max_steps)))(method.policy_params)
     success, collision = np.asarray(trajectory.success), np.asarray(trajectory.collision)
     good, bad = np.flatnonzero(success), np.flatnonzero(~success)
@@ -158,10 +169,14 @@ def _fmt(value: Any, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
 
+def describe_split(results: dict) -> str:
+    return f"{results['split']} split (root seed {results['seed']}), {results['episodes']} episodes per scenario"
+
+
 def markdown(results: dict) -> str:
-    """One table per scenario, a row per method, and the head-on grids."""
+    """One table per scenario, a row per method, and the deterministic head-on cases."""
     methods = results["methods"]
-    lines = [f"Test seed {results['test_seed']}, {results['episodes']} episodes per scenario.", ""]
+    lines = [describe_split(results) + ".", ""]
     header = ("| method | reads | success [95% CI] | collision | timeout | time to goal s | path ratio | "
               "deviation mean / RMS / max m | clearance mean / p5 m | intrusion | decisions/s |")
     for scenario in results["scenarios"]:
@@ -180,14 +195,17 @@ def markdown(results: dict) -> str:
         lines.append("")
     grids = {label: m["head_on_grid"] for label, m in methods.items() if m.get("head_on_grid")}
     if grids:
-        lines += ["### head-on grid: outcome (max deviation m) by ball speed and start delay", "",
+        lines += ["### deterministic head-on cases: outcome (max deviation m) by ball speed and start delay", "",
+                  "One episode per cell, nothing random in it: pass or fail, no interval. Speed 1 m/s at delay 0 s "
+                  "is `head_on_exact`.", "",
                   "| method | speed m/s | " + " | ".join(f"delay {d:g} s" for d in HEAD_ON_DELAYS) + " |",
                   "|" + "---|" * (2 + len(HEAD_ON_DELAYS))]
         for label, grid in grids.items():
             for speed in sorted({c["speed_m_s"] for c in grid}):
                 row = [c for c in grid if c["speed_m_s"] == speed]
                 lines.append(f"| {label} | {speed:g} | " + " | ".join(
-                    f"{c['outcome']} ({c['deviation_max_m']:.2f})" for c in row) + " |")
+                    f"{'pass' if c['outcome'] == 'success' else c['outcome']} ({c['deviation_max_m']:.2f})"
+                    for c in row) + " |")
         lines.append("")
     return "\n".join(lines)
 
@@ -200,14 +218,46 @@ def _write(results: dict, out_dir: str) -> None:
         f.write(markdown(results))
 
 
+def log_test_look(path: str, methods: list[Method], suite: list[str], episodes: int, out_dir: str) -> None:
+    """Append what is about to be evaluated on the test split, and at which commit, to the test log."""
+    entry = {"date": provenance.provenance()["date"], **provenance.commit(), "test_seed": splits.TEST_SEED,
+             "episodes": episodes, "scenarios": suite, "out": out_dir,
+             "policies": [{"label": m.label, **m.source} for m in methods]}
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    with open(path, "a") as f:
+        f.write(json.dumps(entry) + "\n")
+
+
+def merge(paths: list[str]) -> dict:
+    """Results files of the same split, seed and episode count, side by side."""
+    merged: dict = {}
+    for path in paths:
+        with open(path) as f:
+            part = json.load(f)
+        if not isinstance(part, dict) or not {"split", "seed", "episodes", "methods", "scenarios"} <= set(part):
+            raise ValueError(f"--compare: {path} is not a results.json of python -m jaxplan.evaluate")
+        if merged and (part["split"], part["seed"], part["episodes"]) != (merged["split"], merged["seed"],
+                                                                          merged["episodes"]):
+            raise ValueError(f"--compare: {path} used other episodes ({describe_split(part)}) than {paths[0]} "
+                             f"({describe_split(merged)})")
+        merged = {**part, **merged, "methods": {**merged.get("methods", {}), **part["methods"]}}
+        merged["scenarios"] = list(dict.fromkeys(merged["scenarios"] + part["scenarios"]))
+    return merged
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m jaxplan.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", default=[],
                         help=f"a run folder or a planner ({', '.join(planners.PLANNERS)}); repeat to compare")
+    parser.add_argument("--split", choices=splits.EVALUATION_SPLITS, default="validation",
+                        help="which held-out episodes; 'test' is for final reports and is logged (--test-log)")
+    parser.add_argument("--test-log", default=TEST_LOG, help="where a test-split run records itself")
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(SUITE)})")
-    parser.add_argument("--episodes", type=int, default=500, help="test episodes per scenario (default 500)")
+    parser.add_argument("--episodes", type=int, default=500, help="episodes per scenario (default 500)")
     parser.add_argument("--seed-index", type=int, default=0, help="which seed of a multi-seed run")
-    parser.add_argument("--video", type=int, default=0, metavar="N", help="write N GIFs per scenario and method")
+    parser.add_argument("--video", type=int, default=0, metavar="N",
+                        help=f"write N GIFs per scenario and method, chosen among the first "
+                             f"min(--episodes, {VIDEO_CANDIDATES}) episodes")
     parser.add_argument("--compare", nargs="+", metavar="RESULTS_JSON", help="merge earlier results side by side")
     parser.add_argument("--out", default="results", help="folder for results.json, results.md and videos")
     return parser
@@ -217,14 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.compare:
-            merged: dict = {}
-            for path in args.compare:
-                with open(path) as f:
-                    part = json.load(f)
-                if merged and (part["test_seed"], part["episodes"]) != (merged["test_seed"], merged["episodes"]):
-                    raise ValueError(f"--compare: {path} used other test episodes than {args.compare[0]}")
-                merged = {**part, **merged, "methods": {**merged.get("methods", {}), **part["methods"]}}
-                merged["scenarios"] = list(dict.fromkeys(merged["scenarios"] + part["scenarios"]))
+            merged = merge(args.compare)
             _write(merged, args.out)
             print(markdown(merged))
             return 0
@@ -239,24 +282,29 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
         methods = [parse_policy(spec, args.seed_index) for spec in args.policy]
-    except (ValueError, OSError) as error:
+        os.makedirs(args.out, exist_ok=True)
+        if args.split == "test":
+            log_test_look(args.test_log, methods, suite, args.episodes, args.out)
+    except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
-    os.makedirs(args.out, exist_ok=True)
-    results = {"test_seed": evaluation.TEST_SEED, "episodes": args.episodes, "scenarios": suite, "methods": {}}
+    results = {"split": args.split, "seed": splits.SPLITS[args.split], "episodes": args.episodes,
+               "scenarios": suite, "methods": {}, "provenance": provenance.provenance()}
+    if args.split == "test":
+        results["test_seed"] = splits.TEST_SEED
+    candidates = min(args.episodes, VIDEO_CANDIDATES)
     for method in methods:
         entry = {"reads": method.reads, "source": method.source, "scenarios": {}}
         for scenario in suite:
             started = time.perf_counter()
-            entry["scenarios"][scenario] = evaluate_scenario(method, scenario, args.episodes, evaluation.TEST_SEED)
+            entry["scenarios"][scenario] = evaluate_scenario(method, scenario, args.episodes, args.split)
             r = entry["scenarios"][scenario]
             print(f"{method.label} {scenario}: success {r['success_rate']:.3f} collision {r['collision_rate']:.3f} "
                   f"({time.perf_counter() - started:.0f} s)", file=sys.stderr)
             if args.video:
                 entry.setdefault("videos", []).extend(
-                    write_videos(method, scenario, evaluation.TEST_SEED, args.video, args.out))
-        if "head_on_exact" in suite:
-            entry["head_on_grid"] = head_on_grid(method)
+                    write_videos(method, scenario, args.split, args.video, candidates, args.out))
+        entry["head_on_grid"] = head_on_grid(method)
         results["methods"][method.label] = entry
         _write(results, args.out)
     print(markdown(results))

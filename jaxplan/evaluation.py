@@ -24,12 +24,6 @@ from jaxplan.tree import select
 Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]
 """(keys (B,), observations (B, ...), states (B)) -> actions (B,) int32, one key per episode."""
 
-# Roots of the episode keys. Training draws from TrainConfig.seed (0 by default) and checks itself on
-# TrainConfig.eval_seed; planner parameters are tuned on VALIDATION_SEED; every reported figure uses
-# TEST_SEED. Distinct roots give unrelated key streams (a test checks the episodes differ).
-VALIDATION_SEED = 2_000_003
-TEST_SEED = 3_000_017
-
 INTRUSION_DISTANCE = 0.2  # m edge to edge: closer than this counts as an intrusion step
 
 
@@ -174,10 +168,11 @@ def _mean(values: np.ndarray) -> float | None:
     return float(np.mean(values)) if values.size else None
 
 
-def summarise(stats: EpisodeStats, dt: float = 0.2) -> dict:
+def summarise(stats: EpisodeStats, dt: float) -> dict:
     """Rates with 95% Wilson intervals and the comparison's means, as plain JSON values.
 
-    Deviation figures are per-episode (mean, RMS, max over its steps) averaged over episodes;
+    `dt` is the env's step in seconds (`params.dt`). Deviation figures are per-episode (mean,
+    RMS, max over its steps) averaged over episodes;
     time to goal and path-length ratio count successes only (None when there are none);
     clearance figures skip episodes without obstacles.
     """

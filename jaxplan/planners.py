@@ -4,7 +4,7 @@ Each planner is a pure `(key, state, params) -> action` over one world; it reads
 true world state (positions and velocities of everything), which the DQN never sees.
 `planner_policy` batches one for `jaxplan.evaluation.rollout`. The factories' arguments
 may be traced arrays, so one compiled rollout serves a whole tuning grid
-(`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation seeds.
+(`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation split.
 """
 
 from __future__ import annotations
@@ -163,11 +163,11 @@ FACTORIES: dict[str, Callable[..., Planner]] = {
 
 TUNED: dict[str, dict[str, float]] = {
     "potential_field": dict(repulsion=0.1, influence=1.5, lookahead=3.0),
-    "vortex_field": dict(repulsion=0.25, influence=5.0, lookahead=2.0, vortex=1.0),
-    "velocity_obstacle": dict(horizon=2.0, lookahead=8.0),
-    "dynamic_window": dict(horizon=10.0, clearance_weight=0.25, path_weight=0.0, lookahead=5.0),
+    "vortex_field": dict(repulsion=0.5, influence=7.0, lookahead=2.0, vortex=1.0),
+    "velocity_obstacle": dict(horizon=4.0, lookahead=12.0),
+    "dynamic_window": dict(horizon=10.0, clearance_weight=0.5, path_weight=0.0, lookahead=8.0),
 }
-"""Each planner's parameters as chosen by `python -m jaxplan.tune_planners` on the validation seeds."""
+"""Each planner's parameters as chosen by `python -m jaxplan.tune_planners` on the validation split."""
 
 PLANNERS: dict[str, Planner] = {
     "reference_follower": reference_follower,

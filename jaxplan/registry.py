@@ -66,13 +66,16 @@ def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
 register("trap_escape", scenarios.trap_escape, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,
          max_steps=300)
 
-MIXTURE = ("crossing", "head_on_exact", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter",
-           "trap", "trap_escape")
+# head_on_exact is one fixed episode: evaluated apart (jaxplan.evaluate's head-on grid), so never trained on.
+MIXTURE = ("crossing", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter", "trap", "trap_escape")
 register("mixture", _mixture_of(MIXTURE), max_obstacles=scenarios.TRAP_DISKS, max_steps=300)
 
 TRAINING_ONLY = ("trap_escape", "mixture")
+DETERMINISTIC = ("head_on_exact",)
+"""Scenarios that ignore their key: one episode, reported pass or fail apart from the suite."""
 
 
 def evaluation_suite() -> tuple[str, ...]:
-    """The registered scenarios that tests and comparisons run: all but the training aids."""
-    return tuple(name for name in _REGISTRY if name not in TRAINING_ONLY)
+    """The registered scenarios whose episodes are a distribution, which tuning and comparisons run:
+    all but the training aids and the deterministic cases."""
+    return tuple(name for name in _REGISTRY if name not in TRAINING_ONLY + DETERMINISTIC)

@@ -223,30 +223,62 @@ def clutter(key: jax.Array, params: EnvParams) -> EnvState:
     return _finish(params, start, goal, pos, vel, radius, index <= statics)
 
 
-TRAP_DISK_RADIUS = 0.25  # m; disks 0.35 m apart overlap, leaving no gap a robot fits through
+TRAP_DISK_RADIUS = 0.25  # m; neighbours at most 0.48 m apart overlap, leaving no gap at all
+TRAP_BASE_DISKS, TRAP_ARM_DISKS = 9, 5  # disks across the U's base, and along each of its two arms
+TRAP_DISKS = TRAP_BASE_DISKS + 2 * TRAP_ARM_DISKS
+TRAP_HALF_WIDTH = (1.0, 1.8)  # m, half the width of the U's base (uniform per episode)
+TRAP_DEPTH = (1.2, 2.4)  # m, length of its arms
+TRAP_AT = (0.45, 0.65)  # where the base's centre lies, as a fraction of the reference's length
+TRAP_OFFSET = 0.3  # m, largest shift of the U's axis across the reference
+TRAP_TILT = np.deg2rad(25.0)  # largest angle between the U's axis and the reference
+TRAP_MOUTH_MARGIN = 0.6  # m the straight reference keeps from the arms where it enters the mouth
 
 
-def _trap_layout() -> np.ndarray:
-    """A U of disk centres in (along, across) path coordinates, open toward the robot."""
-    base = [(0.0, across) for across in np.linspace(-1.4, 1.4, 9)]
-    arms = [(-0.35 * k, side * 1.4) for k in range(1, 6) for side in (-1.0, 1.0)]
-    return np.array(base + arms, np.float32)
+def _trap_layout(half_width: jax.Array, depth: jax.Array) -> jax.Array:
+    """(TRAP_DISKS, 2) disk centres in (along, across) coordinates of the U, open toward -along.
+
+    The base's TRAP_BASE_DISKS span [-half_width, half_width] at along 0; each arm's
+    TRAP_ARM_DISKS run back to along -depth. With the ranges above, neighbours are at most
+    0.45 m (base) and 0.48 m (arms) apart, under a disk's diameter: the wall has no gap.
+    """
+    across = jnp.linspace(-1.0, 1.0, TRAP_BASE_DISKS) * half_width
+    base = jnp.stack([jnp.zeros(TRAP_BASE_DISKS), across], -1)
+    back = -depth * jnp.arange(1, TRAP_ARM_DISKS + 1, dtype=jnp.float32) / TRAP_ARM_DISKS
+    arms = [jnp.stack([back, jnp.full(TRAP_ARM_DISKS, side * half_width)], -1) for side in (-1.0, 1.0)]
+    return jnp.concatenate([base, *arms])
 
 
-TRAP_DISKS = len(_trap_layout())
+def _trap(key: jax.Array, params: EnvParams) -> tuple[EnvState, jax.Array]:
+    """The trap's state and how far along the reference its base's centre lies (m)."""
+    key_ends, key_width, key_depth, key_at, key_offset, key_tilt = jax.random.split(key, 6)
+    start, goal, length, unit, normal = _endpoints(key_ends, params)
+    half_width = _uniform(key_width, (), *TRAP_HALF_WIDTH)
+    depth = _uniform(key_depth, (), *TRAP_DEPTH)
+    along = _uniform(key_at, (), *TRAP_AT) * length
+    offset = _uniform(key_offset, (), -TRAP_OFFSET, TRAP_OFFSET)
+    # Tilted by at most this, the straight reference still enters through the mouth and meets the base:
+    # it drifts |offset| + depth * tan(tilt) across the U's axis between base and mouth.
+    room = jnp.maximum(half_width - jnp.abs(offset) - TRAP_MOUTH_MARGIN, 0.0) / depth
+    tilt = _uniform(key_tilt, (), -1.0, 1.0) * jnp.minimum(TRAP_TILT, jnp.arctan(room))
+    axis = _rotate(unit, tilt)
+    axis_normal = jnp.stack([-axis[1], axis[0]])
+    layout = _trap_layout(half_width, depth)
+    centre = start + along * unit + offset * normal
+    pos = centre + layout[:, 0:1] * axis + layout[:, 1:2] * axis_normal
+    radius = jnp.full(TRAP_DISKS, TRAP_DISK_RADIUS)
+    state = _finish(params, start, goal, pos, jnp.zeros_like(pos), radius, jnp.ones(TRAP_DISKS, bool))
+    return state, along
 
 
 def trap(key: jax.Array, params: EnvParams) -> EnvState:
-    """A U-shaped wall of static disks across the path at 60% of its length, open toward the robot.
+    """A U-shaped wall of static disks across the reference, open toward the robot.
 
     Straight attraction to the goal leads into the U: the local minimum of potential fields.
+    Every episode draws its own U: the base's half-width (TRAP_HALF_WIDTH), the arms' length
+    (TRAP_DEPTH), where it stands along the reference (TRAP_AT) and across it (TRAP_OFFSET),
+    and its tilt (up to TRAP_TILT, less where the reference would then miss the mouth).
     """
-    start, goal, length, unit, normal = _endpoints(key, params)
-    layout = jnp.asarray(_trap_layout())
-    centre = start + 0.6 * length * unit
-    pos = centre + layout[:, 0:1] * unit + layout[:, 1:2] * normal
-    radius = jnp.full(TRAP_DISKS, TRAP_DISK_RADIUS)
-    return _finish(params, start, goal, pos, jnp.zeros_like(pos), radius, jnp.ones(TRAP_DISKS, bool))
+    return _trap(key, params)[0]
 
 
 def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
@@ -283,7 +315,7 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
 
 
 def trap_escape(key: jax.Array, params: EnvParams) -> EnvState:
-    """The trap with the robot started anywhere within 3 m of the U's mouth side of its path: a
+    """The trap with the robot started anywhere within 3 m of its path, short of the U's base: a
     training aid (exploring starts), not a test scenario.
 
     From the trap's own start, epsilon-greedy play almost never finds the way round the U, so a
@@ -291,12 +323,11 @@ def trap_escape(key: jax.Array, params: EnvParams) -> EnvState:
     values learnt there carry back to the real start. The reference stays the trap's.
     """
     key_trap, key_along, key_across = jax.random.split(key, 3)
-    state = trap(key_trap, params)
+    state, base_along = _trap(key_trap, params)
     start, goal = state.path[0], state.goal
-    length = jnp.linalg.norm(goal - start)
-    unit = (goal - start) / jnp.maximum(length, 1e-6)
+    unit = (goal - start) / jnp.maximum(jnp.linalg.norm(goal - start), 1e-6)
     normal = jnp.stack([-unit[1], unit[0]])
-    along = _uniform(key_along, (), 0.0, 0.6 * length)
+    along = _uniform(key_along, (), 0.0, base_along)
     across = _uniform(key_across, (), -3.0, 3.0)
     high = jnp.stack([params.arena_width, params.arena_height])
     margin = params.robot_radius + START_CLEARANCE

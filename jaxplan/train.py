@@ -20,10 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import checkpoint, evaluation
+from jaxplan import checkpoint, evaluation, provenance, splits
 from jaxplan.config import PRESETS, TrainConfig, read_config
 from jaxplan.dqn import Trainer, make_train
-from jaxplan.registry import registered
+from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates")
@@ -159,24 +159,41 @@ def _read_metrics(run_dir: str) -> list[dict]:
         return [json.loads(line) for line in f if line.strip()]
 
 
-def evaluate_policy(trainer: Trainer, params: Any, episodes: int, seed: int, batch: int = 250) -> dict:
-    """Greedy success, collision and timeout rates and mean deviation on held-out episodes."""
+def evaluation_scenarios(trainer: Trainer) -> dict[str, tuple[Any, Any]]:
+    """What the end-of-run check evaluates, by name: the env trained on, or every suite scenario
+    (with its registered params) for the mixture."""
+    if trainer.config.env == "mixture":
+        return {name: make(name) for name in evaluation_suite()}
+    return {trainer.config.env: (trainer.env, trainer.env_params)}
+
+
+def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
+    """Greedy rates with intervals and the comparison's means on validation episodes, per scenario.
+
+    The validation split (`jaxplan.splits`): what a run is judged by while it is designed.
+    Final figures come from `python -m jaxplan.evaluate --split test`.
+    """
     if not hasattr(trainer.env, "reset_env") or episodes == 0:
         return {}
-    rollout = jax.jit(lambda p, key, n: evaluation.rollout(
-        trainer.env, trainer.env_params, evaluation.greedy_q_policy(trainer.network, p), key, n), static_argnums=2)
-    parts = []
-    for start in range(0, episodes, batch):
-        parts.append(rollout(params, jax.random.fold_in(jax.random.key(seed), start), min(batch, episodes - start)))
-    stats = jax.tree.map(lambda *xs: jnp.concatenate(xs), *parts)
-    return evaluation.summarise(stats)
+    results = {}
+    for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
+        stats = jax.jit(lambda p, key, env=env, env_params=env_params: evaluation.rollout(
+            env, env_params, evaluation.greedy_q_policy(trainer.network, p), key, episodes))(
+            params, splits.scenario_key("validation", scenario))
+        results[scenario] = evaluation.summarise(stats, dt=float(env_params.dt))
+    return results
+
+
+def seed_keys(config: TrainConfig) -> jax.Array:
+    """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
+    return jax.random.split(jax.random.key(config.seed), config.num_seeds)
 
 
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None) -> dict:
     """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed."""
     trainer = make_train(config) if trainer is None else trainer
     seeds = config.num_seeds
-    keys = jax.random.split(jax.random.key(config.seed), seeds)
+    keys = seed_keys(config)
     init = jax.jit(jax.vmap(trainer.init))
     run = jax.jit(jax.vmap(functools.partial(trainer.run, num_iterations=config.chunk_iterations),
                            in_axes=(0, None)))
@@ -207,11 +224,12 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
     progress.close()
-    results = {}
+    results: dict[str, Any] = {"split": "validation", "seed": splits.VALIDATION_SEED,
+                               "train_wall_s": round(wall_before + time.perf_counter() - started, 1),
+                               "provenance": provenance.provenance()}
     for seed in range(seeds):
         params = jax.tree.map(lambda x, s=seed: x[s], state.params)
-        results[f"seed_{seed}"] = evaluate_policy(trainer, params, config.eval_episodes, config.eval_seed)
-    results["train_wall_s"] = round(wall_before + time.perf_counter() - started, 1)
+        results[f"seed_{seed}"] = evaluate_policy(trainer, params, config.eval_episodes)
     with open(os.path.join(run_dir, "eval.json"), "w") as f:
         json.dump(results, f, indent=2)
     return results
@@ -237,13 +255,12 @@ def main(argv: list[str] | None = None) -> int:
             json.dump(dataclasses.asdict(config), f, indent=2)
     print(f"run folder: {run_dir}", file=sys.stderr)
     results = train(config, run_dir, resume=bool(args.resume), trainer=trainer)
-    for seed, summary in results.items():
-        if isinstance(summary, dict) and summary:
-            index = seed.removeprefix("seed_")
-            print(f"seed index {index} (root seed {config.seed}): greedy on {summary['episodes']} held-out "
-                  f"{config.env} episodes: "
-                  f"success {summary['success_rate']:.3f}, collision {summary['collision_rate']:.3f}, "
-                  f"timeout {summary['timeout_rate']:.3f}, mean deviation {summary['deviation_mean_m']:.3f} m")
+    for seed in range(config.num_seeds):
+        for scenario, summary in results[f"seed_{seed}"].items():
+            print(f"seed index {seed} (root seed {config.seed}): greedy on {summary['episodes']} validation "
+                  f"{scenario} episodes: success {summary['success_rate']:.3f}, collision "
+                  f"{summary['collision_rate']:.3f}, timeout {summary['timeout_rate']:.3f}, mean deviation "
+                  f"{summary['deviation_mean_m']:.3f} m")
     print(f"trained in {results['train_wall_s']} s; results in {run_dir}")
     return 0
 

@@ -1,7 +1,7 @@
-"""`python -m jaxplan.tune_planners`: choose each classical planner's parameters on the validation seeds.
+"""`python -m jaxplan.tune_planners`: choose each classical planner's parameters on the validation split.
 
-Every grid point runs the same validation episodes of every registered scenario (never the
-test seeds of `jaxplan.evaluate`). The score is the success rate averaged over scenarios;
+Every grid point runs the same validation episodes of every suite scenario (`jaxplan.splits`;
+never the test split). The score is the success rate averaged over scenarios;
 ties go to the smaller mean deviation. The grid is vmapped, so each planner compiles once
 per scenario. Writes the whole table and the choice to docs/planner_tuning.json; the
 choice is what `jaxplan.planners.TUNED` holds (a test checks the two agree).
@@ -20,23 +20,24 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import evaluation, planners
+from jaxplan import evaluation, planners, provenance, splits
 from jaxplan.registry import evaluation_suite, make
 
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
     "potential_field": dict(repulsion=(0.03, 0.1, 0.25, 0.5), influence=(1.0, 1.5, 2.5, 3.5),
                             lookahead=(2.0, 3.0, 4.0, 5.0)),
-    "vortex_field": dict(repulsion=(0.25, 0.5, 1.0), influence=(2.5, 3.5, 5.0), lookahead=(1.0, 2.0, 3.0),
+    "vortex_field": dict(repulsion=(0.25, 0.5, 1.0), influence=(3.5, 5.0, 7.0), lookahead=(2.0, 3.0, 4.5),
                          vortex=(0.5, 1.0, 2.0)),
-    "velocity_obstacle": dict(horizon=(1.5, 2.0, 3.0), lookahead=(3.0, 5.0, 8.0, 12.0)),
-    "dynamic_window": dict(horizon=(3.5, 5.0, 7.0, 10.0), clearance_weight=(0.25, 0.5, 1.0), path_weight=(0.0,),
-                           lookahead=(2.0, 3.0, 5.0, 8.0)),
+    "velocity_obstacle": dict(horizon=(2.0, 3.0, 4.0, 6.0), lookahead=(3.0, 5.0, 8.0, 12.0)),
+    "dynamic_window": dict(horizon=(7.0, 10.0, 14.0), clearance_weight=(0.25, 0.5, 1.0), path_weight=(0.0,),
+                           lookahead=(5.0, 8.0, 12.0)),
 }
-"""Grown over four passes, each extending the last past the edges its choice sat on (the field
-planners' grids are the third pass's, the others' the fourth's). Three choices still sit on an
-edge where the score had flattened: vortex_field's influence (5 m) and repulsion (0.25), 0.884 on
-the second pass and 0.897 on the third; dynamic_window's horizon (10 s) and clearance weight
-(0.25), at 0.999 mean success."""
+"""Grown over passes, each extending the last past the edges its choice sat on: four passes on the
+earlier suite (one fixed trap and head_on_exact), then, on 2026-12-15 with the varied trap and the
+seven stochastic scenarios, one more for the choices that had moved onto an edge (vortex influence
+and look-ahead, velocity-obstacle horizon, dynamic-window horizon and look-ahead). Which choices
+still sit on an edge is computed from the record (`jaxplan.report.tuning_edges`) and stated in the
+README."""
 SCENARIOS = evaluation_suite()
 
 
@@ -44,7 +45,7 @@ def grid_points(grid: dict[str, tuple[float, ...]]) -> list[dict[str, float]]:
     return [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
 
 
-def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int, seed: int) -> dict:
+def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int) -> dict:
     """Success rate and mean deviation (each (len(points),)) of planner `name` at every grid point."""
     env, params = make(scenario)
     stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
@@ -53,15 +54,15 @@ def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, epis
         planner = planners.FACTORIES[name](**values)
         return evaluation.rollout(env, params, planners.planner_policy(planner, params), key, episodes)
 
-    key = jax.random.key(seed)
+    key = splits.scenario_key("validation", scenario)
     stats = jax.jit(jax.vmap(one))(stacked)
     return {"success": np.asarray(jnp.mean(stats.success, -1)),
             "deviation": np.asarray(jnp.mean(stats.deviation_mean, -1))}
 
 
-def tune(name: str, episodes: int, seed: int) -> dict:
+def tune(name: str, episodes: int) -> dict:
     points = grid_points(GRIDS[name])
-    per_scenario = {scenario: evaluate_grid(name, points, scenario, episodes, seed) for scenario in SCENARIOS}
+    per_scenario = {scenario: evaluate_grid(name, points, scenario, episodes) for scenario in SCENARIOS}
     success = np.mean([r["success"] for r in per_scenario.values()], 0)
     deviation = np.mean([r["deviation"] for r in per_scenario.values()], 0)
     best = int(np.lexsort((deviation, -success))[0])
@@ -85,17 +86,18 @@ def main(argv: list[str] | None = None) -> int:
     if unknown or args.episodes < 1:
         sys.stderr.write(f"error: --planners must be among {', '.join(GRIDS)} and --episodes >= 1\n")
         return 2
-    results = {"validation_seed": evaluation.VALIDATION_SEED, "episodes_per_scenario": args.episodes,
-               "scenarios": list(SCENARIOS), "planners": {}}
+    results = {"split": "validation", "validation_seed": splits.VALIDATION_SEED,
+               "episodes_per_scenario": args.episodes, "scenarios": list(SCENARIOS), "planners": {},
+               "provenance": provenance.provenance()}
     if os.path.exists(args.out):  # tune some planners again, keep the others' records
         with open(args.out) as f:
             earlier = json.load(f)
-        if (earlier["validation_seed"], earlier["episodes_per_scenario"]) == (evaluation.VALIDATION_SEED,
-                                                                             args.episodes):
+        same = ("validation_seed", "episodes_per_scenario", "scenarios")
+        if all(earlier.get(k) == results[k] for k in same):
             results["planners"] = earlier["planners"]
     for name in names:
         started = time.perf_counter()
-        results["planners"][name] = tune(name, args.episodes, evaluation.VALIDATION_SEED)
+        results["planners"][name] = tune(name, args.episodes)
         print(f"{name}: {results['planners'][name]['chosen']} mean success "
               f"{results['planners'][name]['chosen_mean_success']:.3f} ({time.perf_counter() - started:.0f} s)")
     with open(args.out, "w") as f:

@@ -1,7 +1,7 @@
-"""The DQN on probe environments with known Q, replay decoding, seeds, and compile-once."""
+"""The DQN on probe environments with known Q (frame replay), seeds, and compile-once; state replay has
+tests/test_state_replay.py."""
 
 import dataclasses
-import functools
 
 import chex
 import jax
@@ -59,39 +59,6 @@ def small_trainer():
     env, params = jaxplan.make("crossing", max_steps=5)
     env = dataclasses.replace(env, final_observation=True)
     return dqn.make_train(SMALL, env=env, env_params=params)
-
-
-def test_state_replay_decodes_the_frames_that_happened(small_trainer):
-    trainer = small_trainer
-    collect = jax.jit(functools.partial(dqn.collect_step, trainer))
-    state = jax.jit(trainer.init)(jax.random.key(1))
-    before, ended = [], []
-    for iteration in range(14):  # within the 50 slots per env, so every stored step is recorded here
-        before.append(np.asarray(state.obs))
-        state, _ = collect(state, jnp.int32(iteration))
-        items = state.replay.items
-        ended.append(np.asarray(items["terminated"][:, iteration] | items["truncated"][:, iteration]))
-    assert np.any(ended), "max_steps=5 must force resets inside the window"
-    window = jax.jit(trainer.buffer.sample)(state.replay, jax.random.key(2))
-
-    @jax.jit
-    def decode(window):
-        obs_tm1, _, next_obs = trainer.codec.decode(window)
-        return obs_tm1, next_obs(jnp.zeros(trainer.config.batch_size, jnp.int32))
-
-    obs_tm1, final = map(np.asarray, decode(window))
-    # Recover each window's (env, time) from the stored step keys.
-    keys = np.asarray(state.replay.items["step_key"])
-    for b in range(trainer.config.batch_size):
-        key = np.asarray(window["step_key"][b, 1])
-        env_index, time = map(int, np.argwhere((keys == key).all(-1))[0])
-        np.testing.assert_array_equal(obs_tm1[b], before[time][env_index])
-        if ended[time][env_index]:
-            final_state = jax.tree.map(lambda x, e=env_index, t=time: x[e, t], state.replay.items["final_state"])
-            np.testing.assert_array_equal(final[b], trainer.env.observe(final_state, trainer.env_params))
-            assert final_state.time <= 5 and (final_state.time == 5 or final_state.collided or final_state.reached_goal)
-        else:
-            np.testing.assert_array_equal(final[b], before[time + 1][env_index])
 
 
 def test_seeds_differ_and_scan_compiles_once(small_trainer):

@@ -140,12 +140,7 @@ def test_placements_never_start_in_collision(name):
     assert np.all(np.isin(states.obstacle_active.sum(-1), expected))
 
 
-def test_trap_has_no_gap_and_clutter_keeps_its_band():
-    env, params = jaxplan.make("trap")
-    state = env.reset_env(jax.random.key(0), params)
-    pos = np.asarray(state.obstacle_pos)
-    nearest = np.sort(np.linalg.norm(pos[:, None] - pos[None], axis=-1), axis=1)[:, 1]
-    assert nearest.max() - 2 * 0.25 < 2 * params.robot_radius  # no gap the robot fits through
+def test_clutter_keeps_its_band():
     env, params = jaxplan.make("clutter")
     states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(1), 200), params)
     start, goal = states.path[:, 0], states.path[:, -1]

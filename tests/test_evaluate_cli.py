@@ -1,44 +1,56 @@
-"""`python -m jaxplan.evaluate` end to end: a checkpoint and a planner, side by side, with videos."""
+"""`python -m jaxplan.evaluate` end to end: a checkpoint and a planner, side by side, with videos,
+on the validation split; the test split only when asked, and every such run logged."""
 
 import json
 import os
 
+import jax
 import numpy as np
 import pytest
 from PIL import Image
 
-from jaxplan import evaluate
+import jaxplan
+from jaxplan import evaluate, evaluation, planners, splits
+
+EPISODES = "8"  # as the tiny run's own end-of-run check, so both compile the same rollout
 
 
 @pytest.fixture(scope="module")
 def results_dir(finished_run, tmp_path_factory):
     out = str(tmp_path_factory.mktemp("eval"))
-    code = evaluate.main(["--policy", finished_run, "--policy", "reference_follower", "--scenarios",
-                          "head_on_exact", "--episodes", "6", "--video", "2", "--out", out])
+    code = evaluate.main(["--policy", finished_run, "--policy", "reference_follower", "--scenarios", "crossing",
+                          "--episodes", EPISODES, "--video", "2", "--out", out])
     assert code == 0
     return out
 
 
-def test_both_methods_side_by_side_with_the_grid(results_dir, finished_run):
-    with open(os.path.join(results_dir, "results.json")) as f:
-        results = json.load(f)
+def _read(folder):
+    with open(os.path.join(folder, "results.json")) as f:
+        return json.load(f)
+
+
+def test_both_methods_side_by_side_with_the_deterministic_cases(results_dir, finished_run):
+    results = _read(results_dir)
+    assert results["split"] == "validation" and results["seed"] == splits.VALIDATION_SEED
+    assert "test_seed" not in results and results["provenance"]["versions"]["jax"] == jax.__version__
     dqn = f"dqn:{os.path.basename(finished_run)}"
     assert set(results["methods"]) == {dqn, "reference_follower"}
+    assert results["methods"][dqn]["reads"] == "80x80x3 image"  # from the observation space
     for method in results["methods"].values():
-        r = method["scenarios"]["head_on_exact"]
-        assert r["episodes"] == 6 and r["decisions_per_s"] > 0
+        r = method["scenarios"]["crossing"]
+        assert r["episodes"] == 8 and r["decisions_per_s"] > 0
         assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
         low, high = r["success_ci95"]
         assert low <= r["success_rate"] <= high
         assert len(method["head_on_grid"]) == len(evaluate.HEAD_ON_SPEEDS) * len(evaluate.HEAD_ON_DELAYS)
     # No avoidance: the follower meets every exactly head-on ball.
     follower = results["methods"]["reference_follower"]
-    assert follower["scenarios"]["head_on_exact"]["collision_rate"] == 1.0
     assert {c["outcome"] for c in follower["head_on_grid"]} == {"collision"}
     assert results["methods"][dqn]["source"]["env_steps"] == 96
     with open(os.path.join(results_dir, "results.md")) as f:
         table = f.read()
-    assert "### head_on_exact" in table and "| reference_follower | true state |" in table and "head-on grid" in table
+    assert "### crossing" in table and "| reference_follower | true state |" in table
+    assert "deterministic head-on cases" in table and "validation split" in table
 
 
 def test_videos_open_back(results_dir):
@@ -51,14 +63,17 @@ def test_videos_open_back(results_dir):
     assert len(strips) == 2
 
 
-def test_the_same_seeds_give_the_same_table(results_dir, tmp_path):
+def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
+    # The crossing episodes differ from one another (start, goal, ball), so equal tables are not trivially equal.
+    env, params = jaxplan.make("crossing")
+    stats = jax.jit(lambda key: evaluation.rollout(env, params, planners.planner_policy(
+        planners.reference_follower, params), key, 8))(splits.scenario_key("validation", "crossing"))
+    assert len(set(np.round(np.asarray(stats.deviation_max), 6))) == 8
     again = str(tmp_path / "again")
-    assert evaluate.main(["--policy", "reference_follower", "--scenarios", "head_on_exact",
-                          "--episodes", "6", "--out", again]) == 0
-    with open(os.path.join(results_dir, "results.json")) as f:
-        first = json.load(f)["methods"]["reference_follower"]["scenarios"]
-    with open(os.path.join(again, "results.json")) as f:
-        second = json.load(f)["methods"]["reference_follower"]["scenarios"]
+    assert evaluate.main(["--policy", "reference_follower", "--scenarios", "crossing", "--episodes", EPISODES,
+                          "--out", again]) == 0
+    first = _read(results_dir)["methods"]["reference_follower"]["scenarios"]
+    second = _read(again)["methods"]["reference_follower"]["scenarios"]
     for scenario in first:
         for key, value in first[scenario].items():
             if key != "decisions_per_s":  # a timing
@@ -66,13 +81,40 @@ def test_the_same_seeds_give_the_same_table(results_dir, tmp_path):
     merged = str(tmp_path / "merged")
     assert evaluate.main(["--compare", os.path.join(again, "results.json"), os.path.join(results_dir, "results.json"),
                           "--out", merged]) == 0
-    with open(os.path.join(merged, "results.json")) as f:
-        assert len(json.load(f)["methods"]) == 2
+    assert len(_read(merged)["methods"]) == 2
+
+
+def test_test_split_only_when_asked_and_every_look_logged(monkeypatch, tmp_path, finished_run):
+    # Stubs stand in for the rollouts: this test draws no test episode, it checks the wiring and the log.
+    asked = []
+    monkeypatch.setattr(evaluate, "evaluate_scenario", lambda method, scenario, episodes, split: asked.append(
+        split) or {"success_rate": 0.0, "collision_rate": 0.0})
+    monkeypatch.setattr(evaluate, "head_on_grid", lambda method: [])
+    monkeypatch.setattr(evaluate, "markdown", lambda results: "")
+    log = str(tmp_path / "log.jsonl")
+    common = ["--policy", "reference_follower", "--scenarios", "crossing,trap", "--episodes", "3", "--test-log", log]
+    assert evaluate.main(common + ["--out", str(tmp_path / "validation")]) == 0
+    assert asked == ["validation", "validation"] and not os.path.exists(log)
+    assert evaluate.main(common + ["--split", "test", "--out", str(tmp_path / "test")]) == 0
+    assert asked[2:] == ["test", "test"]
+    assert evaluate.main(common + ["--split", "test", "--policy", finished_run, "--out", str(tmp_path / "t2")]) == 0
+    with open(log) as f:
+        looks = [json.loads(line) for line in f]
+    assert len(looks) == 2 and looks[0]["test_seed"] == splits.TEST_SEED
+    assert looks[0]["scenarios"] == ["crossing", "trap"] and looks[0]["episodes"] == 3
+    assert [p["label"] for p in looks[1]["policies"]] == ["reference_follower", f"dqn:{os.path.basename(finished_run)}"]
+    assert len(looks[1]["commit"]) == 40 and isinstance(looks[1]["dirty"], bool)
+    assert _read(str(tmp_path / "test"))["test_seed"] == splits.TEST_SEED
+    # Results of different splits never merge.
+    code = evaluate.main(["--compare", str(tmp_path / "validation" / "results.json"),
+                          str(tmp_path / "test" / "results.json"), "--out", str(tmp_path / "merged")])
+    assert code == 2
 
 
 @pytest.mark.parametrize("argv, words", [
     (["--policy", "nowhere"], "neither a planner"),
     (["--policy", "reference_follower", "--scenarios", "moon"], "--scenarios"),
+    (["--policy", "reference_follower", "--scenarios", "head_on_exact"], "--scenarios"),  # deterministic: the grid
     (["--policy", "reference_follower", "--episodes", "0"], "--episodes"),
     ([], "--policy"),
 ])

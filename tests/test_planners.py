@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import evaluation, planners
+from jaxplan import evaluation, planners, splits
 
 
 def _outcomes(planner, scenario, episodes=8, **overrides):
+    """Validation episodes of `scenario` (never the test split)."""
     env, params = jaxplan.make(scenario, **overrides)
     rollout = jax.jit(lambda key: evaluation.rollout(env, params, planners.planner_policy(planner, params), key,
                                                      episodes))
-    return rollout(jax.random.key(0))
+    return rollout(splits.scenario_key("validation", scenario))
 
 
 def test_lookahead_point_by_hand():
@@ -34,8 +35,9 @@ def test_every_planner_reaches_an_empty_goal(name):
 
 
 def test_potential_field_is_trapped_and_follower_crashes():
-    trapped = _outcomes(planners.PLANNERS["potential_field"], "trap")
-    assert np.mean(trapped.success) <= 0.25 and not np.any(trapped.collision)  # stuck in the U: timeouts
+    # The README's claim: the field never leaves the U (0% success on the trap, every episode a timeout).
+    trapped = _outcomes(planners.PLANNERS["potential_field"], "trap", episodes=32)
+    assert not np.any(trapped.success) and np.all(trapped.timeout)
     crashed = _outcomes(planners.reference_follower, "head_on_exact")
     assert np.all(crashed.collision)
 
@@ -46,10 +48,10 @@ def test_symmetry_breaking_planners_pass_a_head_on_ball(name):
     assert np.all(stats.success), name
 
 
-def test_dynamic_window_keeps_clear_of_a_crossing_ball():
-    stats = _outcomes(planners.PLANNERS["dynamic_window"], "crossing_angle")
-    assert np.mean(stats.success) >= 0.75
-    assert np.all(np.asarray(stats.min_clearance)[~np.asarray(stats.collision)] > 0)
+def test_dynamic_window_passes_every_crossing_ball():
+    # Tuning saw it succeed in all 100 validation episodes of crossing_angle; these are the first 16.
+    stats = _outcomes(planners.PLANNERS["dynamic_window"], "crossing_angle", episodes=16)
+    assert np.all(stats.success)
 
 
 def test_tuned_values_are_the_recorded_choice():
@@ -61,7 +63,8 @@ def test_tuned_values_are_the_recorded_choice():
         record = json.load(f)
     for name, values in planners.TUNED.items():
         assert record["planners"][name]["chosen"] == values, name
-    assert record["validation_seed"] == evaluation.VALIDATION_SEED != evaluation.TEST_SEED
+    assert record["split"] == "validation" and record["validation_seed"] == splits.VALIDATION_SEED
+    assert record["scenarios"] == list(jaxplan.registry.evaluation_suite())
 
 
 def test_inactive_slots_never_block():

@@ -13,12 +13,13 @@ def test_mixture_draws_every_component_with_its_own_params():
     env, params = jaxplan.make("mixture")
     states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(0), 400), params)
     counts = np.bincount(np.asarray(states.obstacle_active.sum(-1)), minlength=scenarios.TRAP_DISKS + 1)
-    # crossing, head-on, crossing-angle and overtaking place 1 ball; circle, random and clutter 6; the trap
-    # and trap_escape 19.
+    # crossing, crossing-angle and overtaking place 1 ball; circle, random and clutter 6; the trap and
+    # trap_escape 19.
     assert set(np.flatnonzero(counts)) == {1, 6, scenarios.TRAP_DISKS}
-    assert counts[1] / 400 == pytest.approx(4 / 9, abs=0.08) and counts[19] / 400 == pytest.approx(2 / 9, abs=0.06)
-    exact = np.asarray(states.robot_pos == jnp.array([1.0, 1.0])).all(-1)  # only head_on_exact has no jitter
-    assert exact.mean() == pytest.approx(1 / 9, abs=0.05)
+    assert counts[1] / 400 == pytest.approx(3 / 8, abs=0.08) and counts[19] / 400 == pytest.approx(2 / 8, abs=0.07)
+    # Each component keeps its own traced params: the overtaking leader's 0.2-0.4 m/s, the others' 0.4-1.
+    speeds = np.linalg.norm(np.asarray(states.obstacle_vel), axis=-1)[np.asarray(states.obstacle_active)]
+    assert np.all(speeds < 1.0 + 1e-5) and np.any((speeds > 0) & (speeds < 0.4))
 
 
 def test_mixture_rejects_static_overrides_and_bad_weights():

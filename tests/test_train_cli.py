@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from jaxplan import checkpoint, train
+from jaxplan import checkpoint, splits, train
 
 
 def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
@@ -23,7 +23,10 @@ def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
         assert len(f.readlines()) == 3
     assert checkpoint.latest_step(os.path.join(finished_run, "checkpoints")) == 96
     with open(os.path.join(finished_run, "eval.json")) as f:
-        result = json.load(f)["seed_0"]
+        record = json.load(f)
+    assert record["split"] == "validation" and record["seed"] == splits.VALIDATION_SEED
+    assert record["provenance"]["machine"]["cores"] >= 1 and record["train_wall_s"] > 0
+    result = record["seed_0"]["crossing"]  # the env trained on, on its validation episodes
     assert result["episodes"] == 8
     assert np.isclose(result["success_rate"] + result["collision_rate"] + result["timeout_rate"], 1.0)
     with open(os.path.join(finished_run, "config.json")) as f:

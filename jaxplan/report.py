@@ -1,0 +1,317 @@
+"""`python -m jaxplan.report`: the README's figures, regenerated from the committed results files.
+
+Every block of README.md between `<!-- generated:NAME -->` and `<!-- /generated:NAME -->` is
+`BLOCKS[NAME]` applied to the files in `SOURCES`; `python -m jaxplan.report` rewrites them and
+`--check` exits 1 when the README differs (tests/test_readme.py runs the check), so no figure in
+the README can drift from its file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from collections.abc import Callable
+
+from jaxplan.provenance import REPO
+
+SOURCES = {
+    "results": "docs/results.json",
+    "tuning": "docs/planner_tuning.json",
+    "runs": "docs/runs",
+    "env": "benchmarks/results/env_throughput.json",
+    "train": "benchmarks/results/train_throughput.json",
+    "suite": "benchmarks/results/test_suite.json",
+    "test_log": "docs/test_split_log.jsonl",
+}
+BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
+PLANNER_TEXT = {
+    "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
+    "potential_field": "attraction to a look-ahead point on the reference, Khatib repulsion k(1/d - 1/d0)/d^2",
+    "vortex_field": "the same plus the repulsion turned 90 degrees, which breaks head-on symmetry",
+    "velocity_obstacle": "full responsibility: of the actions clear of every obstacle (at its current velocity) "
+                         "for the horizon, the one closest to full speed toward the look-ahead point",
+    "dynamic_window": "every action held for the horizon is scored on heading to the look-ahead point, clearance "
+                      "over the horizon (capped at 1 m) and distance from the reference; the best admissible one",
+}
+
+
+def load(name: str, root: str = REPO):
+    path = os.path.join(root, SOURCES[name])
+    if name == "test_log":
+        with open(path) as f:
+            return [json.loads(line) for line in f if line.strip()]
+    if name == "runs":
+        runs = {}
+        for run in sorted(os.listdir(path)):
+            with open(os.path.join(path, run, "config.json")) as f, open(os.path.join(path, run, "eval.json")) as g:
+                runs[run] = {"config": json.load(f), "eval": json.load(g)}
+        return runs
+    with open(path) as f:
+        return json.load(f)
+
+
+def _pct(rate: float) -> str:
+    return f"{100 * rate:.1f}"
+
+
+def _num(value: float, digits: int = 0) -> str:
+    return f"{value:,.{digits}f}"
+
+
+def where(record: dict) -> str:
+    """One line naming the machine, versions, commit and date behind a results file."""
+    p = record["provenance"]
+    sha = (p["commit"] or "unknown")[:10] + (" with uncommitted changes" if p["dirty"] else "")
+    return (f"{p['machine']['cpu']}, {p['machine']['cores']} cores, {', '.join(p['machine']['devices'])}; "
+            f"jax {p['versions'].get('jax')}, Python {p['versions']['python']}; commit {sha}; {p['date'][:10]}")
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def comparison(results: dict) -> str:
+    """Success % (collision %) and deviation / clearance per scenario and method."""
+    methods, suite = results["methods"], results["scenarios"]
+    cell = lambda m, s, fn: fn(methods[m]["scenarios"][s]) if s in methods[m]["scenarios"] else "-"  # noqa: E731
+    success = [[s] + [cell(m, s, lambda r: f"{_pct(r['success_rate'])} ({_pct(r['collision_rate'])})")
+                      for m in methods] for s in suite]
+    deviation = [[s] + [cell(m, s, lambda r: f"{r['deviation_mean_m']:.2f} / {r['clearance_min_mean_m']:.2f}")
+                        for m in methods] for s in suite]
+    header = ["scenario", *methods]
+    return "\n".join([
+        f"The {results['split']} split (root seed {results['seed']}), {results['episodes']} episodes per scenario; "
+        f"{where(results)}. Success % (collision %):", "", _table(header, success), "",
+        "Mean deviation from the reference (m) / mean minimum clearance (m, edge to edge; negative: the episode "
+        "ended in contact):", "", _table(header, deviation)])
+
+
+def deterministic(results: dict) -> str:
+    """The head-on grid, pass or fail per cell, a row per method and ball speed."""
+    rows, delays = [], None
+    for label, method in results["methods"].items():
+        grid = method["head_on_grid"]
+        delays = sorted({c["delay_s"] for c in grid})
+        for speed in sorted({c["speed_m_s"] for c in grid}):
+            cells = {c["delay_s"]: c for c in grid if c["speed_m_s"] == speed}
+            rows.append([label, f"{speed:g}"] + [("pass" if cells[d]["outcome"] == "success" else cells[d]["outcome"])
+                                                 for d in delays])
+    passed = {label: sum(c["outcome"] == "success" for c in method["head_on_grid"])
+              for label, method in results["methods"].items()}
+    total = len(next(iter(results["methods"].values()))["head_on_grid"])
+    summary = ", ".join(f"{label} {n}/{total}" for label, n in passed.items())
+    return "\n".join([_table(["method", "ball m/s", *(f"delay {d:g} s" for d in delays)], rows), "",
+                      f"Cells passed: {summary}."])
+
+
+def _rate_line(r: dict) -> str:
+    low, high = r["success_ci95"]
+    return f"{_pct(r['success_rate'])}% [{_pct(low)}, {_pct(high)}]"
+
+
+def bars(results: dict) -> str:
+    """The comparison's bars, each with the figure reached and whether that meets it."""
+    methods = results["methods"]
+    dqns = [m for m in methods if m.startswith("dqn:")]
+    planners = [m for m in methods if not m.startswith("dqn:")]
+    verdict = lambda ok: "**reached**" if ok else "**missed**"  # noqa: E731
+    lines = []
+    vo = methods.get("velocity_obstacle", {}).get("scenarios", {}).get("crossing")
+    for dqn in dqns:
+        r = methods[dqn]["scenarios"].get("crossing")
+        if r and vo:
+            ratio = r["deviation_mean_m"] / vo["deviation_mean_m"]
+            ok = r["success_rate"] >= 0.98 and ratio <= 1.5
+            lines.append(f"- Crossing, at least 98% success with mean deviation at most 1.5x the velocity "
+                         f"obstacle's, `{dqn}`: {verdict(ok)}: {_rate_line(r)}, deviation "
+                         f"{r['deviation_mean_m']:.2f} m = {ratio:.2f}x the velocity obstacle's "
+                         f"{vo['deviation_mean_m']:.2f} m.")
+    field = methods.get("potential_field", {}).get("scenarios", {}).get("trap")
+    if field:
+        lines.append(f"- Trap, the plain potential field fails there: {verdict(field['success_rate'] == 0)}: it "
+                     f"succeeds in {_pct(field['success_rate'])}% ({_pct(field['timeout_rate'])}% timeouts).")
+    for dqn in dqns:
+        r = methods[dqn]["scenarios"].get("trap")
+        if r:
+            lines.append(f"- Trap, the DQN succeeds in at least 90%, `{dqn}`: {verdict(r['success_rate'] >= 0.9)}: "
+                         f"{_rate_line(r)}.")
+    for dqn in dqns:
+        behind = []
+        for scenario, r in methods[dqn]["scenarios"].items():
+            best = max(planners, key=lambda p, s=scenario: methods[p]["scenarios"].get(s, {}).get("success_rate", -1))
+            best_rate = methods[best]["scenarios"][scenario]["success_rate"]
+            if r["success_ci95"][1] < best_rate:
+                behind.append(f"{scenario} {_pct(r['success_rate'])}% against {best} {_pct(best_rate)}%")
+        lines.append(f"- `{dqn}` at least as good as the best classical planner on every scenario it was evaluated "
+                     f"on (its 95% interval reaches the planner's rate): {verdict(not behind)}"
+                     + (f"; behind on {'; '.join(behind)}." if behind else "."))
+    return "\n".join(lines)
+
+
+def decisions(results: dict) -> str:
+    rates = {label: [r["decisions_per_s"] for r in m["scenarios"].values()] for label, m in results["methods"].items()}
+    planner = [v for label, values in rates.items() if not label.startswith("dqn:") for v in values]
+    dqn = [v for label, values in rates.items() if label.startswith("dqn:") for v in values]
+    text = f"The planners decide {_num(min(planner))} to {_num(max(planner))} times per second on this CPU"
+    if dqn:
+        text += f", the DQNs {_num(min(dqn))} to {_num(max(dqn))} (batch 500, rendering included)"
+    return text + "."
+
+
+def planners_table(tuning: dict) -> str:
+    rows = [["`reference_follower`", PLANNER_TEXT["reference_follower"], "none"]]
+    for name, record in tuning["planners"].items():
+        values = ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in record["chosen"].items())
+        rows.append([f"`{name}`", PLANNER_TEXT[name], values])
+    return _table(["planner", "what", "tuned parameters"], rows)
+
+
+def tuning_edges(tuning: dict) -> str:
+    """Which tuned values sit on an edge of their grid (where a wider grid might still move them)."""
+    edges = []
+    for name, record in tuning["planners"].items():
+        for k, v in record["chosen"].items():
+            values = sorted({point[k] for point in record["grid"]})
+            if len(values) > 1 and v in (values[0], values[-1]):
+                edges.append(f"{name}'s {k.replace('_', ' ')} ({v:g})")
+    scores = ", ".join(f"{name} {_pct(r['chosen_mean_success'])}%" for name, r in tuning["planners"].items())
+    text = (f"Tuned on {tuning['episodes_per_scenario']} validation episodes of each of the "
+            f"{len(tuning['scenarios'])} suite scenarios; mean validation success of the choices: {scores}. ")
+    return text + (f"On an edge of its grid: {', '.join(edges)}." if edges
+                   else "No choice sits on an edge of its grid.")
+
+
+def _config_line(config: dict) -> str:
+    updates = config["total_env_steps"] // config["env_steps_per_update"]
+    return (f"{config['num_envs']} environments, {_num(config['total_env_steps'])} env steps, {_num(updates)} updates "
+            f"(one per {config['env_steps_per_update']} env steps), batch {config['batch_size']}, replay "
+            f"{_num(config['buffer_size'])}, gamma {config['gamma']:g}, {config['n_step']}-step "
+            f"{'double ' if config['double_dqn'] else ''}DQN targets, {config['loss']} loss, {config['optimizer']} "
+            f"at {config['learning_rate']:g}")
+
+
+def runs(records: dict) -> str:
+    """Each committed training run: its config, wall time and its own validation check."""
+    blocks = []
+    for name, record in records.items():
+        config, evaluation = record["config"], record["eval"]
+        header = (f"- `{name}` (`{config['env']}`): {_config_line(config)}; **{_num(evaluation['train_wall_s'])} s** "
+                  f"of training on {where(evaluation)}. Its greedy policy on the validation split "
+                  f"({evaluation['split']} root {evaluation['seed']}):")
+        rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
+                 f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
+        table = _table(["scenario", "episodes", "success [95% CI]", "collision %", "timeout %", "mean deviation m"],
+                       rows)
+        blocks.append(header + "\n\n" + table)
+    return "\n\n".join(blocks)
+
+
+def env_throughput(results: dict) -> str:
+    rows = [[str(r["obstacles"]), str(r["num_envs"]), _num(r["jax_steps_per_s"]), _num(r["numpy_steps_per_s"]),
+             f"{r['speedup_vs_numpy']:.1f}x", f"{100 * r['jax_sensor_share']:.0f}%",
+             f"{100 * r['numpy_sensor_share']:.0f}%", f"{100 * r['fraction_of_write_bound']:.1f}%",
+             f"{r['jax_compile_s']:.1f}"] for r in results["rows"]]
+    header = ["obstacles", "envs", "JAX steps/s", "NumPy steps/s", "ratio", "JAX sensor share", "NumPy sensor share",
+              "% of write bound", "compile s"]
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed runs per side; "
+            f"{where(results)}. Write bound: filling a 512 MB buffer at "
+            f"{results['write_bandwidth_bytes_per_s'] / 1e9:.2f} GB/s, "
+            f"{_num(results['write_bandwidth_bytes_per_s'] / results['observation_bytes'])} observations/s.\n\n"
+            + _table(header, rows))
+
+
+def train_throughput(results: dict) -> str:
+    rows = []
+    for name, row in results["settings"].items():
+        fused, unfused = row["fused"], row["unfused"]
+        rows.append([name, _num(fused["env_steps_per_s"]), f"{fused['updates_per_s']:.1f}",
+                     _num(unfused["env_steps_per_s"]), f"{row['fused_over_unfused']:.2f}x",
+                     f"{fused['compile_s']:.1f} s"])
+    torch = results.get("torch")
+    if torch:
+        rows.append([f"PyTorch {torch['version']} SB3-style, 1 env, {torch['threads']} threads",
+                     _num(torch["env_steps_per_s"]), f"{torch['updates_per_s']:.1f}", "",
+                     f"fused JAX: {results['fused_over_torch']:.2f}x", ""])
+    table = _table(["setting", "fused env steps/s", "updates/s", "non-fused env steps/s", "fused / non-fused",
+                    "compile"], rows)
+    flops = (f"One update (forward and backward on 32 frames, target forward) is "
+             f"{results['update_flops'] / 1e9:.2f} GFLOP counted from the layer shapes "
+             f"({results['xla_update_flops'] / 1e9:.2f} by XLA's cost analysis) and takes "
+             f"{1e3 * results['update_seconds']:.1f} ms: "
+             f"{results['update_flops'] / results['update_seconds'] / 1e9:.0f} GFLOP/s against a float32 matmul "
+             f"rate of {results['matmul_flops_per_s'] / 1e9:.0f} GFLOP/s (2048^3). "
+             f"At the paper's settings an env step costs {results['flops_per_env_step'] / 1e9:.3f} GFLOP: a roofline "
+             f"of {_num(results['roofline_env_steps_per_s'])} env steps/s, of which the fused loop reaches "
+             f"{100 * results['fraction_of_roofline']:.0f}%.")
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed runs per side; "
+            f"{where(results)}.\n\n{table}\n\n{flops}")
+
+
+def tests(suite: dict) -> str:
+    return (f"`{suite['command']}` from a fresh clone: {suite['passed']} tests passed in "
+            f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
+
+
+def test_log(entries: list[dict]) -> str:
+    looks = [e for e in entries if not e.get("retired")]
+    lines = [f"{len(looks)} look(s) at the current test split are on record in `{SOURCES['test_log']}`:"]
+    for e in looks:
+        labels = ", ".join(p["label"] for p in e["policies"])
+        lines.append(f"- {e['date'][:10]}, commit {(e['commit'] or 'unknown')[:10]}"
+                     f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
+                     f"scenario(s), {e['episodes']} episodes each.")
+    return "\n".join(lines)
+
+
+BLOCKS: dict[str, Callable[[], str]] = {
+    "comparison": lambda: comparison(load("results")),
+    "deterministic": lambda: deterministic(load("results")),
+    "bars": lambda: bars(load("results")),
+    "decisions": lambda: decisions(load("results")),
+    "planners": lambda: planners_table(load("tuning")),
+    "tuning": lambda: tuning_edges(load("tuning")),
+    "runs": lambda: runs(load("runs")),
+    "env-throughput": lambda: env_throughput(load("env")),
+    "train-throughput": lambda: train_throughput(load("train")),
+    "tests": lambda: tests(load("suite")),
+    "test-log": lambda: test_log(load("test_log")),
+}
+
+
+def regenerate(readme: str) -> str:
+    """The README with every generated block rewritten from its files."""
+    def fill(match: re.Match) -> str:
+        name = match["name"]
+        if name not in BLOCKS:
+            raise ValueError(f"README block {name!r} has no generator; known: {', '.join(BLOCKS)}")
+        return match.group(1) + BLOCKS[name]().rstrip("\n") + "\n" + match.group(4)
+
+    return BLOCK.sub(fill, readme)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m jaxplan.report", description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if README.md differs from its files")
+    args = parser.parse_args(argv)
+    path = os.path.join(REPO, "README.md")
+    with open(path) as f:
+        current = f.read()
+    fresh = regenerate(current)
+    if args.check:
+        stale = [m["name"] for m, n in zip(BLOCK.finditer(current), BLOCK.finditer(fresh)) if m["body"] != n["body"]]
+        if stale:
+            print(f"README.md blocks out of date with their files: {', '.join(stale)}; run python -m jaxplan.report",
+                  file=sys.stderr)
+            return 1
+        return 0
+    with open(path, "w") as f:
+        f.write(fresh)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
