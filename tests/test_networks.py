@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,31 +10,42 @@ import numpy as np
 import jaxplan
 from jaxplan import dqn
 from jaxplan.config import PRESETS, TrainConfig
-from jaxplan.networks import QNetwork
+from jaxplan.networks import PatchConv, QNetwork
 
 
-def test_patch_convolution_matches_xla_convolution():
+def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():
     obs = jax.random.randint(jax.random.key(0), (2, 80, 80, 3), 0, 256).astype(jnp.uint8)
-    xla = QNetwork(9, conv_impl="xla")
-    params = xla.init(jax.random.key(1), obs)
-    renamed = {"params": {name.replace("Conv", "PatchConv"): leaf for name, leaf in params["params"].items()}}
-    patches = QNetwork(9, conv_impl="patches")
-    np.testing.assert_allclose(patches.apply(renamed, obs), xla.apply(params, obs), atol=1e-4)
+    xla, patches = QNetwork(9, conv_impl="xla"), QNetwork(9, conv_impl="patches")
+    params = patches.init(jax.random.key(1), obs)
+    # The same tree, initialised alike: parameters from either path load into the other.
+    chex.assert_trees_all_equal(params, xla.init(jax.random.key(1), obs))
+    np.testing.assert_allclose(patches.apply(params, obs), xla.apply(params, obs), atol=1e-4)
     grads_xla = jax.grad(lambda p: xla.apply(p, obs).sum())(params)
-    grads_patch = jax.grad(lambda p: patches.apply(p, obs).sum())(renamed)
-    for name in params["params"]:
-        np.testing.assert_allclose(grads_patch["params"][name.replace("Conv", "PatchConv")]["kernel"],
-                                   grads_xla["params"][name]["kernel"], rtol=1e-3, atol=1e-3)
+    grads_patch = jax.grad(lambda p: patches.apply(p, obs).sum())(params)
+    chex.assert_trees_all_close(grads_patch, grads_xla, rtol=1e-3, atol=1e-3)
+
+
+def test_space_to_depth_path_matches_lax_conv_at_any_size():
+    # 83 rows: (83 - 8) / 4 is not whole, so the rows past the last patch are cropped; stride 3 does not
+    # divide 8, so that layer takes the strided-slice path; uint8 input with the 1/255 scale.
+    for size, kernel, stride in ((83, 8, 4), (19, 4, 2), (30, 8, 3)):
+        x = jax.random.randint(jax.random.key(size), (2, size, size + 2, 3), 0, 256).astype(jnp.uint8)
+        conv = PatchConv(5, kernel, stride, input_scale=1 / 255)
+        params = conv.init(jax.random.key(1), x)
+        expected = jax.lax.conv_general_dilated(x.astype(jnp.float32) / 255, params["params"]["kernel"],
+                                                (stride, stride), "VALID",
+                                                dimension_numbers=("NHWC", "HWIO", "NHWC"))
+        np.testing.assert_allclose(conv.apply(params, x), expected, atol=1e-5)
 
 
 def test_nature_torso_shapes_and_flat_mlp():
     obs = jnp.zeros((3, 80, 80, 3), jnp.uint8)
     params = QNetwork(9).init(jax.random.key(0), obs)
     shapes = {k: v["kernel"].shape for k, v in params["params"].items()}
-    assert shapes["PatchConv_0"] == (8, 8, 3, 32) and shapes["PatchConv_2"] == (3, 3, 64, 64)
-    assert shapes["Dense_0"] == (6 * 6 * 64, 512) and shapes["Dense_1"] == (512, 9)
+    assert shapes["conv_0"] == (8, 8, 3, 32) and shapes["conv_2"] == (3, 3, 64, 64)
+    assert shapes["hidden"] == (6 * 6 * 64, 512) and shapes["q"] == (512, 9)
     flat = QNetwork(4).init(jax.random.key(0), jnp.zeros((3, 7)))
-    assert flat["params"]["Dense_0"]["kernel"].shape == (7, 256)
+    assert flat["params"]["mlp_0"]["kernel"].shape == (7, 256) and flat["params"]["q"]["kernel"].shape == (256, 4)
 
 
 def test_dueling_head_centres_advantages():
@@ -46,15 +58,14 @@ def test_dueling_head_centres_advantages():
     np.testing.assert_allclose(q.mean(-1), value, atol=1e-5)
 
 
-def test_paper_replay_fits_in_100_megabytes():
+def test_paper_replay_takes_the_readmes_68_8_megabytes():
     config = TrainConfig(**PRESETS["paper"])
     trainer = dqn.make_train(config)
     state = jax.eval_shape(trainer.init, jax.random.key(0))  # shapes only, nothing allocated
     replay_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state.replay.items))
     assert config.buffer_size == 200_000
-    assert replay_bytes <= 100e6, f"{replay_bytes / 1e6:.1f} MB"
-    frames = 200_000 * 80 * 80 * 3
-    assert replay_bytes < frames / 30  # a frame buffer would need 3.8 GB
+    assert replay_bytes == 200_000 * 344 == 68.8e6  # 344 bytes a step with 8 obstacle slots, as the README says
+    assert 200_000 * 80 * 80 * 3 == 3.84e9  # what frames (and no next frames) would take
 
 
 def test_mixed_configs_build():
