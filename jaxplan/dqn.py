@@ -133,6 +133,11 @@ class Trainer:
         return self.run(self.init(key), jnp.int32(0), self.config.iterations)
 
 
+def seed_keys(config: TrainConfig) -> jax.Array:
+    """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
+    return jax.random.split(jax.random.key(config.seed), config.num_seeds)
+
+
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
     """A Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
 

@@ -29,7 +29,7 @@ import numpy as np
 
 from jaxplan import checkpoint, evaluation, planners, provenance, scenarios, splits, video
 from jaxplan.config import read_config
-from jaxplan.dqn import make_train
+from jaxplan.dqn import make_train, seed_keys
 from jaxplan.params import EnvParams
 from jaxplan.registry import evaluation_suite, make
 
@@ -66,8 +66,7 @@ def dqn_method(run_dir: str, seed_index: int = 0) -> Method:
     if step is None:
         raise ValueError(f"no checkpoint in {ckpt_dir}")
     trainer = make_train(config)
-    keys = jax.random.split(jax.random.key(config.seed), config.num_seeds)  # as train.seed_keys; shapes only
-    like = jax.eval_shape(jax.vmap(trainer.init), keys)
+    like = jax.eval_shape(jax.vmap(trainer.init), seed_keys(config))
     state, meta = checkpoint.restore(ckpt_dir, step, like)
     params = jax.tree.map(lambda x: x[seed_index], state.params)
     label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"

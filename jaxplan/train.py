@@ -22,7 +22,7 @@ import numpy as np
 
 from jaxplan import checkpoint, evaluation, provenance, splits
 from jaxplan.config import PRESETS, TrainConfig, read_config
-from jaxplan.dqn import Trainer, make_train
+from jaxplan.dqn import Trainer, make_train, seed_keys
 from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
@@ -168,25 +168,23 @@ def evaluation_scenarios(trainer: Trainer) -> dict[str, tuple[Any, Any]]:
 
 
 def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
-    """Greedy rates with intervals and the comparison's means on validation episodes, per scenario.
+    """Greedy rates with intervals and the comparison's means on validation episodes, per seed
+    (`params` stacked over seeds) and scenario: {"seed_0": {scenario: summary}, ...}.
 
     The validation split (`jaxplan.splits`): what a run is judged by while it is designed.
     Final figures come from `python -m jaxplan.evaluate --split test`.
     """
+    seeds = jax.tree.leaves(params)[0].shape[0]
+    results: dict[str, dict] = {f"seed_{seed}": {} for seed in range(seeds)}
     if not hasattr(trainer.env, "reset_env") or episodes == 0:
-        return {}
-    results = {}
+        return results
     for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
-        stats = jax.jit(lambda p, key, env=env, env_params=env_params: evaluation.rollout(
-            env, env_params, evaluation.greedy_q_policy(trainer.network, p), key, episodes))(
-            params, splits.scenario_key("validation", scenario))
-        results[scenario] = evaluation.summarise(stats, dt=float(env_params.dt))
+        rollout = jax.jit(lambda p, key, env=env, env_params=env_params: evaluation.rollout(
+            env, env_params, evaluation.greedy_q_policy(trainer.network, p), key, episodes))
+        for seed in range(seeds):
+            stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), splits.scenario_key("validation", scenario))
+            results[f"seed_{seed}"][scenario] = evaluation.summarise(stats, dt=float(env_params.dt))
     return results
-
-
-def seed_keys(config: TrainConfig) -> jax.Array:
-    """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
-    return jax.random.split(jax.random.key(config.seed), config.num_seeds)
 
 
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None) -> dict:
@@ -206,6 +204,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         iteration, wall_before = int(meta["iteration"]), float(meta["wall_s"])
         rows = [r for r in _read_metrics(run_dir) if r["env_steps"] <= iteration * config.num_envs]
         print(f"resuming {run_dir} at env step {iteration * config.num_envs}", file=sys.stderr)
+    origin = provenance.provenance()  # the code that trains, not whatever the checkout holds when it ends
     progress = Progress(config.total_env_steps)
     started = time.perf_counter()
     while iteration < config.iterations:
@@ -226,10 +225,8 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     progress.close()
     results: dict[str, Any] = {"split": "validation", "seed": splits.VALIDATION_SEED,
                                "train_wall_s": round(wall_before + time.perf_counter() - started, 1),
-                               "provenance": provenance.provenance()}
-    for seed in range(seeds):
-        params = jax.tree.map(lambda x, s=seed: x[s], state.params)
-        results[f"seed_{seed}"] = evaluate_policy(trainer, params, config.eval_episodes)
+                               "provenance": origin}
+    results.update(evaluate_policy(trainer, state.params, config.eval_episodes))
     with open(os.path.join(run_dir, "eval.json"), "w") as f:
         json.dump(results, f, indent=2)
     return results

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import dqn, evaluation, registry, scenarios, splits, train
+from jaxplan import dqn, evaluation, registry, scenarios, splits
 from jaxplan.config import TrainConfig
 
 EPISODES = 200
@@ -105,8 +105,8 @@ def _training_resets(config: TrainConfig, iterations: int = 32):
     """Every reset of a short run, built as `python -m jaxplan.train` builds its keys: the first
     states of each env and seed, and the state each stored step's key resets to (collect steps
     only; the scan's learn steps draw no episode)."""
-    trainer = train.make_train(config)
-    states = jax.jit(jax.vmap(trainer.init))(train.seed_keys(config))
+    trainer = dqn.make_train(config)
+    states = jax.jit(jax.vmap(trainer.init))(dqn.seed_keys(config))
     first = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), states.env_state)
     collect = jax.jit(jax.vmap(functools.partial(dqn.collect_step, trainer), in_axes=(0, None)))
     for iteration in range(iterations):
