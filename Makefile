@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
-	bench-env bench-train bench-suite clean
+	bench-env bench-train bench-update bench-suite clean
 
 install: $(STAMP)
 
@@ -24,14 +24,17 @@ lint: $(STAMP)
 train: $(STAMP)
 	$(PY) -m jaxplan.train
 
-# The README's two DQNs; each run's config, validation check and metrics are copied to docs/runs/.
+# The README's two DQNs; each run's config, validation check, metrics and curves are copied to docs/runs/.
+record = mkdir -p docs/runs/$(1) && $(PY) -m jaxplan.plot runs/$(1) && \
+	cp $(foreach f,config.json eval.json metrics.csv loss.png mean_q.png curves.png,runs/$(1)/$(f)) docs/runs/$(1)/
+
 train-default: $(STAMP)
 	$(PY) -m jaxplan.train --run-dir runs/crossing-default
-	mkdir -p docs/runs/crossing-default && cp $(foreach f,config.json eval.json metrics.csv,runs/crossing-default/$(f)) docs/runs/crossing-default/
+	$(call record,crossing-default)
 
 train-mixture: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture --run-dir runs/mixture
-	mkdir -p docs/runs/mixture && cp $(foreach f,config.json eval.json metrics.csv,runs/mixture/$(f)) docs/runs/mixture/
+	$(call record,mixture)
 
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
@@ -61,6 +64,11 @@ bench-env: $(STAMP)
 bench-train: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch baseline"
 	$(PY) benchmarks/train_throughput.py
+
+# The Q-network's update and acting forward, each JAX implementation against PyTorch float32 and bfloat16.
+bench-update: $(STAMP)
+	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch rows"
+	$(PY) benchmarks/update_throughput.py
 
 # The suite's size and time from a fresh clone of HEAD, as CI runs it.
 bench-suite: $(STAMP)

@@ -23,6 +23,7 @@ SOURCES = {
     "runs": "docs/runs",
     "env": "benchmarks/results/env_throughput.json",
     "train": "benchmarks/results/train_throughput.json",
+    "update": "benchmarks/results/update_throughput.json",
     "suite": "benchmarks/results/test_suite.json",
     "test_log": "docs/test_split_log.jsonl",
 }
@@ -251,6 +252,24 @@ def train_throughput(results: dict) -> str:
             f"{where(results)}.\n\n{table}\n\n{flops}")
 
 
+def update_throughput(results: dict) -> str:
+    """Samples/s of each implementation per pass and batch, side by side, with GFLOP/s."""
+    columns = sorted({(r["framework"], r["impl"], r["dtype"]) for r in results["rows"]},
+                     key=lambda c: (c[0] != "jax", c))
+    rows = []
+    for kind in ("train", "act"):
+        for batch in sorted({r["batch"] for r in results["rows"] if r["pass"] == kind}):
+            cells = {(r["framework"], r["impl"], r["dtype"]): r for r in results["rows"]
+                     if r["pass"] == kind and r["batch"] == batch}
+            rows.append([kind, str(batch)] + [f"{_num(cells[c]['samples_per_s'])} ({cells[c]['gflop_per_s']:.0f})"
+                                              if c in cells else "-" for c in columns])
+    header = ["pass", "batch", *(f"{f} {i} {d}" for f, i, d in columns)]
+    rates = results["matmul_gflop_per_s"]
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed calls; {where(results)}. "
+            f"Samples/s (achieved GFLOP/s); 2048^3 matmul: {rates['float32']:.0f} GFLOP/s float32, "
+            f"{rates['bfloat16']:.0f} bfloat16.\n\n" + _table(header, rows))
+
+
 def tests(suite: dict) -> str:
     return (f"`{suite['command']}` from a fresh clone: {suite['passed']} tests passed in "
             f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
@@ -277,6 +296,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "runs": lambda: runs(load("runs")),
     "env-throughput": lambda: env_throughput(load("env")),
     "train-throughput": lambda: train_throughput(load("train")),
+    "update-throughput": lambda: update_throughput(load("update")),
     "tests": lambda: tests(load("suite")),
     "test-log": lambda: test_log(load("test_log")),
 }

@@ -4,7 +4,6 @@ Rank promotion stays allowed: the geometry broadcasts points (2,) against point 
 (N, 2) on purpose, everywhere.
 """
 
-import atexit
 import os
 import shutil
 import tempfile
@@ -16,13 +15,22 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 # Compiling dominates this suite's time on a 2-core CPU, and many tests build fresh jit wrappers of
 # the same program (each CLI run, each rollout of the same env and policy). XLA's persistent cache,
-# in a folder that lives for this session only (subprocesses share it), compiles each program once.
-_CACHE = tempfile.mkdtemp(prefix="jaxplan-test-xla-")
-atexit.register(shutil.rmtree, _CACHE, ignore_errors=True)
-os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
-jax.config.update("jax_compilation_cache_dir", _CACHE)
+# in a folder that lives for this run only, compiles each program once. The first process of the run
+# (pytest itself, or xdist's controller) makes the folder; its workers and subprocesses inherit it
+# through the environment; the maker removes it at the end.
+_OWNS_CACHE = "JAXPLAN_TEST_XLA_CACHE" not in os.environ
+if _OWNS_CACHE:
+    os.environ["JAXPLAN_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="jaxplan-test-xla-")
+os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["JAXPLAN_TEST_XLA_CACHE"]
+jax.config.update("jax_compilation_cache_dir", os.environ["JAXPLAN_TEST_XLA_CACHE"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_sessionfinish(session):
+    if _OWNS_CACHE:
+        shutil.rmtree(os.environ["JAXPLAN_TEST_XLA_CACHE"], ignore_errors=True)
+
 
 import jaxplan  # noqa: E402
 

@@ -12,6 +12,9 @@ from PIL import Image
 import jaxplan
 from jaxplan import evaluate, evaluation, planners, splits
 
+# The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
+pytestmark = pytest.mark.xdist_group("finished_run")
+
 EPISODES = "8"  # as the tiny run's own end-of-run check, so both compile the same rollout
 
 

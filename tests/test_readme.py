@@ -1,4 +1,4 @@
-"""The README's custom-environment example runs exactly as printed, and stays under 40 lines."""
+"""The README: its custom-environment example runs exactly as printed, and its figures equal their files."""
 
 import pathlib
 import re
@@ -30,3 +30,32 @@ def test_custom_environment_example_runs():
     after = np.linalg.norm(state.obstacle_pos - start.robot_pos, axis=-1)
     np.testing.assert_allclose(before - after, params.obstacle_speed_min * params.dt, atol=1e-5)
     assert namespace["batch_reward"].shape == (4,)
+
+
+def test_generated_blocks_equal_their_files():
+    from jaxplan import report
+
+    text = README.read_text()
+    names = {m["name"] for m in report.BLOCK.finditer(text)}
+    assert names == set(report.BLOCKS), "every generator has its block in the README, and only those"
+    fresh = report.regenerate(text)
+    for old, new in zip(report.BLOCK.finditer(text), report.BLOCK.finditer(fresh)):
+        assert old["body"] == new["body"], f"README block {old['name']} differs from its file: run make readme"
+
+
+# Tables that define things (terms, names, files) rather than report measurements.
+DESCRIPTIVE_TABLES = {"| term | value | why |", "| name | what |", "| file | what |", "| file | what | made by |"}
+
+
+def test_no_measured_figure_stands_outside_a_generated_block():
+    from jaxplan import report
+
+    text = report.BLOCK.sub("", README.read_text())
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    lines = text.splitlines()
+    headers = {line.strip() for line, rule in zip(lines, lines[1:])
+               if line.startswith("|") and (rule.startswith("|--") or rule.startswith("| --"))}
+    assert headers <= DESCRIPTIVE_TABLES, headers - DESCRIPTIVE_TABLES
+    # Measured rates and throughputs in prose: decimals with a percent sign, or figures per second.
+    figures = re.findall(r"\b\d+\.\d+ ?%|\b\d[\d,.]* (?:env )?(?:steps|updates|decisions|samples)/s", text)
+    assert not figures, figures

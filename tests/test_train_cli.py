@@ -11,6 +11,9 @@ import pytest
 
 from jaxplan import checkpoint, splits, train
 
+# The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
+pytestmark = pytest.mark.xdist_group("finished_run")
+
 
 def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
     with open(os.path.join(finished_run, "metrics.jsonl")) as f:
