@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 import time
@@ -23,10 +22,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 from numpy_world import NumpyWorld  # noqa: E402
-from timing import REPEATS, median_seconds  # noqa: E402
+from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
 import jaxplan  # noqa: E402
-from jaxplan import provenance  # noqa: E402
 
 
 def write_bandwidth(megabytes: int = 512) -> float:
@@ -118,16 +116,10 @@ def main() -> None:
                   f"(compile {row['jax_compile_s']:.1f} s, sensor {100 * row['jax_sensor_share']:.0f}%), numpy "
                   f"{row['numpy_steps_per_s']:9.0f} steps/s (sensor {100 * row['numpy_sensor_share']:.0f}%), "
                   f"x{row['speedup_vs_numpy']:.1f}", flush=True)
-    results = {"provenance": provenance.provenance(), "command": "make bench-env", "quick": args.quick,
-               "repeats": repeats, "statistic": "median", "write_bandwidth_bytes_per_s": bandwidth,
-               "observation_bytes": obs_bytes, "scenario": "random", "rows": rows}
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(results, f, indent=1)
     from jaxplan import report
 
-    print("\n" + report.env_throughput(results))
-
+    write_record(args.out, "make bench-env", args.quick, repeats, report.env_throughput,
+                 write_bandwidth_bytes_per_s=bandwidth, observation_bytes=obs_bytes, scenario="random", rows=rows)
 
 if __name__ == "__main__":
     main()

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import functools
-import json
 import os
 import sys
 import time
@@ -25,9 +24,9 @@ import jax
 import jax.numpy as jnp
 
 sys.path.insert(0, os.path.dirname(__file__))
-from timing import REPEATS, median_seconds  # noqa: E402
+from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
-from jaxplan import dqn, provenance  # noqa: E402
+from jaxplan import dqn  # noqa: E402
 from jaxplan.config import TrainConfig  # noqa: E402
 
 PAPER = TrainConfig(num_envs=1, batch_size=32, env_steps_per_update=4, buffer_size=20_000, learning_starts=0,
@@ -137,9 +136,7 @@ def main() -> None:
             PAPER, num_envs=64, buffer_size=19_200, total_env_steps=640_000, log_every=6_400, checkpoint_every=6_400),
             20 // scale),
     }
-    results = {"provenance": provenance.provenance(), "command": "make bench-train", "quick": args.quick,
-               "repeats": repeats, "statistic": "median", "matmul_flops_per_s": matmul_flops_per_s(repeats),
-               "settings": {}}
+    results = {"matmul_flops_per_s": matmul_flops_per_s(repeats), "settings": {}}
     for name, (config, iterations) in settings.items():
         row = {"fused": fused(config, iterations, repeats), "unfused": unfused(config, iterations, repeats),
                "env_steps_timed": iterations * config.num_envs}
@@ -174,12 +171,9 @@ def main() -> None:
               f"steps/s; fused JAX at the paper's settings x{results['fused_over_torch']:.2f}")
     except ImportError as error:
         print(f"PyTorch comparison skipped: {error}")
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(results, f, indent=1)
     from jaxplan import report
 
-    print("\n" + report.train_throughput(results))
+    write_record(args.out, "make bench-train", args.quick, repeats, report.train_throughput, **results)
 
 
 def _params_and_obs(trainer):

@@ -11,7 +11,6 @@ GFLOP/s counted from the layer shapes. Writes benchmarks/results/update_throughp
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 
@@ -21,9 +20,8 @@ import numpy as np
 import optax
 
 sys.path.insert(0, os.path.dirname(__file__))
-from timing import REPEATS, median_seconds  # noqa: E402
+from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
-from jaxplan import provenance  # noqa: E402
 from jaxplan.networks import QNetwork  # noqa: E402
 
 ACTIONS = 9
@@ -57,8 +55,8 @@ def _frames(batch: int) -> np.ndarray:
     return np.random.default_rng(batch).integers(0, 256, (batch, 80, 80, 3), dtype=np.uint8)
 
 
-def jax_rows(impl: str, repeats: int, train_batches, act_batches) -> list[dict]:
-    network = QNetwork(ACTIONS, conv_impl=impl)
+def jax_rows(impl: str, dtype: str, repeats: int, train_batches, act_batches) -> list[dict]:
+    network = QNetwork(ACTIONS, conv_impl=impl, dtype=jnp.dtype(dtype))
     params = network.init(jax.random.key(0), jnp.zeros((1, 80, 80, 3), jnp.uint8))
     optimizer = optax.adam(1e-4)
 
@@ -78,10 +76,9 @@ def jax_rows(impl: str, repeats: int, train_batches, act_batches) -> list[dict]:
     for batch in train_batches:
         args = (params, optimizer.init(params), jnp.asarray(_frames(batch)),
                 jnp.asarray(np.arange(batch) % ACTIONS, jnp.int32), jnp.ones(batch, jnp.float32))
-        rows.append(_row("jax", impl, "float32", "train", batch, _time(update, args, repeats)))
+        rows.append(_row("jax", impl, dtype, "train", batch, _time(update, args, repeats)))
     for batch in act_batches:
-        rows.append(_row("jax", impl, "float32", "act", batch, _time(act, (params, jnp.asarray(_frames(batch))),
-                                                                   repeats)))
+        rows.append(_row("jax", impl, dtype, "act", batch, _time(act, (params, jnp.asarray(_frames(batch))), repeats)))
     return rows
 
 
@@ -137,30 +134,28 @@ def matmul_rates(repeats: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="batch 32 and 64 only, 2 repeats (a smoke run)")
-    parser.add_argument("--impls", default="patches,strided,xla", help="JAX conv implementations to time")
+    parser.add_argument("--jax", default="patches:float32,patches:bfloat16,strided:float32,xla:float32,xla:bfloat16",
+                        help="JAX conv implementations and compute dtypes to time, impl:dtype,...")
     parser.add_argument("--out", default="benchmarks/results/update_throughput.json")
     args = parser.parse_args()
     repeats = 2 if args.quick else REPEATS
     train_batches, act_batches = ((32,), (64,)) if args.quick else (TRAIN_BATCHES, ACT_BATCHES)
     rows = []
-    for impl in args.impls.split(","):
-        rows += jax_rows(impl, repeats, train_batches, act_batches)
-        print(f"jax {impl}: " + ", ".join(f"{r['pass']} {r['batch']}: {r['samples_per_s']:,.0f}/s"
-                                          for r in rows if r["impl"] == impl), flush=True)
+    for variant in args.jax.split(","):
+        impl, dtype = variant.split(":")
+        new = jax_rows(impl, dtype, repeats, train_batches, act_batches)
+        print(f"jax {impl} {dtype}: " + ", ".join(f"{r['pass']} {r['batch']}: {r['samples_per_s']:,.0f}/s"
+                                                   for r in new), flush=True)
+        rows += new
     try:
         rows += torch_rows(repeats, train_batches, act_batches)
     except ImportError as error:
         print(f"PyTorch rows skipped: {error}")
-    results = {"provenance": provenance.provenance(), "command": "make bench-update", "quick": args.quick,
-               "repeats": repeats, "statistic": "median", "matmul_gflop_per_s": matmul_rates(repeats),
-               "train_flops_per_sample": train_flops(), "act_flops_per_sample": forward_flops(), "rows": rows}
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(results, f, indent=1)
     from jaxplan import report
 
-    print("\n" + report.update_throughput(results))
-
+    write_record(args.out, "make bench-update", args.quick, repeats, report.update_throughput,
+                 matmul_gflop_per_s=matmul_rates(repeats), train_flops_per_sample=train_flops(),
+                 act_flops_per_sample=forward_flops(), rows=rows)
 
 if __name__ == "__main__":
     main()

@@ -35,6 +35,7 @@ class TrainConfig:
     conv_features: tuple[int, ...] = (32, 64, 64)  # Nature-DQN torso
     hidden: int = 512  # the first dense layer
     conv_impl: str = "auto"  # "patches" (CPU-fast), "xla", or "auto" (patches on CPU only)
+    compute_dtype: str = "auto"  # the Q-network's torso: "float32", "bfloat16", or "auto" (float32 on CPU only)
     seed: int = 0  # root of the training keys
     num_seeds: int = 1  # seeds trained side by side in one program (vmap)
     log_every: int = 10_000  # env steps per compiled chunk: logging, progress and checkpoints happen between
@@ -119,6 +120,7 @@ def _validate(config: TrainConfig) -> None:
     need(config.optimizer in ("adam", "sgd"), "optimizer", "'adam' or 'sgd'")
     need(config.loss in ("huber", "squared"), "loss", "'huber' or 'squared'")
     need(config.conv_impl in ("auto", "patches", "xla"), "conv_impl", "'auto', 'patches' or 'xla'")
+    need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")
     need(len(config.conv_features) == 3 and all(f >= 1 for f in config.conv_features), "conv_features",
          "three positive widths (the paper's three conv layers)")
     need(config.log_every % config.num_envs == 0, "log_every", f"a multiple of num_envs ({config.num_envs})")

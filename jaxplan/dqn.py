@@ -149,11 +149,12 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
     elif env_params is None:
         env_params = env.default_params
     num_actions = env.action_space(env_params).n
-    conv_impl = config.conv_impl
-    if conv_impl == "auto":
-        conv_impl = "patches" if jax.default_backend() == "cpu" else "xla"
+    on_cpu = jax.default_backend() == "cpu"
+    conv_impl = ("patches" if on_cpu else "xla") if config.conv_impl == "auto" else config.conv_impl
+    # float32 on CPU by measurement (benchmarks/update_throughput.py); bfloat16 where matrix units take it.
+    dtype = ("float32" if on_cpu else "bfloat16") if config.compute_dtype == "auto" else config.compute_dtype
     network = QNetwork(num_actions, conv_features=config.conv_features, hidden=config.hidden,
-                       dueling=config.dueling, conv_impl=conv_impl)
+                       dueling=config.dueling, conv_impl=conv_impl, dtype=jnp.dtype(dtype))
     base = optax.adam(config.learning_rate) if config.optimizer == "adam" else optax.sgd(config.learning_rate)
     optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), base) if config.max_grad_norm else base
     stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")

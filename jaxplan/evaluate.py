@@ -56,9 +56,13 @@ def planner_method(name: str) -> Method:
                   {"planner": name, "parameters": planners.TUNED.get(name, {})})
 
 
-def dqn_method(run_dir: str, seed_index: int = 0) -> Method:
-    """The greedy policy of a training run's latest checkpoint (seed `seed_index` of the run)."""
-    config = read_config(run_dir)
+def dqn_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
+    """The greedy policy of a training run's latest checkpoint (seed `seed_index` of the run).
+
+    `network` may set `conv_impl` and `compute_dtype`: every implementation and dtype has the
+    same parameter tree, so a checkpoint trained with one evaluates with another.
+    """
+    config = dataclasses.replace(read_config(run_dir), **network)
     if not 0 <= seed_index < config.num_seeds:
         raise ValueError(f"--seed-index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
     ckpt_dir = os.path.join(run_dir, "checkpoints")
@@ -74,14 +78,14 @@ def dqn_method(run_dir: str, seed_index: int = 0) -> Method:
     return Method(label, f"{height}x{width}x{channels} image",
                   lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), params,
                   {"run_dir": run_dir, "env_steps": step, "train_wall_s": meta.get("wall_s"), "trained_on": config.env,
-                   "seed_index": seed_index})
+                   "seed_index": seed_index, "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
 
 
-def parse_policy(spec: str, seed_index: int) -> Method:
+def parse_policy(spec: str, seed_index: int, **network: str) -> Method:
     if spec in planners.PLANNERS:
         return planner_method(spec)
     if os.path.isfile(os.path.join(spec, "config.json")):
-        return dqn_method(spec, seed_index)
+        return dqn_method(spec, seed_index, **network)
     raise ValueError(f"--policy {spec!r} is neither a planner ({', '.join(planners.PLANNERS)}) nor a run folder "
                      "with a config.json")
 
@@ -254,6 +258,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(SUITE)})")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per scenario (default 500)")
     parser.add_argument("--seed-index", type=int, default=0, help="which seed of a multi-seed run")
+    parser.add_argument("--conv-impl", choices=("auto", "patches", "xla"), default=None,
+                        help="evaluate run folders with this convolution (default: the run's own)")
+    parser.add_argument("--compute-dtype", choices=("auto", "float32", "bfloat16"), default=None,
+                        help="evaluate run folders in this compute dtype (default: the run's own)")
     parser.add_argument("--video", type=int, default=0, metavar="N",
                         help=f"write N GIFs per scenario and method, chosen among the first "
                              f"min(--episodes, {VIDEO_CANDIDATES}) episodes")
@@ -280,7 +288,8 @@ def main(argv: list[str] | None = None) -> int:
         unknown = [s for s in suite if s not in SUITE]
         if unknown:
             raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
-        methods = [parse_policy(spec, args.seed_index) for spec in args.policy]
+        network = {k: v for k, v in (("conv_impl", args.conv_impl), ("compute_dtype", args.compute_dtype)) if v}
+        methods = [parse_policy(spec, args.seed_index, **network) for spec in args.policy]
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
             log_test_look(args.test_log, methods, suite, args.episodes, args.out)

@@ -9,6 +9,7 @@ the README can drift from its file.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import re
@@ -49,6 +50,8 @@ def load(name: str, root: str = REPO):
         for run in sorted(os.listdir(path)):
             with open(os.path.join(path, run, "config.json")) as f, open(os.path.join(path, run, "eval.json")) as g:
                 runs[run] = {"config": json.load(f), "eval": json.load(g)}
+            with open(os.path.join(path, run, "metrics.csv")) as f:
+                runs[run]["last"] = list(csv.DictReader(f))[-1]  # the run's final row (seed 0)
         return runs
     with open(path) as f:
         return json.load(f)
@@ -142,13 +145,15 @@ def bars(results: dict) -> str:
                          f"{_rate_line(r)}.")
     for dqn in dqns:
         behind = []
-        for scenario, r in methods[dqn]["scenarios"].items():
+        trained_on = methods[dqn]["source"].get("trained_on")
+        judged = {s: r for s, r in methods[dqn]["scenarios"].items() if trained_on in ("mixture", s)}
+        for scenario, r in judged.items():
             best = max(planners, key=lambda p, s=scenario: methods[p]["scenarios"].get(s, {}).get("success_rate", -1))
             best_rate = methods[best]["scenarios"][scenario]["success_rate"]
             if r["success_ci95"][1] < best_rate:
                 behind.append(f"{scenario} {_pct(r['success_rate'])}% against {best} {_pct(best_rate)}%")
-        lines.append(f"- `{dqn}` at least as good as the best classical planner on every scenario it was evaluated "
-                     f"on (its 95% interval reaches the planner's rate): {verdict(not behind)}"
+        lines.append(f"- `{dqn}` at least as good as the best classical planner on every scenario it was trained "
+                     f"for ({', '.join(judged)}; its 95% interval reaches the planner's rate): {verdict(not behind)}"
                      + (f"; behind on {'; '.join(behind)}." if behind else "."))
     return "\n".join(lines)
 
@@ -186,10 +191,10 @@ def tuning_edges(tuning: dict) -> str:
                    else "No choice sits on an edge of its grid.")
 
 
-def _config_line(config: dict) -> str:
-    updates = config["total_env_steps"] // config["env_steps_per_update"]
+def _config_line(config: dict, updates: int) -> str:
     return (f"{config['num_envs']} environments, {_num(config['total_env_steps'])} env steps, {_num(updates)} updates "
-            f"(one per {config['env_steps_per_update']} env steps), batch {config['batch_size']}, replay "
+            f"(one per {config['env_steps_per_update']} env steps after the first "
+            f"{_num(config['learning_starts'])}), batch {config['batch_size']}, replay "
             f"{_num(config['buffer_size'])}, gamma {config['gamma']:g}, {config['n_step']}-step "
             f"{'double ' if config['double_dqn'] else ''}DQN targets, {config['loss']} loss, {config['optimizer']} "
             f"at {config['learning_rate']:g}")
@@ -200,7 +205,7 @@ def runs(records: dict) -> str:
     blocks = []
     for name, record in records.items():
         config, evaluation = record["config"], record["eval"]
-        header = (f"- `{name}` (`{config['env']}`): {_config_line(config)}; **{_num(evaluation['train_wall_s'])} s** "
+        header = (f"- `{name}` (`{config['env']}`): {_config_line(config, int(record['last']['updates']))}; **{_num(evaluation['train_wall_s'])} s** "
                   f"of training on {where(evaluation)}. Its greedy policy on the validation split "
                   f"({evaluation['split']} root {evaluation['seed']}):")
         rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),

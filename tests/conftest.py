@@ -32,7 +32,30 @@ def pytest_sessionfinish(session):
         shutil.rmtree(os.environ["JAXPLAN_TEST_XLA_CACHE"], ignore_errors=True)
 
 
+import functools  # noqa: E402
+
+import numpy as np  # noqa: E402
+
 import jaxplan  # noqa: E402
+from jaxplan import evaluation, splits  # noqa: E402
+
+
+@functools.cache
+def _reset_fn(name: str, episodes: int):
+    env, params = jaxplan.make(name)
+    return jax.jit(lambda key: evaluation._reset(env, params, key, episodes)[0])
+
+
+@functools.cache
+def _reset_episodes(name: str, split: str = "validation", episodes: int = 2000):
+    return jax.tree.map(np.asarray, _reset_fn(name, episodes)(splits.scenario_key(split, name)))
+
+
+@pytest.fixture(scope="session")
+def reset_episodes():
+    """`(name, split="validation", episodes=2000) -> EnvState` of numpy arrays: the first states of a
+    split's episodes, as `jaxplan.evaluate` draws them; one compile per scenario serves every test."""
+    return _reset_episodes
 
 
 @pytest.fixture(scope="session")

@@ -44,6 +44,13 @@ def test_probe_q_values(kind, observations, expected):
     np.testing.assert_allclose(q, np.repeat(np.array(expected)[:, None], 2, axis=1), atol=0.08)
 
 
+def test_bfloat16_compute_still_learns_a_probe():
+    # Mixed precision: the torso computes in bfloat16, parameters, Q values and the loss stay float32.
+    trainer, state = _train_probe("two_step", compute_dtype="bfloat16")
+    assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(state.params))
+    np.testing.assert_allclose(_q(trainer, state, [[0.0], [1.0]]), [[0.5, 0.5], [1.0, 1.0]], atol=0.08)
+
+
 def test_truncation_is_not_treated_as_termination():
     # The same probe learnt as if truncation ended the value: Q would be 1 + 0.5 + 0.25 at most.
     trainer, state = _train_probe("time_limit", n_step=2, double_dqn=True, loss="huber")

@@ -124,9 +124,9 @@ def test_every_scenario_runs_under_jit(name):
 
 
 @pytest.mark.parametrize("name", jaxplan.registered())
-def test_placements_never_start_in_collision(name):
-    env, params = jaxplan.make(name)
-    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(7), 2000), params)
+def test_placements_never_start_in_collision(name, reset_episodes):
+    _, params = jaxplan.make(name)
+    states = reset_episodes(name)  # 2000 validation episodes
     gap = jnp.linalg.norm(states.obstacle_pos - states.robot_pos[:, None], axis=-1) - states.obstacle_radius
     gap = jnp.where(states.obstacle_active, gap, jnp.inf)
     assert np.all(gap > params.robot_radius), f"{name}: min gap {gap.min()}"
@@ -140,9 +140,9 @@ def test_placements_never_start_in_collision(name):
     assert np.all(np.isin(states.obstacle_active.sum(-1), expected))
 
 
-def test_clutter_keeps_its_band():
-    env, params = jaxplan.make("clutter")
-    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(1), 200), params)
+def test_clutter_keeps_its_band(reset_episodes):
+    _, params = jaxplan.make("clutter")
+    states = reset_episodes("clutter")
     start, goal = states.path[:, 0], states.path[:, -1]
     static = np.asarray(jnp.all(states.obstacle_vel == 0, -1) & states.obstacle_active)
     offsets = jaxplan.geometry.point_segment_distance(states.obstacle_pos, start[:, None], goal[:, None])

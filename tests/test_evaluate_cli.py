@@ -1,9 +1,11 @@
 """`python -m jaxplan.evaluate` end to end: a checkpoint and a planner, side by side, with videos,
 on the validation split; the test split only when asked, and every such run logged."""
 
+import dataclasses
 import json
 import os
 
+import chex
 import jax
 import numpy as np
 import pytest
@@ -85,6 +87,21 @@ def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
     assert evaluate.main(["--compare", os.path.join(again, "results.json"), os.path.join(results_dir, "results.json"),
                           "--out", merged]) == 0
     assert len(_read(merged)["methods"]) == 2
+
+
+def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_run):
+    # dqn_method restores into the tree of the network it builds: this fails if the trees differ.
+    patches = evaluate.dqn_method(finished_run, conv_impl="patches")
+    obs = jax.vmap(jaxplan.make("crossing")[0].reset)(jax.random.split(jax.random.key(0), 4))[0]
+    config = evaluate.read_config(finished_run)
+    q = {}
+    for impl, dtype in (("patches", "float32"), ("xla", "float32"), ("xla", "bfloat16")):
+        method = evaluate.dqn_method(finished_run, conv_impl=impl, compute_dtype=dtype)
+        chex.assert_trees_all_equal(method.policy_params, patches.policy_params)
+        network = evaluate.make_train(dataclasses.replace(config, conv_impl=impl, compute_dtype=dtype)).network
+        q[impl, dtype] = np.asarray(network.apply(method.policy_params, obs))
+    np.testing.assert_allclose(q["xla", "float32"], q["patches", "float32"], rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(q["xla", "bfloat16"], q["patches", "float32"], rtol=0.05, atol=1e-2)
 
 
 def test_test_split_only_when_asked_and_every_look_logged(monkeypatch, tmp_path, finished_run):

@@ -10,7 +10,7 @@ import numpy as np
 import jaxplan
 from jaxplan import dqn
 from jaxplan.config import PRESETS, TrainConfig
-from jaxplan.networks import PatchConv, QNetwork
+from jaxplan.networks import CONV_IMPLS, Conv, QNetwork
 
 
 def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():
@@ -25,17 +25,33 @@ def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():
     chex.assert_trees_all_close(grads_patch, grads_xla, rtol=1e-3, atol=1e-3)
 
 
-def test_space_to_depth_path_matches_lax_conv_at_any_size():
+def test_every_conv_impl_matches_lax_conv_at_any_size():
     # 83 rows: (83 - 8) / 4 is not whole, so the rows past the last patch are cropped; stride 3 does not
-    # divide 8, so that layer takes the strided-slice path; uint8 input with the 1/255 scale.
+    # divide 8, so that layer takes the strided-slice path even in "patches"; uint8 input with the 1/255 scale.
     for size, kernel, stride in ((83, 8, 4), (19, 4, 2), (30, 8, 3)):
         x = jax.random.randint(jax.random.key(size), (2, size, size + 2, 3), 0, 256).astype(jnp.uint8)
-        conv = PatchConv(5, kernel, stride, input_scale=1 / 255)
-        params = conv.init(jax.random.key(1), x)
+        params = Conv(5, kernel, stride).init(jax.random.key(1), x)
         expected = jax.lax.conv_general_dilated(x.astype(jnp.float32) / 255, params["params"]["kernel"],
                                                 (stride, stride), "VALID",
                                                 dimension_numbers=("NHWC", "HWIO", "NHWC"))
-        np.testing.assert_allclose(conv.apply(params, x), expected, atol=1e-5)
+        for impl in CONV_IMPLS:
+            out = Conv(5, kernel, stride, impl, input_scale=1 / 255).apply(params, x)
+            np.testing.assert_allclose(out, expected, atol=1e-5, err_msg=impl)
+
+
+def test_bfloat16_compute_keeps_float32_parameters_and_q_values():
+    obs = jax.random.randint(jax.random.key(0), (2, 80, 80, 3), 0, 256).astype(jnp.uint8)
+    full, mixed = QNetwork(9, conv_features=(8, 8, 8), hidden=16), QNetwork(9, conv_features=(8, 8, 8), hidden=16,
+                                                                             dtype=jnp.bfloat16)
+    params = full.init(jax.random.key(1), obs)
+    chex.assert_trees_all_equal(params, mixed.init(jax.random.key(1), obs))  # one tree, float32
+    assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(params))
+    q_full, q_mixed = full.apply(params, obs), mixed.apply(params, obs)
+    assert q_mixed.dtype == jnp.float32
+    # bfloat16 keeps 8 bits of mantissa: Q agrees to about 1% of its scale.
+    np.testing.assert_allclose(q_mixed, q_full, atol=0.02 * float(jnp.abs(q_full).max()) + 1e-3)
+    grads = jax.grad(lambda p: mixed.apply(p, obs).sum())(params)
+    assert all(leaf.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(leaf))) for leaf in jax.tree.leaves(grads))
 
 
 def test_nature_torso_shapes_and_flat_mlp():

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import dqn, evaluation, registry, scenarios, splits
+from jaxplan import dqn, registry, scenarios, splits
 from jaxplan.config import TrainConfig
 
-EPISODES = 200
+EPISODES = 2000  # as conftest.reset_episodes draws them
 
 
 def _fingerprints(states) -> list[bytes]:
@@ -26,20 +26,9 @@ def _distinct(values) -> int:
     return len({row.tobytes() for row in rows})
 
 
-@functools.cache
-def _reset_fn(name: str):
-    env, params = jaxplan.make(name)
-    return jax.jit(lambda key: evaluation._reset(env, params, key, EPISODES)[0])
-
-
-@functools.cache
-def _episodes(split: str, name: str):
-    return jax.tree.map(np.asarray, _reset_fn(name)(splits.scenario_key(split, name)))
-
-
 @pytest.mark.parametrize("name", registry.evaluation_suite())
-def test_every_suite_scenario_is_a_distribution(name):
-    states = _episodes("validation", name)
+def test_every_suite_scenario_is_a_distribution(name, reset_episodes):
+    states = reset_episodes(name)
     active = states.obstacle_active
     assert _distinct(states.robot_pos) == EPISODES and _distinct(states.goal) == EPISODES
     assert np.std(states.robot_pos, 0).min() > 0.1  # metres, not rounding noise
@@ -48,9 +37,10 @@ def test_every_suite_scenario_is_a_distribution(name):
     speed = np.linalg.norm(states.obstacle_vel, axis=-1)
     moving = active & (speed > 0)
     if moving.any():  # every mover's speed is drawn per episode, over most of its range
-        assert _distinct(np.where(moving, speed, 0.0)) == EPISODES and np.ptp(speed[moving]) > 0.15
+        # (a single float32 speed or radius may repeat by chance among 2000 draws; 99% may not)
+        assert _distinct(np.where(moving, speed, 0.0)) >= 0.99 * EPISODES and np.ptp(speed[moving]) > 0.15
     if name != "trap":  # the trap's disks are all alike; its U varies (the next test)
-        assert _distinct(np.where(active, states.obstacle_radius, 0.0)) == EPISODES
+        assert _distinct(np.where(active, states.obstacle_radius, 0.0)) >= 0.99 * EPISODES
 
 
 def _trap_shape(states):
@@ -67,8 +57,8 @@ def _trap_shape(states):
     return half_width, depth, tilt
 
 
-def test_the_trap_varies_in_size_place_and_tilt_and_keeps_its_wall_shut():
-    states = _episodes("validation", "trap")
+def test_the_trap_varies_in_size_place_and_tilt_and_keeps_its_wall_shut(reset_episodes):
+    states = reset_episodes("trap")
     half_width, depth, tilt = _trap_shape(states)
     np.testing.assert_array_less(scenarios.TRAP_HALF_WIDTH[0] - 1e-4, half_width)
     np.testing.assert_array_less(half_width, scenarios.TRAP_HALF_WIDTH[1] + 1e-4)
@@ -116,7 +106,7 @@ def _training_resets(config: TrainConfig, iterations: int = 32):
     return _fingerprints(first) + _fingerprints(later)
 
 
-def test_training_validation_and_test_episodes_are_apart():
+def test_training_validation_and_test_episodes_are_apart(reset_episodes):
     # Training on crossing (a mixture draws its components' episodes from a further split of each
     # reset key, so it is further still from the evaluation streams, which call the scenario directly).
     config = TrainConfig(num_envs=8, num_seeds=2, total_env_steps=256, log_every=256, checkpoint_every=256,
@@ -125,8 +115,8 @@ def test_training_validation_and_test_episodes_are_apart():
     trained = set(_training_resets(config))
     assert len(trained) == 2 * 8 * (1 + 32)  # every reset key of 2 seeds x 8 envs x 32 steps gives its own episode
     for name in registry.evaluation_suite():
-        validation = set(_fingerprints(_episodes("validation", name)))
-        test = set(_fingerprints(_episodes("test", name)))
+        validation = set(_fingerprints(reset_episodes(name, "validation")))
+        test = set(_fingerprints(reset_episodes(name, "test")))
         assert len(validation) == len(test) == EPISODES, name
         assert not validation & test, name
         if name == config.env:
