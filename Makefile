@@ -39,14 +39,14 @@ train-mixture: $(STAMP)
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
 
-# The README's comparison, on the test split (each run is logged in docs/test_split_log.jsonl): every planner
-# and both DQNs on 500 episodes per suite scenario, merged into docs/results.json and docs/results.md.
+# The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): both DQNs and
+# every planner on 500 episodes per suite scenario; the tables go to docs/, the videos stay in results/test.
 PLANNER_NAMES := reference_follower potential_field vortex_field velocity_obstacle dynamic_window
 DQN_RUNS ?= runs/mixture runs/crossing-default
 evaluate: $(STAMP)
-	$(PY) -m jaxplan.evaluate --split test $(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/planners
-	$(PY) -m jaxplan.evaluate --split test $(foreach r,$(DQN_RUNS),--policy $(r)) --video 2 --out results/dqn
-	$(PY) -m jaxplan.evaluate --compare results/dqn/results.json results/planners/results.json --out docs
+	$(PY) -m jaxplan.evaluate --split test $(foreach r,$(DQN_RUNS),--policy $(r)) \
+		$(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/test
+	cp results/test/results.json results/test/results.md docs/
 
 # The same on the validation split: for every design choice; never logged, never reported as final.
 evaluate-validation: $(STAMP)

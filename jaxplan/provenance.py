@@ -38,10 +38,15 @@ def _version(package: str) -> str | None:
         return None
 
 
+RECORDS = ("docs", "benchmarks/results", "README.md")
+"""Where results and their write-ups live: changes there leave the code as committed, so they do not count as dirty."""
+
+
 def commit(repo: str = REPO) -> dict:
-    """The checkout's commit and whether tracked files differ from it (None outside a git checkout)."""
+    """The checkout's commit and whether tracked code differs from it (None outside a git checkout)."""
     sha = _git(repo, "rev-parse", "HEAD")
-    status = _git(repo, "status", "--porcelain", "--untracked-files=no")
+    status = _git(repo, "status", "--porcelain", "--untracked-files=no", "--", ".",
+                  *(f":(exclude){path}" for path in RECORDS))
     return {"commit": sha, "dirty": bool(status) if status is not None else None}
 
 
