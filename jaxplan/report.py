@@ -1,9 +1,9 @@
 """`python -m jaxplan.report`: the README's figures, regenerated from the committed results files.
 
-Every block of README.md between `<!-- generated:NAME -->` and `<!-- /generated:NAME -->` is
-`BLOCKS[NAME]` applied to the files in `SOURCES`; `python -m jaxplan.report` rewrites them and
-`--check` exits 1 when the README differs (tests/test_readme.py runs the check), so no figure in
-the README can drift from its file.
+Every block of the `DOCUMENTS` (README.md, docs/update_speed.md) between `<!-- generated:NAME -->`
+and `<!-- /generated:NAME -->` is `BLOCKS[NAME]` applied to the files in `SOURCES`;
+`python -m jaxplan.report` rewrites them and `--check` exits 1 when a document differs
+(tests/test_readme.py runs the check), so no figure can drift from its file.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ SOURCES = {
     "suite": "benchmarks/results/test_suite.json",
     "test_log": "docs/test_split_log.jsonl",
 }
+DOCUMENTS = ("README.md", "docs/update_speed.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
 PLANNER_TEXT = {
     "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
@@ -205,7 +206,9 @@ def runs(records: dict) -> str:
     blocks = []
     for name, record in records.items():
         config, evaluation = record["config"], record["eval"]
-        header = (f"- `{name}` (`{config['env']}`): {_config_line(config, int(record['last']['updates']))}; **{_num(evaluation['train_wall_s'])} s** "
+        updates = int(record["last"]["updates"])
+        header = (f"- `{name}` (`{config['env']}`): {_config_line(config, updates)}; "
+                  f"**{_num(evaluation['train_wall_s'])} s** "
                   f"of training on {where(evaluation)}. Its greedy policy on the validation split "
                   f"({evaluation['split']} root {evaluation['seed']}):")
         rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
@@ -275,6 +278,54 @@ def update_throughput(results: dict) -> str:
             f"{rates['bfloat16']:.0f} bfloat16.\n\n" + _table(header, rows))
 
 
+def _speed(results: dict, framework: str, impl: str, dtype: str, kind: str, batch: int) -> float | None:
+    for r in results["rows"]:
+        if (r["framework"], r["impl"], r["dtype"], r["pass"], r["batch"]) == (framework, impl, dtype, kind, batch):
+            return r["samples_per_s"]
+    return None
+
+
+UPDATE_CHANGES = (  # (what changed, from (impl, dtype), to (impl, dtype)), all JAX
+    ("space-to-depth first layer (`strided` -> `patches`)", ("strided", "float32"), ("patches", "float32")),
+    ("bfloat16 compute, float32 accumulation (`patches`)", ("patches", "float32"), ("patches", "bfloat16")),
+    ("XLA's own convolution instead of patches (float32)", ("patches", "float32"), ("xla", "float32")),
+    ("XLA's own convolution, bfloat16", ("xla", "float32"), ("xla", "bfloat16")),
+)
+
+
+def update_changes(results: dict) -> str:
+    """What each change to the update bought: the ratio of samples/s, per pass and batch, from one run."""
+    cells = sorted({(r["pass"], r["batch"]) for r in results["rows"]}, key=lambda c: (c[0] != "train", c[1]))
+    rows = []
+    for label, before, after in UPDATE_CHANGES:
+        ratios = []
+        for kind, batch in cells:
+            old, new = _speed(results, "jax", *before, kind, batch), _speed(results, "jax", *after, kind, batch)
+            ratios.append(f"{new / old:.2f}x" if old and new else "-")
+        rows.append([label, *ratios])
+    header = ["change", *(f"{kind} {batch}" for kind, batch in cells)]
+    return f"From `{SOURCES['update']}` ({where(results)}).\n\n" + _table(header, rows)
+
+
+def update_bars(results: dict) -> str:
+    """The bars of the update against PyTorch in the same run, with the best JAX variant at each batch."""
+    def best_jax(kind: str, batch: int) -> tuple[float, str]:
+        options = [(r["samples_per_s"], f"{r['impl']} {r['dtype']}") for r in results["rows"]
+                   if r["framework"] == "jax" and r["pass"] == kind and r["batch"] == batch]
+        return max(options)
+
+    rows = []
+    for batch, torch_dtype, factor in ((512, "bfloat16", 1.0), (32, "float32", 1.5)):
+        torch = _speed(results, "torch", "oneDNN", torch_dtype, "train", batch)
+        if torch is None or not any(r["batch"] == batch for r in results["rows"]):
+            continue
+        speed, variant = best_jax("train", batch)
+        rows.append([f"update, batch {batch}: at least {factor:g}x PyTorch {torch_dtype}", f"{_num(torch * factor)}",
+                     f"{_num(speed)} ({variant}, {speed / torch:.2f}x)",
+                     "reached" if speed >= factor * torch else "missed"])
+    return _table(["bar", "needed (samples/s)", "best JAX", ""], rows)
+
+
 def tests(suite: dict) -> str:
     return (f"`{suite['command']}` from a fresh clone: {suite['passed']} tests passed in "
             f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
@@ -302,6 +353,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "env-throughput": lambda: env_throughput(load("env")),
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),
+    "update-changes": lambda: update_changes(load("update")),
+    "update-bars": lambda: update_bars(load("update")),
     "tests": lambda: tests(load("suite")),
     "test-log": lambda: test_log(load("test_log")),
 }
@@ -320,21 +373,25 @@ def regenerate(readme: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m jaxplan.report", description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="exit 1 if README.md differs from its files")
+    parser.add_argument("--check", action="store_true", help="exit 1 if a document differs from its files")
     args = parser.parse_args(argv)
-    path = os.path.join(REPO, "README.md")
-    with open(path) as f:
-        current = f.read()
-    fresh = regenerate(current)
-    if args.check:
-        stale = [m["name"] for m, n in zip(BLOCK.finditer(current), BLOCK.finditer(fresh)) if m["body"] != n["body"]]
-        if stale:
-            print(f"README.md blocks out of date with their files: {', '.join(stale)}; run python -m jaxplan.report",
-                  file=sys.stderr)
-            return 1
-        return 0
-    with open(path, "w") as f:
-        f.write(fresh)
+    out_of_date = []
+    for document in DOCUMENTS:
+        path = os.path.join(REPO, document)
+        with open(path) as f:
+            current = f.read()
+        fresh = regenerate(current)
+        if args.check:
+            stale = [m["name"] for m, n in zip(BLOCK.finditer(current), BLOCK.finditer(fresh))
+                     if m["body"] != n["body"]]
+            out_of_date += [f"{document}: {name}" for name in stale]
+        elif fresh != current:
+            with open(path, "w") as f:
+                f.write(fresh)
+    if out_of_date:
+        print(f"blocks out of date with their files: {', '.join(out_of_date)}; run python -m jaxplan.report",
+              file=sys.stderr)
+        return 1
     return 0
 
 

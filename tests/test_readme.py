@@ -35,12 +35,14 @@ def test_custom_environment_example_runs():
 def test_generated_blocks_equal_their_files():
     from jaxplan import report
 
-    text = README.read_text()
-    names = {m["name"] for m in report.BLOCK.finditer(text)}
-    assert names == set(report.BLOCKS), "every generator has its block in the README, and only those"
-    fresh = report.regenerate(text)
-    for old, new in zip(report.BLOCK.finditer(text), report.BLOCK.finditer(fresh)):
-        assert old["body"] == new["body"], f"README block {old['name']} differs from its file: run make readme"
+    names = []
+    for document in report.DOCUMENTS:
+        text = (README.parent / document).read_text()
+        names += [m["name"] for m in report.BLOCK.finditer(text)]
+        fresh = report.regenerate(text)
+        for old, new in zip(report.BLOCK.finditer(text), report.BLOCK.finditer(fresh)):
+            assert old["body"] == new["body"], f"{document} block {old['name']} differs from its file: make readme"
+    assert sorted(names) == sorted(report.BLOCKS), "every generator has one block, and every block a generator"
 
 
 # Tables that define things (terms, names, files) rather than report measurements.
