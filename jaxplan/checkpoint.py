@@ -8,9 +8,11 @@ which the multi-device trainer will need. Nothing is pickled.
 from __future__ import annotations
 
 import os
+import re
 from typing import Any
 
 import jax
+import numpy as np
 import orbax.checkpoint as ocp
 
 
@@ -35,9 +37,70 @@ def latest_step(directory: str) -> int | None:
 
 
 def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
-    """Checkpoint `step` restored into the structure, shapes and dtypes of `like`."""
+    """Checkpoint `step` restored into the structure, shapes and dtypes of `like`.
+
+    Checkpoints written before the Q-network's layers were named (flax's automatic names,
+    `PatchConv_i` and `Dense_i`) restore too: the same layers, renamed (`rename_legacy_layers`).
+    """
     abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
     with _manager(directory) as manager:
-        restored = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
-                                                                 meta=ocp.args.JsonRestore()))
-    return restored["state"], dict(restored["meta"])
+        try:
+            restored = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
+                                                                     meta=ocp.args.JsonRestore()))
+            return restored["state"], dict(restored["meta"])
+        except ValueError as error:
+            if "PatchConv_0" not in str(error):
+                raise
+            raw = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(),
+                                                                meta=ocp.args.JsonRestore()))
+    return _into(like, rename_legacy_layers(raw["state"])), dict(raw["meta"])
+
+
+_LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")
+_NAMED = re.compile(r"(conv|mlp)_(\d+)$")
+
+
+def _layer_order(name: str, pattern: re.Pattern, first: str) -> tuple[int, int]:
+    """Creation order of a layer: convolutions, then the hidden or MLP layers, then the heads."""
+    match = pattern.match(name)
+    if match:
+        return (0 if match[1] == first else 1), int(match[2])
+    return {"hidden": (1, 0), "q": (2, 0), "value": (2, 0), "advantage": (2, 1)}[name]
+
+
+def rename_legacy_layers(tree: Any) -> Any:
+    """Every dict of layers named `PatchConv_i` / `Dense_i` renamed to today's names, in creation order.
+
+    Which new names apply is read from the layers: convolutions and a hidden layer then the Q
+    head (or value and advantage), or an MLP then the head(s). The parameters are unchanged:
+    the convolution kernels were already (kh, kw, cin, cout)."""
+    if not isinstance(tree, dict):
+        return [rename_legacy_layers(v) for v in tree] if isinstance(tree, list) else tree
+    if tree and all(_LEGACY.match(k) for k in tree):
+        old = sorted(tree, key=lambda k: _layer_order(k, _LEGACY, "PatchConv"))
+        convs = sum(k.startswith("PatchConv") for k in old)
+        denses = len(old) - convs
+        dueling = any(np.shape(leaf)[-1] == 1 for leaf in jax.tree.leaves(tree[old[-2]])) if denses >= 3 else False
+        heads = ["value", "advantage"] if dueling else ["q"]
+        body = ["hidden"] if convs else [f"mlp_{i}" for i in range(denses - len(heads))]
+        new = [f"conv_{i}" for i in range(convs)] + body + heads
+        return dict(zip(new, (tree[k] for k in old)))
+    return {k: rename_legacy_layers(v) for k, v in tree.items()}
+
+
+def _into(like: Any, raw: Any) -> Any:
+    """The raw restored tree (dicts and lists) put into `like`'s structure, dtypes checked."""
+    def pick(path, target):
+        node = raw
+        for entry in path:
+            key = getattr(entry, "key", getattr(entry, "name", getattr(entry, "idx", None)))
+            node = node[key] if isinstance(node, list) else node[str(key)]
+        typed_key = jax.dtypes.issubdtype(target.dtype, jax.dtypes.prng_key)
+        if typed_key and not jax.dtypes.issubdtype(node.dtype, jax.dtypes.prng_key):
+            node = jax.random.wrap_key_data(node)
+        if node.shape != target.shape or node.dtype != target.dtype:
+            raise ValueError(f"checkpoint leaf {jax.tree_util.keystr(path)}: {node.dtype}{node.shape}, "
+                             f"expected {target.dtype}{target.shape}")
+        return node
+
+    return jax.tree_util.tree_map_with_path(pick, like)

@@ -332,13 +332,16 @@ def tests(suite: dict) -> str:
 
 
 def test_log(entries: list[dict]) -> str:
-    looks = [e for e in entries if not e.get("retired")]
+    """Every look at the test split, with any later note on it (a line `{"note_on": date, "note": ...}`)."""
+    looks = [e for e in entries if not e.get("retired") and "note_on" not in e]
+    notes = {e["note_on"]: e["note"] for e in entries if "note_on" in e}
     lines = [f"{len(looks)} look(s) at the current test split are on record in `{SOURCES['test_log']}`:"]
     for e in looks:
         labels = ", ".join(p["label"] for p in e["policies"])
-        lines.append(f"- {e['date'][:10]}, commit {(e['commit'] or 'unknown')[:10]}"
+        note = f" Note: {notes[e['date']]}" if e["date"] in notes else ""
+        lines.append(f"- {e['date'][:16].replace('T', ' ')} UTC, commit {(e['commit'] or 'unknown')[:10]}"
                      f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
-                     f"scenario(s), {e['episodes']} episodes each.")
+                     f"scenario(s), {e['episodes']} episodes each.{note}")
     return "\n".join(lines)
 
 

@@ -1,0 +1,63 @@
+"""Checkpoints: a state restores exactly, and checkpoints from before the layers were named still do."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxplan import checkpoint
+
+
+def _layers(names_and_shapes, seed=0):
+    rng = np.random.default_rng(seed)
+    return {name: {"kernel": jnp.asarray(rng.normal(size=shape), jnp.float32),
+                   "bias": jnp.asarray(rng.normal(size=shape[-1:]), jnp.float32)}
+            for name, shape in names_and_shapes}
+
+
+CONV_NET = [("conv_0", (4, 4, 3, 2)), ("conv_1", (2, 2, 2, 3)), ("hidden", (12, 5)), ("q", (5, 9))]
+LEGACY_CONV_NET = [("PatchConv_0", (4, 4, 3, 2)), ("PatchConv_1", (2, 2, 2, 3)), ("Dense_0", (12, 5)),
+                   ("Dense_1", (5, 9))]
+
+
+def _state(layers):
+    params = {"params": layers}
+    return {"params": params, "opt_state": (jnp.int32(3), {"mu": params}), "key": jax.random.key(7)}
+
+
+def test_a_state_restores_exactly(tmp_path):
+    state = _state(_layers(CONV_NET))
+    checkpoint.save(str(tmp_path), 5, state, {"iteration": 5})
+    like = jax.tree.map(jnp.zeros_like, state)
+    restored, meta = checkpoint.restore(str(tmp_path), 5, like)
+    assert meta == {"iteration": 5}
+    np.testing.assert_array_equal(jax.random.key_data(restored["key"]), jax.random.key_data(state["key"]))
+    for got, want in zip(jax.tree.leaves(restored["params"]), jax.tree.leaves(state["params"])):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_a_checkpoint_with_flax_automatic_layer_names_restores_into_the_named_layers(tmp_path):
+    legacy = _state(_layers(LEGACY_CONV_NET))
+    checkpoint.save(str(tmp_path), 1, legacy, {})
+    like = jax.tree.map(jnp.zeros_like, _state(_layers(CONV_NET, seed=1)))
+    restored, _ = checkpoint.restore(str(tmp_path), 1, like)
+    for new, old in zip(("conv_0", "conv_1", "hidden", "q"), ("PatchConv_0", "PatchConv_1", "Dense_0", "Dense_1")):
+        for tree in (restored["params"], restored["opt_state"][1]["mu"]):
+            np.testing.assert_array_equal(tree["params"][new]["kernel"], legacy["params"]["params"][old]["kernel"])
+    assert int(restored["opt_state"][0]) == 3
+
+
+def test_legacy_names_follow_creation_order_for_mlps_and_dueling_heads():
+    mlp = _layers([("Dense_0", (6, 4)), ("Dense_1", (4, 4)), ("Dense_2", (4, 9))])
+    assert list(checkpoint.rename_legacy_layers(mlp)) == ["mlp_0", "mlp_1", "q"]
+    dueling = _layers([("PatchConv_0", (2, 2, 3, 2)), ("Dense_0", (8, 5)), ("Dense_1", (5, 1)), ("Dense_2", (5, 9))])
+    renamed = checkpoint.rename_legacy_layers(dueling)
+    assert list(renamed) == ["conv_0", "hidden", "value", "advantage"]
+    assert renamed["value"]["kernel"].shape == (5, 1)
+
+
+def test_any_other_mismatch_still_fails(tmp_path):
+    checkpoint.save(str(tmp_path), 1, _state(_layers(CONV_NET)), {})
+    like = jax.tree.map(jnp.zeros_like, _state(_layers(CONV_NET[:2] + [("hidden", (12, 7)), ("q", (7, 9))])))
+    with pytest.raises(ValueError):
+        checkpoint.restore(str(tmp_path), 1, like)
