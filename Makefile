@@ -15,8 +15,10 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
+# One pytest worker per core: compiling dominates the suite, and XLA compiles each program on one thread.
+# --dist loadgroup keeps the tests that share one tiny finished run on one worker, which builds it once.
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadgroup
 
 lint: $(STAMP)
 	$(PY) -m ruff check jaxplan tests benchmarks
