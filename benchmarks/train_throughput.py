@@ -136,7 +136,7 @@ def main() -> None:
             PAPER, num_envs=64, buffer_size=19_200, total_env_steps=640_000, log_every=6_400, checkpoint_every=6_400),
             20 // scale),
     }
-    results = {"matmul_flops_per_s": matmul_flops_per_s(repeats), "settings": {}}
+    results = {"matmul_flops_per_s": matmul_flops_per_s(repeats=repeats), "settings": {}}
     for name, (config, iterations) in settings.items():
         row = {"fused": fused(config, iterations, repeats), "unfused": unfused(config, iterations, repeats),
                "env_steps_timed": iterations * config.num_envs}
