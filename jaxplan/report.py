@@ -234,6 +234,9 @@ def env_throughput(results: dict) -> str:
 
 
 def train_throughput(results: dict) -> str:
+    if not 0 < results["fraction_of_roofline"] <= 1:  # a loop faster than its own products is a broken measurement
+        raise ValueError(f"{SOURCES['train']}: the fused loop at {results['fraction_of_roofline']:.0%} of its "
+                         "roofline; re-run make bench-train")
     rows = []
     for name, row in results["settings"].items():
         fused, unfused = row["fused"], row["unfused"]
@@ -307,8 +310,9 @@ def update_changes(results: dict) -> str:
     return f"From `{SOURCES['update']}` ({where(results)}).\n\n" + _table(header, rows)
 
 
-def update_bars(results: dict) -> str:
-    """The bars of the update against PyTorch in the same run, with the best JAX variant at each batch."""
+def update_bars(results: dict, train: dict | None = None) -> str:
+    """The bars of the update against PyTorch in the same run, with the best JAX variant at each batch,
+    and of the whole training loop against the SB3-style PyTorch DQN (`make bench-train`)."""
     def best_jax(kind: str, batch: int) -> tuple[float, str]:
         options = [(r["samples_per_s"], f"{r['impl']} {r['dtype']}") for r in results["rows"]
                    if r["framework"] == "jax" and r["pass"] == kind and r["batch"] == batch]
@@ -323,7 +327,13 @@ def update_bars(results: dict) -> str:
         rows.append([f"update, batch {batch}: at least {factor:g}x PyTorch {torch_dtype}", f"{_num(torch * factor)}",
                      f"{_num(speed)} ({variant}, {speed / torch:.2f}x)",
                      "reached" if speed >= factor * torch else "missed"])
-    return _table(["bar", "needed (samples/s)", "best JAX", ""], rows)
+    if train and train.get("torch"):
+        torch_steps = train["torch"]["env_steps_per_s"]
+        ratio = train["fused_over_torch"]
+        rows.append(["`make bench-train`, paper setting: at least 3x the SB3-style PyTorch DQN (env steps/s)",
+                     _num(3 * torch_steps), f"{_num(ratio * torch_steps)} (fused, {ratio:.2f}x)",
+                     "reached" if ratio >= 3 else "missed"])
+    return _table(["bar", "needed (per s)", "best JAX", ""], rows)
 
 
 def tests(suite: dict) -> str:
@@ -357,7 +367,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),
-    "update-bars": lambda: update_bars(load("update")),
+    "update-bars": lambda: update_bars(load("update"), load("train")),
     "tests": lambda: tests(load("suite")),
     "test-log": lambda: test_log(load("test_log")),
 }
