@@ -336,7 +336,9 @@ def update_bars(results: dict, train: dict | None = None) -> str:
     return _table(["bar", "needed (per s)", "best JAX", ""], rows)
 
 
-def tests(suite: dict) -> str:
+def tests(suite: dict | None) -> str:
+    if suite is None:  # the record is made from a fresh clone of a commit that must already pass without it
+        return "Not yet timed from a fresh clone (`make bench-suite` writes the record)."
     return (f"`{suite['command']}` from a fresh clone: {suite['passed']} tests passed in "
             f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
 
@@ -368,7 +370,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),
     "update-bars": lambda: update_bars(load("update"), load("train")),
-    "tests": lambda: tests(load("suite")),
+    "tests": lambda: tests(load("suite") if os.path.exists(os.path.join(REPO, SOURCES["suite"])) else None),
     "test-log": lambda: test_log(load("test_log")),
 }
 
