@@ -94,8 +94,11 @@ class Progress:
         rate = row["steps_per_s"]
         eta = (self.total - steps) / max(rate, 1e-9)
         bar = "#" * int(24 * fraction) + "." * (24 - int(24 * fraction))
+        # Before the first update (the replay still filling) loss and Q are NaN in the metrics: say so instead.
+        learning = np.isfinite(row["loss"])
+        loss = f"loss {row['loss']:.4f} | Q {row['mean_q']:.2f}" if learning else "filling replay, no update yet"
         text = (f"[{bar}] {100 * fraction:5.1f}% {steps}/{self.total} | {rate:6.0f} env steps/s | "
-                f"eps {row['epsilon']:.3f} | loss {row['loss']:.4f} | Q {row['mean_q']:.2f} | "
+                f"eps {row['epsilon']:.3f} | {loss} | "
                 f"return {row['episode_return']:.2f} | success {row['success_rate']:.2f} | ETA {eta / 60:.1f} min")
         sys.stderr.write(("\r" + text) if self.tty else (text + "\n"))
         sys.stderr.flush()

@@ -85,3 +85,16 @@ def test_help_lists_every_field_with_its_meaning(capsys):
     for flag, meaning in (("--buffer-size", "replay capacity"), ("--double-dqn", "online net picks"),
                           ("--preset", "starting values")):
         assert flag in out and meaning in out
+
+
+def test_progress_line_says_when_no_update_has_run_yet(capsys):
+    from jaxplan.train import Progress
+
+    row = {"steps_per_s": 100.0, "epsilon": 0.9, "loss": float("nan"), "mean_q": float("nan"),
+           "episode_return": -6.0, "success_rate": 0.0}
+    progress = Progress(1000)
+    progress.update(100, row)
+    progress.update(200, {**row, "loss": 0.25, "mean_q": 1.5})
+    first, second = capsys.readouterr().err.strip().splitlines()
+    assert "nan" not in first and "filling replay" in first
+    assert "loss 0.2500 | Q 1.50" in second and "ETA" in second
