@@ -39,21 +39,40 @@ def latest_step(directory: str) -> int | None:
 def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
     """Checkpoint `step` restored into the structure, shapes and dtypes of `like`.
 
-    Checkpoints written before the Q-network's layers were named (flax's automatic names,
-    `PatchConv_i` and `Dense_i`) restore too: the same layers, renamed (`rename_legacy_layers`).
+    The saved tree is compared with `like` from the checkpoint's metadata first, so a mismatch is
+    a clear error before any array is read. Checkpoints written before the Q-network's layers
+    were named (flax's automatic names, `PatchConv_i` and `Dense_i`) restore too: the same
+    layers, renamed (`rename_legacy_layers`).
     """
-    abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+    saved = _saved_shapes(directory, step)
     with _manager(directory) as manager:
-        try:
-            restored = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
-                                                                     meta=ocp.args.JsonRestore()))
-            return restored["state"], dict(restored["meta"])
-        except ValueError as error:
-            if "PatchConv_0" not in str(error):
-                raise
+        if any("PatchConv_0" in path for path in saved):
             raw = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(),
                                                                 meta=ocp.args.JsonRestore()))
-    return _into(like, rename_legacy_layers(raw["state"])), dict(raw["meta"])
+            return _into(like, rename_legacy_layers(raw["state"])), dict(raw["meta"])
+        wanted = {_path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
+        for name in sorted(set(saved) ^ set(wanted)):
+            where = "the checkpoint" if name in saved else "the state to restore into"
+            raise ValueError(f"checkpoint {directory} step {step}: leaf {name} is only in {where}")
+        for name, leaf in wanted.items():
+            if not jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key) and tuple(saved[name]) != leaf.shape:
+                raise ValueError(f"checkpoint {directory} step {step}: leaf {name} has shape {tuple(saved[name])}, "
+                                 f"expected {leaf.shape}")
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
+        restored = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract),
+                                                                 meta=ocp.args.JsonRestore()))
+    return restored["state"], dict(restored["meta"])
+
+
+def _path_name(path: tuple) -> str:
+    return "/".join(str(getattr(e, "key", getattr(e, "name", getattr(e, "idx", e)))) for e in path)
+
+
+def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
+    """Every saved leaf's path and shape, from the checkpoint's metadata (no array is read)."""
+    with ocp.StandardCheckpointer() as checkpointer:
+        tree = checkpointer.metadata(os.path.join(os.path.abspath(directory), str(step), "state")).item_metadata
+    return {_path_name(path): leaf.shape for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]}
 
 
 _LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")
