@@ -64,8 +64,13 @@ def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
     return restored["state"], dict(restored["meta"])
 
 
+def _entry(entry: Any) -> Any:
+    """A tree path entry's key: a dict key, a dataclass field name or a sequence index."""
+    return getattr(entry, "key", getattr(entry, "name", getattr(entry, "idx", entry)))
+
+
 def _path_name(path: tuple) -> str:
-    return "/".join(str(getattr(e, "key", getattr(e, "name", getattr(e, "idx", e)))) for e in path)
+    return "/".join(str(_entry(e)) for e in path)
 
 
 def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
@@ -76,15 +81,12 @@ def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
 
 
 _LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")
-_NAMED = re.compile(r"(conv|mlp)_(\d+)$")
 
 
-def _layer_order(name: str, pattern: re.Pattern, first: str) -> tuple[int, int]:
-    """Creation order of a layer: convolutions, then the hidden or MLP layers, then the heads."""
-    match = pattern.match(name)
-    if match:
-        return (0 if match[1] == first else 1), int(match[2])
-    return {"hidden": (1, 0), "q": (2, 0), "value": (2, 0), "advantage": (2, 1)}[name]
+def _creation_order(name: str) -> tuple[int, int]:
+    """Where flax created a legacy layer: the convolutions first, then the dense layers, each by index."""
+    kind, index = _LEGACY.match(name).groups()
+    return (0 if kind == "PatchConv" else 1), int(index)
 
 
 def rename_legacy_layers(tree: Any) -> Any:
@@ -96,7 +98,7 @@ def rename_legacy_layers(tree: Any) -> Any:
     if not isinstance(tree, dict):
         return [rename_legacy_layers(v) for v in tree] if isinstance(tree, list) else tree
     if tree and all(_LEGACY.match(k) for k in tree):
-        old = sorted(tree, key=lambda k: _layer_order(k, _LEGACY, "PatchConv"))
+        old = sorted(tree, key=_creation_order)
         convs = sum(k.startswith("PatchConv") for k in old)
         denses = len(old) - convs
         dueling = any(np.shape(leaf)[-1] == 1 for leaf in jax.tree.leaves(tree[old[-2]])) if denses >= 3 else False
@@ -112,8 +114,7 @@ def _into(like: Any, raw: Any) -> Any:
     def pick(path, target):
         node = raw
         for entry in path:
-            key = getattr(entry, "key", getattr(entry, "name", getattr(entry, "idx", None)))
-            node = node[key] if isinstance(node, list) else node[str(key)]
+            node = node[_entry(entry)] if isinstance(node, list) else node[str(_entry(entry))]
         typed_key = jax.dtypes.issubdtype(target.dtype, jax.dtypes.prng_key)
         if typed_key and not jax.dtypes.issubdtype(node.dtype, jax.dtypes.prng_key):
             node = jax.random.wrap_key_data(node)
