@@ -18,6 +18,10 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 # in a folder that lives for this run only, compiles each program once. The first process of the run
 # (pytest itself, or xdist's controller) makes the folder; its workers and subprocesses inherit it
 # through the environment; the maker removes it at the end.
+# Compiling dominates this suite, and its programs are tiny: XLA's cheapest code generation halves the
+# compile time of the heaviest tests and costs their runs little. Set before any backend starts; workers and
+# subprocesses inherit it.
+os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
 _OWNS_CACHE = "JAXPLAN_TEST_XLA_CACHE" not in os.environ
 if _OWNS_CACHE:
     os.environ["JAXPLAN_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="jaxplan-test-xla-")
@@ -82,4 +86,19 @@ def finished_run(tmp_path_factory):
 
     run_dir = str(tmp_path_factory.mktemp("run"))
     assert train.main(TINY_RUN + ["--run-dir", run_dir]) == 0
+    return run_dir
+
+
+TINY_PQN_RUN = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4", "--num-minibatches", "2",
+                "--total-env-steps", "48", "--log-every", "16", "--checkpoint-every", "16", "--layer-norm",
+                "--conv-features", "4,4,4", "--hidden", "8", "--eval-episodes", "8"]
+
+
+@pytest.fixture(scope="session")
+def finished_pqn_run(tmp_path_factory):
+    """The same for PQN, through the same CLI."""
+    from jaxplan import train
+
+    run_dir = str(tmp_path_factory.mktemp("pqn_run"))
+    assert train.main(TINY_PQN_RUN + ["--run-dir", run_dir]) == 0
     return run_dir
