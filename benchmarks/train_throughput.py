@@ -26,7 +26,7 @@ import jax.numpy as jnp
 sys.path.insert(0, os.path.dirname(__file__))
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
-from jaxplan import dqn  # noqa: E402
+from jaxplan.agents import common, dqn  # noqa: E402
 from jaxplan.config import TrainConfig  # noqa: E402
 
 PAPER = TrainConfig(num_envs=1, batch_size=32, env_steps_per_update=4, buffer_size=20_000, learning_starts=0,
@@ -64,7 +64,7 @@ def unfused(config: TrainConfig, iterations: int, repeats: int) -> dict:
 
     @jax.jit
     def act(params, obs, key, epsilon):
-        return dqn.epsilon_greedy(key, net.apply(params, obs), epsilon)
+        return common.epsilon_greedy(key, net.apply(params, obs), epsilon)
 
     env_step = jax.jit(functools.partial(dqn._env_step, trainer))
     add = jax.jit(trainer.buffer.add)

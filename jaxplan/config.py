@@ -7,11 +7,15 @@ import dataclasses
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """Every knob of a DQN run; `python -m jaxplan.train --help` lists them as flags.
+    """Every knob of a run; `python -m jaxplan.train --help` lists them as flags.
 
     Counts are in environment steps (one step of one environment) unless named otherwise.
+    `algorithm` picks the learner: "dqn" reads the replay fields (buffer_size, batch_size,
+    learning_starts, env_steps_per_update, n_step, double_dqn, target_*), "pqn" the rollout
+    fields (rollout_steps, num_epochs, num_minibatches, q_lambda); the rest are shared.
     """
 
+    algorithm: str = "dqn"  # "dqn" (replay and a target network) or "pqn" (online Q(lambda) over parallel envs)
     env: str = "crossing"  # a name from jaxplan.registered()
     num_envs: int = 16  # environments stepped in parallel
     total_env_steps: int = 200_000  # length of the run
@@ -22,13 +26,18 @@ class TrainConfig:
     gamma: float = 0.97  # discount per step
     n_step: int = 1  # n-step returns; 1 is plain Q-learning
     learning_rate: float = 5e-4  # optimiser step size
-    optimizer: str = "adam"  # "adam" or "sgd" (the paper's)
+    optimizer: str = "adam"  # "adam", "radam" (PQN's) or "sgd" (the paper's)
     max_grad_norm: float = 10.0  # global-norm gradient clipping; 0 turns it off
     loss: str = "huber"  # "huber" or "squared" (the paper's)
     double_dqn: bool = True  # the online net picks the bootstrap action, the target net values it
     dueling: bool = False  # value + advantage head
+    layer_norm: bool = False  # LayerNorm after every hidden layer of the Q-network (PQN's)
     target_update_period: int = 500  # updates between hard target copies (used when target_tau is 1)
     target_tau: float = 1.0  # < 1: Polyak averaging with this rate after every update
+    rollout_steps: int = 32  # pqn: steps of every env between learning phases
+    num_epochs: int = 2  # pqn: passes over each rollout
+    num_minibatches: int = 8  # pqn: gradient steps per pass; the minibatch is num_envs * rollout_steps / this
+    q_lambda: float = 0.65  # pqn: lambda of the Q(lambda) targets; 0 is one-step Q-learning
     epsilon_start: float = 1.0  # exploration rate at the first step
     epsilon_end: float = 0.02  # exploration rate once the decay is over
     epsilon_fraction: float = 0.25  # share of total_env_steps over which epsilon decays linearly
@@ -76,6 +85,11 @@ PRESETS: dict[str, dict] = {
                   env_steps_per_update=4, optimizer="sgd", learning_rate=2.5e-3, loss="squared",
                   double_dqn=False, learning_starts=50_000, target_update_period=2_500, gamma=0.99,
                   epsilon_fraction=0.04, log_every=100_000, checkpoint_every=1_000_000),
+    # PQN on crossing: 32 envs x 16 steps a rollout, 2 passes of 16 minibatches of 32 over it (a gradient
+    # step per 16 env steps, half the default DQN's), Q(lambda 0.65) targets, LayerNorm, no replay.
+    "pqn": dict(algorithm="pqn", num_envs=32, rollout_steps=16, num_epochs=2, num_minibatches=16, q_lambda=0.65,
+                layer_norm=True, total_env_steps=102_400, epsilon_fraction=0.2, log_every=5_120,
+                checkpoint_every=51_200),
     # One policy for every suite scenario, the trap included: episodes drawn uniformly from the
     # seven and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
     # times the default's experience, and gamma 0.99: at 0.98 staying stuck in the trap's U is worth
@@ -106,7 +120,8 @@ def _validate(config: TrainConfig) -> None:
             raise ValueError(f"TrainConfig.{field} must be {allowed}, got {getattr(config, field)!r}")
 
     for field in ("num_envs", "total_env_steps", "env_steps_per_update", "buffer_size", "batch_size", "n_step",
-                  "target_update_period", "num_seeds", "log_every", "checkpoint_every", "hidden"):
+                  "target_update_period", "rollout_steps", "num_epochs", "num_minibatches", "num_seeds",
+                  "log_every", "checkpoint_every", "hidden"):
         need(isinstance(getattr(config, field), int) and getattr(config, field) >= 1, field, "an integer >= 1")
     need(config.learning_starts >= 0, "learning_starts", ">= 0")
     need(config.eval_episodes >= 0, "eval_episodes", ">= 0")
@@ -117,7 +132,9 @@ def _validate(config: TrainConfig) -> None:
     for field in ("epsilon_start", "epsilon_end"):
         need(0.0 <= getattr(config, field) <= 1.0, field, "in [0, 1]")
     need(0.0 < config.epsilon_fraction <= 1.0, "epsilon_fraction", "in (0, 1]")
-    need(config.optimizer in ("adam", "sgd"), "optimizer", "'adam' or 'sgd'")
+    need(config.algorithm in ("dqn", "pqn"), "algorithm", "'dqn' or 'pqn'")
+    need(config.optimizer in ("adam", "radam", "sgd"), "optimizer", "'adam', 'radam' or 'sgd'")
+    need(0.0 <= config.q_lambda <= 1.0, "q_lambda", "in [0, 1]")
     need(config.loss in ("huber", "squared"), "loss", "'huber' or 'squared'")
     need(config.conv_impl in ("auto", "patches", "xla"), "conv_impl", "'auto', 'patches' or 'xla'")
     need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")
@@ -128,6 +145,12 @@ def _validate(config: TrainConfig) -> None:
          f"a multiple of log_every ({config.log_every})")
     need(config.checkpoint_every % config.log_every == 0, "checkpoint_every",
          f"a multiple of log_every ({config.log_every})")
+    if config.algorithm == "pqn":
+        rollout = config.num_envs * config.rollout_steps
+        need(config.log_every % rollout == 0, "log_every",
+             f"a multiple of num_envs * rollout_steps ({rollout}) with algorithm 'pqn'")
+        need(rollout % config.num_minibatches == 0, "num_minibatches",
+             f"a divisor of num_envs * rollout_steps ({rollout})")
     k, n = config.env_steps_per_update, config.num_envs
     need(k % n == 0 or n % k == 0, "env_steps_per_update", f"a divisor or a multiple of num_envs ({n})")
     need(config.batch_size <= config.buffer_size, "batch_size", f"<= buffer_size ({config.buffer_size})")

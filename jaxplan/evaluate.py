@@ -28,8 +28,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import checkpoint, evaluation, planners, provenance, scenarios, splits, video
+from jaxplan.agents import make_train, seed_keys
 from jaxplan.config import read_config
-from jaxplan.dqn import make_train, seed_keys
 from jaxplan.params import EnvParams
 from jaxplan.registry import evaluation_suite, make
 

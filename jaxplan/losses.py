@@ -57,3 +57,33 @@ def n_step_target(r: jax.Array, terminated: jax.Array, done: jax.Array, gamma: f
     last = jnp.where(jnp.any(done), jnp.argmax(done), n - 1)
     discount = jnp.where(terminated[last], 0.0, gamma ** (last + 1).astype(jnp.float32))
     return reward, discount, last
+
+
+def lambda_returns(r_t: jax.Array, discount_t: jax.Array, v_t: jax.Array, lambda_t: jax.Array) -> jax.Array:
+    """Peng's Q(lambda) targets over one rollout, computed backward in a scan (PQN's targets).
+
+    G_t = r_t + discount_t * ((1 - lambda_t) * v_t + lambda_t * G_{t+1}), so each step mixes
+    bootstrapping from its next state with the return after it.
+
+    Args:
+      r_t: (T,) reward of step t.
+      discount_t: (T,) gamma, or 0 where step t terminated the episode (nothing to bootstrap).
+      v_t: (T,) max_a Q of the state step t led to: the episode's final state where it ended.
+      lambda_t: (T,) lambda, or 0 where the return must not run on: at a truncation (the next
+        step belongs to another episode). The last step's is taken as 0 whatever it is, since
+        the rollout holds no G_T.
+
+    Returns:
+      (T,) targets, gradients stopped.
+    """
+    chex.assert_rank([r_t, discount_t, v_t, lambda_t], 1)
+    chex.assert_equal_shape([r_t, discount_t, v_t, lambda_t])
+
+    def backward(g_next, step):
+        r, discount, v, lam = step
+        g = r + discount * ((1.0 - lam) * v + lam * g_next)
+        return g, g
+
+    lambda_t = lambda_t.at[-1].set(0.0)
+    _, returns = jax.lax.scan(backward, jnp.zeros_like(r_t[-1]), (r_t, discount_t, v_t, lambda_t), reverse=True)
+    return jax.lax.stop_gradient(returns)

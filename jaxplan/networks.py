@@ -116,6 +116,7 @@ class QNetwork(nn.Module):
     hidden: int = 512
     mlp_features: Sequence[int] = (256, 256)
     dueling: bool = False
+    layer_norm: bool = False  # LayerNorm (float32) after every hidden layer, before its ReLU: PQN's network
     conv_impl: str = "patches"  # one of CONV_IMPLS: "patches" (fast on CPU), "xla" (lax.conv; GPU/TPU)
     dtype: Any = jnp.float32  # compute dtype of the torso
 
@@ -131,12 +132,13 @@ class QNetwork(nn.Module):
             for index, (features, kernel, stride) in enumerate(zip(self.conv_features, self.kernels, self.strides)):
                 x = Conv(features, kernel, stride, self.conv_impl, self.dtype, scale if index == 0 else 1.0,
                          name=f"conv_{index}")(x)
-                x = nn.relu(x).astype(self.dtype)
-            x = nn.relu(Dense(self.hidden, self.dtype, name="hidden")(x.reshape(x.shape[0], -1)))
+                x = nn.relu(self._norm(f"conv_{index}_norm", x)).astype(self.dtype)
+            x = Dense(self.hidden, self.dtype, name="hidden")(x.reshape(x.shape[0], -1))
+            x = nn.relu(self._norm("hidden_norm", x))
         elif obs.ndim == 2:
             x = obs.astype(jnp.float32) * scale
             for index, features in enumerate(self.mlp_features):
-                x = nn.relu(Dense(features, self.dtype, name=f"mlp_{index}")(x))
+                x = nn.relu(self._norm(f"mlp_{index}_norm", Dense(features, self.dtype, name=f"mlp_{index}")(x)))
         else:
             raise ValueError(f"QNetwork takes (B, H, W, C) images or (B, D) vectors, got shape {obs.shape}")
         if not self.dueling:
@@ -144,3 +146,7 @@ class QNetwork(nn.Module):
         value = Dense(1, name="value")(x)
         advantage = Dense(self.num_actions, name="advantage")(x)
         return value + advantage - advantage.mean(-1, keepdims=True)
+
+    def _norm(self, name: str, x: jax.Array) -> jax.Array:
+        """LayerNorm over the last axis (a conv layer's channels, per pixel) in float32, if asked for."""
+        return nn.LayerNorm(dtype=jnp.float32, name=name)(x) if self.layer_norm else x

@@ -26,6 +26,7 @@ SOURCES = {
     "train": "benchmarks/results/train_throughput.json",
     "update": "benchmarks/results/update_throughput.json",
     "suite": "benchmarks/results/test_suite.json",
+    "threshold": "benchmarks/results/time_to_threshold.json",
     "test_log": "docs/test_split_log.jsonl",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md")
@@ -336,6 +337,35 @@ def update_bars(results: dict, train: dict | None = None) -> str:
     return _table(["bar", "needed (per s)", "best JAX", ""], rows)
 
 
+def threshold(record: dict | None) -> str:
+    """Time to a greedy validation success rate per learner, and the issue's two PQN bars."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    learners = record["learners"]
+    rows = []
+    for name, r in learners.items():
+        steps, seconds = r["env_steps_to_threshold"], r["seconds_to_threshold"]
+        how = ("estimate: the DQN's env steps at this loop's measured env steps/s" if r.get("estimate") else
+               f"compile {r['compile_s']} s apart, {len(r['curve'])} chunk(s) evaluated")
+        rows.append([name, _num(steps) if steps else "not reached", _num(seconds, 1) if seconds else "not reached",
+                     how])
+    lines = [f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`. Greedy success of at "
+             f"least {_pct(record['threshold'])}% on {record['episodes']} validation episodes of {record['env']}, "
+             f"checked after every chunk, one seed per learner.", "",
+             _table(["learner", "env steps to threshold", "training s to threshold", "how"], rows)]
+    pqn = learners.get("pqn", {}).get("seconds_to_threshold")
+    bars = []
+    for name, need in (("dqn:default", 3), ("torch:sb3-style (estimate)", 5)):
+        other = learners.get(name, {}).get("seconds_to_threshold")
+        if other and pqn:
+            bars.append(f"- PQN at least {need}x faster than {name}: {other / pqn:.1f}x, "
+                        f"{'reached' if other / pqn >= need else 'missed'}.")
+        else:
+            bars.append(f"- PQN at least {need}x faster than {name}: not measured (a learner did not reach the "
+                        "threshold).")
+    return "\n".join(lines + [""] + bars)
+
+
 def tests(suite: dict | None) -> str:
     if suite is None:  # the record is made from a fresh clone of a commit that must already pass without it
         return "Not yet timed from a fresh clone (`make bench-suite` writes the record)."
@@ -372,6 +402,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "update-bars": lambda: update_bars(load("update"), load("train")),
     "tests": lambda: tests(load("suite") if os.path.exists(os.path.join(REPO, SOURCES["suite"])) else None),
     "test-log": lambda: test_log(load("test_log")),
+    "threshold": lambda: threshold(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
+                                   else None),
 }
 
 

@@ -1,4 +1,4 @@
-"""`python -m jaxplan.train`: train a DQN planner, with progress, metrics, checkpoints and evaluation.
+"""`python -m jaxplan.train`: train a DQN or PQN planner, with progress, metrics, checkpoints and evaluation.
 
 The compiled scan runs in chunks of `log_every` env steps; between chunks the host
 prints progress, appends metrics and writes checkpoints. Nothing impure runs inside.
@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import checkpoint, evaluation, provenance, splits
+from jaxplan.agents import Trainer, make_train, seed_keys
 from jaxplan.config import PRESETS, TrainConfig, read_config
-from jaxplan.dqn import Trainer, make_train, seed_keys
 from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",

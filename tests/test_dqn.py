@@ -11,7 +11,7 @@ import pytest
 from probes import Probe
 
 import jaxplan
-from jaxplan import dqn
+from jaxplan.agents import dqn
 from jaxplan.config import TrainConfig
 
 # Off-policy learning from uniform behaviour (epsilon 1) trains every action's Q evenly.

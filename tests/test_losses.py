@@ -55,3 +55,29 @@ def test_n_step_target_stops_at_episode_end():
     truncated = jnp.array([True, False, False])
     reward, discount, last = losses.n_step_target(r, none, truncated, gamma)
     assert np.isclose(reward, 1.0) and np.isclose(discount, 0.5) and last == 0
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_lambda_returns_by_hand_with_a_termination_and_a_truncation(jit):
+    returns = jax.jit(losses.lambda_returns) if jit else losses.lambda_returns
+    r_t = jnp.array([1.0, 2.0, 3.0, 4.0])
+    v_t = jnp.array([10.0, 20.0, 30.0, 40.0])  # max Q of each step's next (or final) state
+    # Step 1 terminates (discount 0), step 2 is truncated (lambda 0); gamma 0.9, lambda 0.5.
+    discount_t = jnp.array([0.9, 0.0, 0.9, 0.9])
+    lambda_t = jnp.array([0.5, 0.5, 0.0, 0.5])  # the last step's 0.5 is ignored: no G_4 exists
+    # G_3 = 4 + 0.9 * 40 = 40                       (the rollout's end bootstraps fully)
+    # G_2 = 3 + 0.9 * 30 = 30                       (truncated: the final state's value, no run-on)
+    # G_1 = 2                                       (terminal)
+    # G_0 = 1 + 0.9 * (0.5 * 10 + 0.5 * G_1) = 6.4
+    np.testing.assert_allclose(returns(r_t, discount_t, v_t, lambda_t), [6.4, 2.0, 30.0, 40.0], rtol=1e-6)
+    # lambda 0 everywhere is one-step Q-learning's target, r + discount * v.
+    np.testing.assert_allclose(returns(r_t, discount_t, v_t, jnp.zeros(4)), r_t + discount_t * v_t, rtol=1e-6)
+    # lambda 1 without episode ends is the discounted return bootstrapped at the rollout's end.
+    gamma = jnp.full(4, 0.9)
+    expected = sum(0.9**k * r for k, r in enumerate([1.0, 2.0, 3.0, 4.0])) + 0.9**4 * 40.0
+    assert np.isclose(returns(r_t, gamma, v_t, jnp.ones(4))[0], expected, rtol=1e-6)
+
+
+def test_lambda_returns_hold_no_gradient():
+    grad = jax.grad(lambda v: losses.lambda_returns(jnp.ones(3), jnp.full(3, 0.9), v, jnp.full(3, 0.5)).sum())
+    np.testing.assert_array_equal(grad(jnp.ones(3)), np.zeros(3))

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxplan
-from jaxplan import dqn
+from jaxplan.agents import dqn
 from jaxplan.config import PRESETS, TrainConfig
 from jaxplan.networks import CONV_IMPLS, Conv, QNetwork
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import dqn, registry, scenarios, splits
+from jaxplan import registry, scenarios, splits
+from jaxplan.agents import dqn, seed_keys
 from jaxplan.config import TrainConfig
 
 EPISODES = 2000  # as conftest.reset_episodes draws them
@@ -96,7 +97,7 @@ def _training_resets(config: TrainConfig, iterations: int = 32):
     states of each env and seed, and the state each stored step's key resets to (collect steps
     only; the scan's learn steps draw no episode)."""
     trainer = dqn.make_train(config)
-    states = jax.jit(jax.vmap(trainer.init))(dqn.seed_keys(config))
+    states = jax.jit(jax.vmap(trainer.init))(seed_keys(config))
     first = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), states.env_state)
     collect = jax.jit(jax.vmap(functools.partial(dqn.collect_step, trainer), in_axes=(0, None)))
     for iteration in range(iterations):

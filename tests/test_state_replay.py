@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import dqn, losses, scenarios
+from jaxplan import losses, scenarios
+from jaxplan.agents import dqn
 from jaxplan.config import TrainConfig
 
 NUM_ENVS, SLOTS, N_STEP, GAMMA = 4, 10, 3, 0.9

@@ -36,25 +36,40 @@ def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
         assert json.load(f)["num_envs"] == 4
 
 
-def test_resume_continues_bit_identically(finished_run, tmp_path):
-    # A copy of the finished run that "died" after its second checkpoint.
+def _resume_and_compare(finished_run, tmp_path, last: int, previous: int, chunk: int) -> None:
+    """A copy of the finished run that "died" after its second-last checkpoint, resumed, equals it."""
+    import jax
+
     resumed = str(tmp_path / "resumed")
     shutil.copytree(finished_run, resumed)
-    shutil.rmtree(os.path.join(resumed, "checkpoints", "96"))
-    assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == 64
+    shutil.rmtree(os.path.join(resumed, "checkpoints", str(last)))
+    assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == previous
     assert train.main(["--resume", resumed]) == 0
     config = train.read_config(finished_run)
     trainer = train.make_train(config)
-    import jax
-
     like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
-    original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), 96, like)
-    again, meta = checkpoint.restore(os.path.join(resumed, "checkpoints"), 96, like)
-    assert meta["iteration"] == 24
+    original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), last, like)
+    again, meta = checkpoint.restore(os.path.join(resumed, "checkpoints"), last, like)
+    assert meta["iteration"] == last // config.num_envs
     for a, b in zip(jax.tree.leaves(original), jax.tree.leaves(again)):
         np.testing.assert_array_equal(a, b)
     with open(os.path.join(resumed, "metrics.jsonl")) as f:
-        assert [json.loads(line)["env_steps"] for line in f] == [32, 64, 96]
+        assert [json.loads(line)["env_steps"] for line in f] == list(range(chunk, last + 1, chunk))
+
+
+def test_resume_continues_bit_identically(finished_run, tmp_path):
+    _resume_and_compare(finished_run, tmp_path, last=96, previous=64, chunk=32)
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run, tmp_path):
+    with open(os.path.join(finished_pqn_run, "metrics.jsonl")) as f:
+        rows = [json.loads(line) for line in f]
+    # 4 envs x 4 steps a rollout, one rollout a chunk, 2 epochs x 2 minibatches each.
+    assert [r["updates"] for r in rows] == [4, 8, 12] and all(np.isfinite(r["loss"]) for r in rows)
+    with open(os.path.join(finished_pqn_run, "eval.json")) as f:
+        assert json.load(f)["seed_0"]["crossing"]["episodes"] == 8
+    _resume_and_compare(finished_pqn_run, tmp_path, last=48, previous=32, chunk=16)
 
 
 @pytest.mark.parametrize("flags, field", [

@@ -19,6 +19,7 @@ import optax
 from flax import struct
 
 from jaxplan import losses
+from jaxplan.agents import common
 from jaxplan.config import TrainConfig
 from jaxplan.environment import Environment
 from jaxplan.networks import QNetwork
@@ -101,12 +102,6 @@ def frame_codec(n_step: int) -> Codec:
     return Codec(encode, decode, n_step)
 
 
-def _optax_promotion():
-    """optax mixes int counts with float constants, which strict dtype promotion (our tests'
-    setting) rejects; its calls run under standard promotion."""
-    return jax.numpy_dtype_promotion("standard")
-
-
 @dataclasses.dataclass(frozen=True)
 class Trainer:
     """The pieces of a DQN run, all static; its methods are pure and jittable."""
@@ -133,11 +128,6 @@ class Trainer:
         return self.run(self.init(key), jnp.int32(0), self.config.iterations)
 
 
-def seed_keys(config: TrainConfig) -> jax.Array:
-    """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
-    return jax.random.split(jax.random.key(config.seed), config.num_seeds)
-
-
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
     """A Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
 
@@ -149,19 +139,12 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
     elif env_params is None:
         env_params = env.default_params
     num_actions = env.action_space(env_params).n
-    on_cpu = jax.default_backend() == "cpu"
-    conv_impl = ("patches" if on_cpu else "xla") if config.conv_impl == "auto" else config.conv_impl
-    # float32 on CPU by measurement (benchmarks/update_throughput.py); bfloat16 where matrix units take it.
-    dtype = ("float32" if on_cpu else "bfloat16") if config.compute_dtype == "auto" else config.compute_dtype
-    network = QNetwork(num_actions, conv_features=config.conv_features, hidden=config.hidden,
-                       dueling=config.dueling, conv_impl=conv_impl, dtype=jnp.dtype(dtype))
-    base = optax.adam(config.learning_rate) if config.optimizer == "adam" else optax.sgd(config.learning_rate)
-    optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), base) if config.max_grad_norm else base
+    network = common.make_network(config, num_actions)
+    optimizer = common.make_optimizer(config)
     stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")
     codec = state_codec(env, env_params, config.n_step) if stateful else frame_codec(config.n_step)
     buffer = make_replay_buffer(config.buffer_size, config.num_envs, config.batch_size, codec.sequence_length)
-    epsilon = optax.linear_schedule(config.epsilon_start, config.epsilon_end,
-                                    max(1, int(config.epsilon_fraction * config.total_env_steps)))
+    epsilon = common.make_epsilon(config)
     return Trainer(config, env, env_params, network, optimizer, buffer, codec, epsilon)
 
 
@@ -191,34 +174,20 @@ def _env_step(trainer: Trainer, env_state, obs, actions, key):
     return item, (next_obs, env_state, reward, terminated, truncated, info)
 
 
-def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array) -> jax.Array:
-    """argmax q per row, or a uniform action with probability epsilon."""
-    key_explore, key_action = jax.random.split(key)
-    random_action = jax.random.randint(key_action, q.shape[:1], 0, q.shape[-1])
-    explore = jax.random.uniform(key_explore, q.shape[:1]) < epsilon
-    return jnp.where(explore, random_action, jnp.argmax(q, -1)).astype(jnp.int32)
-
-
 def collect_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, dict]:
     """Act epsilon-greedily in every env, step (auto-reset), add to replay; episode tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
-    with _optax_promotion():
+    with common.optax_promotion():
         epsilon = trainer.epsilon(iteration * trainer.config.num_envs).astype(jnp.float32)
-    actions = epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
     item, (obs, env_state, reward, terminated, truncated, info) = _env_step(trainer, state.env_state, state.obs,
                                                                             actions, key_step)
-    done = terminated | truncated
-    episode_return = state.episode_return + reward
-    episode_length = state.episode_length + 1
-    flag = lambda name: jnp.sum(done & info.get(name, jnp.zeros_like(done)))  # noqa: E731
-    metrics = {
-        "episodes": jnp.sum(done), "return_sum": jnp.sum(jnp.where(done, episode_return, 0.0)),
-        "length_sum": jnp.sum(jnp.where(done, episode_length, 0)), "successes": flag("success"),
-        "collisions": flag("collision"), "timeouts": jnp.sum(truncated), "epsilon": epsilon,
-    }
+    metrics, episode_return, episode_length = common.episode_tallies(
+        state.episode_return, state.episode_length, reward, terminated, truncated, info)
+    metrics["epsilon"] = epsilon
     state = state.replace(
         replay=trainer.buffer.add(state.replay, item), env_state=env_state, obs=obs,
-        episode_return=jnp.where(done, 0.0, episode_return), episode_length=jnp.where(done, 0, episode_length),
+        episode_return=episode_return, episode_length=episode_length,
         key=jax.random.key_data(key))
     return state, metrics
 
@@ -248,7 +217,7 @@ def learn_step(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
     (loss, mean_q), grads = jax.value_and_grad(functools.partial(td_loss, trainer), has_aux=True)(
         state.params, state.target_params, obs_tm1, steps["action"][:, 0], reward, discount, next_obs(last))
     count = state.updates + 1
-    with _optax_promotion():
+    with common.optax_promotion():
         updates, opt_state = trainer.optimizer.update(grads, state.opt_state, state.params)
         params = optax.apply_updates(state.params, updates)
         if config.target_tau < 1.0:

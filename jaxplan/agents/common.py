@@ -1,0 +1,67 @@
+"""What every agent shares: the Q-network and optimiser a config asks for, exploration, episode tallies."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from jaxplan.config import TrainConfig
+from jaxplan.networks import QNetwork
+
+
+def optax_promotion():
+    """optax mixes int counts with float constants, which strict dtype promotion (our tests'
+    setting) rejects; its calls run under standard promotion."""
+    return jax.numpy_dtype_promotion("standard")
+
+
+def make_network(config: TrainConfig, num_actions: int) -> QNetwork:
+    """The config's Q-network, with `auto` implementation and dtype resolved for this backend."""
+    on_cpu = jax.default_backend() == "cpu"
+    conv_impl = ("patches" if on_cpu else "xla") if config.conv_impl == "auto" else config.conv_impl
+    # float32 on CPU by measurement (benchmarks/update_throughput.py); bfloat16 where matrix units take it.
+    dtype = ("float32" if on_cpu else "bfloat16") if config.compute_dtype == "auto" else config.compute_dtype
+    return QNetwork(num_actions, conv_features=config.conv_features, hidden=config.hidden,
+                    dueling=config.dueling, layer_norm=config.layer_norm,
+                    conv_impl=conv_impl, dtype=jnp.dtype(dtype))
+
+
+def seed_keys(config: TrainConfig) -> jax.Array:
+    """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
+    return jax.random.split(jax.random.key(config.seed), config.num_seeds)
+
+
+def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
+    base = {"adam": optax.adam, "radam": optax.radam, "sgd": optax.sgd}[config.optimizer](config.learning_rate)
+    return optax.chain(optax.clip_by_global_norm(config.max_grad_norm), base) if config.max_grad_norm else base
+
+
+def make_epsilon(config: TrainConfig) -> optax.Schedule:
+    """Exploration rate against env steps taken (all envs together)."""
+    return optax.linear_schedule(config.epsilon_start, config.epsilon_end,
+                                 max(1, int(config.epsilon_fraction * config.total_env_steps)))
+
+
+def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array) -> jax.Array:
+    """argmax q per row, or a uniform action with probability epsilon."""
+    key_explore, key_action = jax.random.split(key)
+    random_action = jax.random.randint(key_action, q.shape[:1], 0, q.shape[-1])
+    explore = jax.random.uniform(key_explore, q.shape[:1]) < epsilon
+    return jnp.where(explore, random_action, jnp.argmax(q, -1)).astype(jnp.int32)
+
+
+def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward: jax.Array,
+                    terminated: jax.Array, truncated: jax.Array, info: dict) -> tuple[dict, jax.Array, jax.Array]:
+    """One vectorised step's sums over the episodes it ended (the metrics every agent logs),
+    and the running return and length after it (reset where an episode ended)."""
+    done = terminated | truncated
+    episode_return = episode_return + reward
+    episode_length = episode_length + 1
+    flag = lambda name: jnp.sum(done & info.get(name, jnp.zeros_like(done)))  # noqa: E731
+    metrics = {
+        "episodes": jnp.sum(done), "return_sum": jnp.sum(jnp.where(done, episode_return, 0.0)),
+        "length_sum": jnp.sum(jnp.where(done, episode_length, 0)), "successes": flag("success"),
+        "collisions": flag("collision"), "timeouts": jnp.sum(truncated),
+    }
+    return metrics, jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length)

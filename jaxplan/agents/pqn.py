@@ -1,0 +1,195 @@
+"""PQN: online Q(lambda) over many parallel environments, no replay and no target network.
+
+Gallici et al., "Simplifying Deep Temporal Difference Learning" (ICLR 2025). Each learning
+phase collects `rollout_steps` epsilon-greedy steps of every env, computes Peng's Q(lambda)
+targets backward over the rollout from the current network (`losses.lambda_returns`), then
+takes `num_epochs` passes of `num_minibatches` gradient steps over the rollout, shuffled.
+Terminations and truncations stay apart: a truncated step bootstraps from the episode's final
+observation and its return does not run into the next episode.
+
+`make_train(config)` returns a `Trainer` with the same `init`, `run` and `train` as DQN's,
+so the CLI, checkpoints, resume and evaluation are shared. `run` takes vectorised env steps
+in whole rollouts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxplan import losses
+from jaxplan.agents import common
+from jaxplan.config import TrainConfig
+from jaxplan.networks import QNetwork
+from jaxplan.registry import make
+
+
+@struct.dataclass
+class TrainState:
+    """Everything a PQN run carries between rollouts; checkpointed whole."""
+
+    params: Any
+    opt_state: Any
+    env_state: Any  # batched over num_envs
+    obs: jax.Array  # (num_envs, ...) current observations
+    episode_return: jax.Array  # (num_envs,) float32
+    episode_length: jax.Array  # (num_envs,) int32
+    updates: jax.Array  # () int32, gradient steps so far
+    key: jax.Array  # (2,) uint32 raw key data
+
+
+@dataclasses.dataclass(frozen=True)
+class Trainer:
+    """The pieces of a PQN run, all static; its methods are pure and jittable."""
+
+    config: TrainConfig
+    env: Any
+    env_params: Any
+    network: QNetwork
+    optimizer: optax.GradientTransformation
+    epsilon: optax.Schedule
+    final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
+
+    def init(self, key: jax.Array) -> TrainState:
+        config = self.config
+        key_env, key_net, key_run = jax.random.split(key, 3)
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(key_env, config.num_envs),
+                                                                      self.env_params)
+        params = self.network.init(key_net, obs[:1])
+        return TrainState(params=params, opt_state=self.optimizer.init(params), env_state=env_state, obs=obs,
+                          episode_return=jnp.zeros(config.num_envs, jnp.float32),
+                          episode_length=jnp.zeros(config.num_envs, jnp.int32),
+                          updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run))
+
+    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int) -> tuple[TrainState, dict]:
+        """`num_iterations` vectorised env steps (static, whole rollouts) from `first_iteration`.
+
+        Metrics come per vectorised step, as DQN's do: a rollout's loss and Q sit on its last
+        step, the one flagged `updated`.
+        """
+        steps = self.config.rollout_steps
+        if num_iterations % steps:
+            raise ValueError(f"PQN runs whole rollouts: num_iterations must be a multiple of rollout_steps "
+                             f"({steps}), got {num_iterations}")
+        iterations = first_iteration + jnp.arange(num_iterations, dtype=jnp.int32)
+        state, metrics = jax.lax.scan(functools.partial(rollout_and_learn, self), state,
+                                      iterations.reshape(-1, steps))
+        return state, jax.tree.map(lambda x: x.reshape(num_iterations, *x.shape[2:]), metrics)
+
+    def train(self, key: jax.Array) -> tuple[TrainState, dict]:
+        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds."""
+        return self.run(self.init(key), jnp.int32(0), self.config.iterations)
+
+
+def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
+    """A PQN Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
+
+    The ball world's final observations are rendered from `info["final_state"]`; any other
+    gymnax-style env must give `info["final_observation"]`.
+    """
+    if env is None:
+        env, env_params = make(config.env)
+    elif env_params is None:
+        env_params = env.default_params
+    if hasattr(env, "observe"):
+        observe = jax.vmap(env.observe, in_axes=(0, None))
+        final_observation = lambda info, params: observe(info["final_state"], params)  # noqa: E731
+    else:
+        def final_observation(info, params):
+            if "final_observation" not in info:
+                raise ValueError("PQN needs info['final_observation'] from env.step, to bootstrap at truncations")
+            return info["final_observation"]
+    network = common.make_network(config, env.action_space(env_params).n)
+    return Trainer(config, env, env_params, network, common.make_optimizer(config), common.make_epsilon(config),
+                   final_observation)
+
+
+def collect_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, tuple[dict, dict]]:
+    """Act epsilon-greedily in every env and step it; the transition and the step's tallies."""
+    key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
+    with common.optax_promotion():
+        epsilon = trainer.epsilon(iteration * trainer.config.num_envs).astype(jnp.float32)
+    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
+    obs, env_state, reward, terminated, truncated, info = step(
+        jax.random.split(key_step, trainer.config.num_envs), state.env_state, actions, trainer.env_params)
+    transition = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
+                  "truncated": truncated, "final_obs": trainer.final_observation(info, trainer.env_params)}
+    metrics, episode_return, episode_length = common.episode_tallies(
+        state.episode_return, state.episode_length, reward, terminated, truncated, info)
+    metrics["epsilon"] = epsilon
+    state = state.replace(env_state=env_state, obs=obs, episode_return=episode_return,
+                          episode_length=episode_length, key=jax.random.key_data(key))
+    return state, (transition, metrics)
+
+
+def _in_minibatches(trainer: Trainer, fn: Callable, tree: Any) -> Any:
+    """`fn` over (num_envs * rollout_steps, ...) arrays, one minibatch at a time: one compiled shape."""
+    split = trainer.config.num_minibatches
+    chunks = jax.tree.map(lambda x: x.reshape(split, -1, *x.shape[1:]), tree)
+    return jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), jax.lax.map(fn, chunks))
+
+
+def targets(trainer: Trainer, params: Any, rollout: dict) -> jax.Array:
+    """(rollout_steps, num_envs) Q(lambda) targets of a rollout, from the network as it is now."""
+    config = trainer.config
+    steps, envs = rollout["reward"].shape
+    final_obs = rollout["final_obs"].reshape(steps * envs, *rollout["final_obs"].shape[2:])
+    v_t = _in_minibatches(trainer, lambda obs: jnp.max(trainer.network.apply(params, obs), -1), final_obs)
+    discount_t = config.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
+    lambda_t = config.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
+    returns = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)
+    return returns(rollout["reward"], discount_t, v_t.reshape(steps, envs), lambda_t)
+
+
+def q_loss(trainer: Trainer, params: Any, obs_tm1: jax.Array, a_tm1: jax.Array, g_t: jax.Array):
+    """Mean loss of Q(obs_tm1, a_tm1) against the fixed targets g_t, and the batch's mean max-Q."""
+    q_tm1 = trainer.network.apply(params, obs_tm1)
+    td = g_t - jnp.take_along_axis(q_tm1, a_tm1[:, None], -1)[:, 0]
+    loss = losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td)
+    return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
+
+
+def learn(trainer: Trainer, state: TrainState, rollout: dict) -> tuple[TrainState, dict]:
+    """num_epochs shuffled passes of num_minibatches gradient steps over the rollout."""
+    config = trainer.config
+    g_t = targets(trainer, state.params, rollout)
+    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]),
+                        {"obs": rollout["obs"], "action": rollout["action"], "target": g_t})
+    size = flat["action"].shape[0]
+    key, key_shuffle = jax.random.split(jax.random.wrap_key_data(state.key))
+
+    def gradient_step(carry, indices):
+        params, opt_state = carry
+        batch = jax.tree.map(lambda x: x[indices], flat)
+        (loss, mean_q), grads = jax.value_and_grad(functools.partial(q_loss, trainer), has_aux=True)(
+            params, batch["obs"], batch["action"], batch["target"])
+        with common.optax_promotion():
+            updates, opt_state = trainer.optimizer.update(grads, opt_state, params)
+            params = optax.apply_updates(params, updates)
+        return (params, opt_state), {"loss": loss, "mean_q": mean_q}
+
+    orders = jax.vmap(lambda k: jax.random.permutation(k, size))(jax.random.split(key_shuffle, config.num_epochs))
+    (params, opt_state), metrics = jax.lax.scan(gradient_step, (state.params, state.opt_state),
+                                                orders.reshape(-1, size // config.num_minibatches))
+    state = state.replace(params=params, opt_state=opt_state,
+                          updates=state.updates + config.num_epochs * config.num_minibatches,
+                          key=jax.random.key_data(key))
+    return state, jax.tree.map(jnp.mean, metrics)
+
+
+def rollout_and_learn(trainer: Trainer, state: TrainState, iterations: jax.Array) -> tuple[TrainState, dict]:
+    """The scanned body: one rollout of every env, then its learning phase; per-step metrics."""
+    state, (rollout, metrics) = jax.lax.scan(functools.partial(collect_step, trainer), state, iterations)
+    state, learned = learn(trainer, state, rollout)
+    last = jnp.arange(iterations.shape[0]) == iterations.shape[0] - 1
+    metrics.update(loss=jnp.where(last, learned["loss"], 0.0), mean_q=jnp.where(last, learned["mean_q"], 0.0),
+                   updated=last)
+    return state, metrics

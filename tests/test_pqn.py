@@ -1,0 +1,76 @@
+"""PQN on probe environments with known Q, its targets against a hand loop, and its config checks."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from probes import Probe
+
+from jaxplan.agents import make_train, pqn
+from jaxplan.config import TrainConfig
+
+# Uniform behaviour (epsilon 1) and actions that do not matter: Peng's Q(lambda) targets are then
+# unbiased for Q*, whatever lambda, so the probes' known values are the bar.
+PROBE_CONFIG = TrainConfig(algorithm="pqn", num_envs=8, rollout_steps=8, num_epochs=4, num_minibatches=8,
+                           total_env_steps=4_096, log_every=4_096, checkpoint_every=4_096, learning_rate=3e-3,
+                           epsilon_end=1.0, gamma=0.5, q_lambda=0.65, loss="squared", layer_norm=True,
+                           eval_episodes=0)
+
+
+def _train_probe(kind, **overrides):
+    trainer = make_train(dataclasses.replace(PROBE_CONFIG, **overrides), env=Probe(kind, num_actions=2))
+    state, _ = jax.jit(trainer.train)(jax.random.key(0))
+    return trainer, state
+
+
+@pytest.mark.parametrize("kind, observations, expected", [
+    ("observed", [[-1.0], [1.0]], [-1.0, 1.0]),
+    ("two_step", [[0.0], [1.0]], [0.5, 1.0]),  # gamma 0.5: the reward one step later is worth half
+    ("time_limit", [[0.0]], [2.0]),  # truncation bootstraps: 1 + 0.5 + 0.25 + ... = 2, not 1.75
+])
+def test_probe_q_values(kind, observations, expected):
+    trainer, state = _train_probe(kind)
+    q = np.asarray(trainer.network.apply(state.params, jnp.array(observations, jnp.float32)))
+    np.testing.assert_allclose(q, np.repeat(np.array(expected)[:, None], 2, axis=1), atol=0.08)
+    assert int(state.updates) == 4_096 // 64 * 4 * 8  # rollouts x epochs x minibatches
+
+
+def test_targets_bootstrap_from_final_observations_by_hand():
+    trainer = make_train(PROBE_CONFIG, env=Probe("two_step", num_actions=2))
+    params = trainer.init(jax.random.key(0)).params
+    steps, envs = 8, 8
+    rng = np.random.default_rng(0)
+    rollout = {"reward": jnp.asarray(rng.normal(size=(steps, envs)), jnp.float32),
+               "terminated": jnp.asarray(rng.random((steps, envs)) < 0.2),
+               "final_obs": jnp.asarray(rng.normal(size=(steps, envs, 1)), jnp.float32)}
+    rollout["truncated"] = jnp.asarray(rng.random((steps, envs)) < 0.2) & ~rollout["terminated"]
+    got = np.asarray(pqn.targets(trainer, params, rollout))
+    v = np.asarray(jnp.max(trainer.network.apply(params, rollout["final_obs"].reshape(-1, 1)), -1)).reshape(steps, envs)
+    r, term, trunc = (np.asarray(rollout[k]) for k in ("reward", "terminated", "truncated"))
+    gamma, lam = 0.5, 0.65
+    expected = np.zeros((steps, envs))
+    for e in range(envs):
+        g_next = 0.0
+        for t in reversed(range(steps)):
+            if term[t, e]:
+                g = r[t, e]
+            elif trunc[t, e] or t == steps - 1:
+                g = r[t, e] + gamma * v[t, e]
+            else:
+                g = r[t, e] + gamma * ((1 - lam) * v[t, e] + lam * g_next)
+            expected[t, e] = g_next = g
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+    assert term.any() and trunc.any()
+
+
+@pytest.mark.parametrize("overrides, field", [
+    (dict(log_every=32), "log_every"),  # not whole rollouts of 8 envs x 8 steps
+    (dict(num_minibatches=3), "num_minibatches"),  # 64 transitions do not split in 3
+    (dict(q_lambda=1.5), "q_lambda"),
+    (dict(algorithm="ppo"), "algorithm"),
+])
+def test_bad_pqn_config_names_the_field(overrides, field):
+    with pytest.raises(ValueError, match=f"TrainConfig.{field} must be"):
+        dataclasses.replace(PROBE_CONFIG, **overrides)
