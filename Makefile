@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
-	bench-env bench-train bench-update bench-suite clean
+	bench-env bench-train bench-update bench-threshold bench-suite clean
 
 install: $(STAMP)
 
@@ -71,6 +71,11 @@ bench-train: $(STAMP)
 bench-update: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch rows"
 	$(PY) benchmarks/update_throughput.py
+
+# Wall-clock time to a greedy success rate on crossing's validation episodes: DQN default against PQN.
+bench-threshold: $(STAMP)
+	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch estimate"
+	$(PY) benchmarks/time_to_threshold.py
 
 # The suite's size and time from a fresh clone of HEAD, as CI runs it.
 bench-suite: $(STAMP)
