@@ -68,7 +68,7 @@ def unfused(config: TrainConfig, iterations: int, repeats: int) -> dict:
 
     env_step = jax.jit(functools.partial(dqn._env_step, trainer))
     add = jax.jit(trainer.buffer.add)
-    update = jax.jit(functools.partial(dqn.learn_step, trainer))
+    update = jax.jit(functools.partial(dqn.learn_step, trainer, common.hyperparams(trainer.config)))
 
     def loop(state, first):
         key = jax.random.key(1)
@@ -96,7 +96,8 @@ def update_flops(config: TrainConfig, repeats: int) -> tuple[float, float]:
     state = jax.jit(trainer.init)(jax.random.key(0))
     fill = jax.jit(functools.partial(trainer.run, num_iterations=64))
     state, _ = fill(state, jnp.int32(0))
-    compiled = jax.jit(functools.partial(dqn.learn_step, trainer)).lower(state).compile()
+    learn = functools.partial(dqn.learn_step, trainer, common.hyperparams(trainer.config))
+    compiled = jax.jit(learn).lower(state).compile()
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     jax.block_until_ready(compiled(state))

@@ -85,10 +85,12 @@ PRESETS: dict[str, dict] = {
                   env_steps_per_update=4, optimizer="sgd", learning_rate=2.5e-3, loss="squared",
                   double_dqn=False, learning_starts=50_000, target_update_period=2_500, gamma=0.99,
                   epsilon_fraction=0.04, log_every=100_000, checkpoint_every=1_000_000),
-    # PQN on crossing: 32 envs x 16 steps a rollout, 2 passes of 16 minibatches of 32 over it (a gradient
-    # step per 16 env steps, half the default DQN's), Q(lambda 0.65) targets, LayerNorm, no replay.
-    "pqn": dict(algorithm="pqn", num_envs=32, rollout_steps=16, num_epochs=2, num_minibatches=16, q_lambda=0.65,
-                layer_norm=True, total_env_steps=102_400, epsilon_fraction=0.2, log_every=5_120,
+    # PQN on crossing: 32 envs x 16 steps a rollout, one pass of 16 minibatches of 32 over it (a gradient
+    # step per 32 env steps, a quarter of the default DQN's), Q(lambda 0.65) targets, LayerNorm, no replay;
+    # epsilon down over the first 10,240 env steps. One pass and the short decay were chosen on validation
+    # (docs/ablations/pqn_crossing_tuning.json).
+    "pqn": dict(algorithm="pqn", num_envs=32, rollout_steps=16, num_epochs=1, num_minibatches=16, q_lambda=0.65,
+                layer_norm=True, total_env_steps=102_400, epsilon_fraction=0.1, log_every=5_120,
                 checkpoint_every=51_200),
     # One policy for every suite scenario, the trap included: episodes drawn uniformly from the
     # seven and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
@@ -98,6 +100,12 @@ PRESETS: dict[str, dict] = {
                     env_steps_per_update=16, buffer_size=200_000, gamma=0.99, n_step=3,
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
                     checkpoint_every=100_000, eval_episodes=500),
+    # The mixture with PQN: the pqn preset's learner with gamma 0.99 (the trap's detour, as above) and 64
+    # envs, so each rollout draws from every component; a first setting, not yet tuned on validation.
+    "mixture-pqn": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
+                        num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
+                        total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
+                        eval_episodes=500),
 }
 
 
@@ -151,12 +159,13 @@ def _validate(config: TrainConfig) -> None:
              f"a multiple of num_envs * rollout_steps ({rollout}) with algorithm 'pqn'")
         need(rollout % config.num_minibatches == 0, "num_minibatches",
              f"a divisor of num_envs * rollout_steps ({rollout})")
-    k, n = config.env_steps_per_update, config.num_envs
-    need(k % n == 0 or n % k == 0, "env_steps_per_update", f"a divisor or a multiple of num_envs ({n})")
-    need(config.batch_size <= config.buffer_size, "batch_size", f"<= buffer_size ({config.buffer_size})")
-    need(config.buffer_size % config.num_envs == 0, "buffer_size", f"a multiple of num_envs ({config.num_envs})")
-    need(config.buffer_size // config.num_envs > config.n_step + 1, "buffer_size",
-         f"more than (n_step + 1) * num_envs ({(config.n_step + 1) * config.num_envs})")
+    else:  # the replay's fields; PQN has no replay
+        k, n = config.env_steps_per_update, config.num_envs
+        need(k % n == 0 or n % k == 0, "env_steps_per_update", f"a divisor or a multiple of num_envs ({n})")
+        need(config.batch_size <= config.buffer_size, "batch_size", f"<= buffer_size ({config.buffer_size})")
+        need(config.buffer_size % n == 0, "buffer_size", f"a multiple of num_envs ({n})")
+        need(config.buffer_size // n > config.n_step + 1, "buffer_size",
+             f"more than (n_step + 1) * num_envs ({(config.n_step + 1) * n})")
     need(isinstance(config.seed, int) and config.seed >= 0, "seed", "an integer >= 0")
     from jaxplan import splits  # late: the registry imports the world
     from jaxplan.registry import registered

@@ -22,6 +22,7 @@ import numpy as np
 
 from jaxplan import checkpoint, evaluation, provenance, splits
 from jaxplan.agents import Trainer, make_train, seed_keys
+from jaxplan.agents.common import Hyperparams
 from jaxplan.config import PRESETS, TrainConfig, read_config
 from jaxplan.registry import evaluation_suite, make, registered
 
@@ -190,14 +191,20 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     return results
 
 
-def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None) -> dict:
-    """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed."""
+def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None,
+          keys: jax.Array | None = None, hypers: Hyperparams | None = None) -> dict:
+    """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed.
+
+    One program trains a member per key (`seed_keys(config)` unless given); with `hypers`
+    (`Hyperparams` batched like `keys`) each member trains with its own numeric knobs
+    (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds.
+    """
     trainer = make_train(config) if trainer is None else trainer
-    seeds = config.num_seeds
-    keys = seed_keys(config)
+    keys = seed_keys(config) if keys is None else keys
+    seeds = keys.shape[0]
     init = jax.jit(jax.vmap(trainer.init))
-    run = jax.jit(jax.vmap(functools.partial(trainer.run, num_iterations=config.chunk_iterations),
-                           in_axes=(0, None)))
+    run = jax.jit(jax.vmap(lambda state, first, hyper: trainer.run(state, first, config.chunk_iterations, hyper),
+                           in_axes=(0, None, None if hypers is None else 0)))
     ckpt_dir = os.path.join(run_dir, "checkpoints")
     state = init(keys)
     iteration, rows, wall_before = 0, [], 0.0
@@ -212,7 +219,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     started = time.perf_counter()
     while iteration < config.iterations:
         chunk_start = time.perf_counter()
-        state, metrics = run(state, jnp.int32(iteration))
+        state, metrics = run(state, jnp.int32(iteration), hypers)
         metrics = jax.tree.map(np.asarray, metrics)
         iteration += config.chunk_iterations
         env_steps = iteration * config.num_envs

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from probes import Probe
 
-from jaxplan.agents import make_train, pqn
+from jaxplan.agents import common, make_train, pqn
 from jaxplan.config import TrainConfig
 
 # Uniform behaviour (epsilon 1) and actions that do not matter: Peng's Q(lambda) targets are then
@@ -46,7 +46,7 @@ def test_targets_bootstrap_from_final_observations_by_hand():
                "terminated": jnp.asarray(rng.random((steps, envs)) < 0.2),
                "final_obs": jnp.asarray(rng.normal(size=(steps, envs, 1)), jnp.float32)}
     rollout["truncated"] = jnp.asarray(rng.random((steps, envs)) < 0.2) & ~rollout["terminated"]
-    got = np.asarray(pqn.targets(trainer, params, rollout))
+    got = np.asarray(pqn.targets(trainer, common.hyperparams(PROBE_CONFIG), params, rollout))
     v = np.asarray(jnp.max(trainer.network.apply(params, rollout["final_obs"].reshape(-1, 1)), -1)).reshape(steps, envs)
     r, term, trunc = (np.asarray(rollout[k]) for k in ("reward", "terminated", "truncated"))
     gamma, lam = 0.5, 0.65
@@ -74,3 +74,25 @@ def test_targets_bootstrap_from_final_observations_by_hand():
 def test_bad_pqn_config_names_the_field(overrides, field):
     with pytest.raises(ValueError, match=f"TrainConfig.{field} must be"):
         dataclasses.replace(PROBE_CONFIG, **overrides)
+
+
+def test_knobs_are_traced_inputs_so_one_program_trains_several_settings():
+    # The two-step probe's Q(0) after training differs with the learning rate; trained side by side
+    # under vmap, each member equals the run of a config carrying its rate, and one compile serves all.
+    config = dataclasses.replace(PROBE_CONFIG, total_env_steps=512, log_every=512, checkpoint_every=512)
+    env = Probe("two_step", num_actions=2)
+    trainer = make_train(config, env=env)
+    rates = (1e-3, 3e-3)
+    hypers = jax.tree.map(lambda *x: jnp.stack(x), *[
+        common.hyperparams(dataclasses.replace(config, learning_rate=r)) for r in rates])
+    keys = jnp.stack([jax.random.key(0)] * len(rates))
+    together, _ = jax.jit(jax.vmap(trainer.train))(keys, hypers)
+    # vmapped products sum in another order than unbatched ones, and 64 Adam steps carry the rounding on;
+    # the two rates' parameters differ by far more than that tolerance.
+    for index, rate in enumerate(rates):
+        alone, _ = jax.jit(make_train(dataclasses.replace(config, learning_rate=rate), env=env).train)(
+            jax.random.key(0))
+        for a, b in zip(jax.tree.leaves(alone.params), jax.tree.leaves(together.params)):
+            np.testing.assert_allclose(a, b[index], rtol=1e-3, atol=5e-5)
+    gap = max(float(np.max(np.abs(leaf[0] - leaf[1]))) for leaf in jax.tree.leaves(together.params))
+    assert gap > 100 * 5e-5

@@ -9,7 +9,7 @@ import pytest
 
 import jaxplan
 from jaxplan import registry, scenarios, splits
-from jaxplan.agents import dqn, seed_keys
+from jaxplan.agents import common, dqn, seed_keys
 from jaxplan.config import TrainConfig
 
 EPISODES = 2000  # as conftest.reset_episodes draws them
@@ -99,7 +99,8 @@ def _training_resets(config: TrainConfig, iterations: int = 32):
     trainer = dqn.make_train(config)
     states = jax.jit(jax.vmap(trainer.init))(seed_keys(config))
     first = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), states.env_state)
-    collect = jax.jit(jax.vmap(functools.partial(dqn.collect_step, trainer), in_axes=(0, None)))
+    collect = jax.jit(jax.vmap(functools.partial(dqn.collect_step, trainer, common.hyperparams(config)),
+                               in_axes=(0, None)))
     for iteration in range(iterations):
         states, _ = collect(states, jnp.int32(iteration))
     step_keys = jax.random.wrap_key_data(states.replay.items["step_key"].reshape(-1, 2))

@@ -2,12 +2,38 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import optax
+from flax import struct
 
 from jaxplan.config import TrainConfig
 from jaxplan.networks import QNetwork
+
+
+@struct.dataclass
+class Hyperparams:
+    """The numeric knobs a learner reads as traced inputs, not constants baked into its program:
+    `jax.vmap` over a batch of them trains that many settings in one program (`jaxplan.sweep`).
+    Each is the `TrainConfig` field of the same name; a learner ignores those it has no use for."""
+
+    learning_rate: jax.Array
+    gamma: jax.Array
+    q_lambda: jax.Array
+    epsilon_start: jax.Array
+    epsilon_end: jax.Array
+    epsilon_fraction: jax.Array
+    target_tau: jax.Array
+
+
+TRACED_FIELDS = tuple(field.name for field in dataclasses.fields(Hyperparams))
+
+
+def hyperparams(config: TrainConfig) -> Hyperparams:
+    """The config's values of the traced knobs, as float32 scalars."""
+    return Hyperparams(**{name: jnp.float32(getattr(config, name)) for name in TRACED_FIELDS})
 
 
 def optax_promotion():
@@ -33,14 +59,26 @@ def seed_keys(config: TrainConfig) -> jax.Array:
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
-    base = {"adam": optax.adam, "radam": optax.radam, "sgd": optax.sgd}[config.optimizer](config.learning_rate)
+    """The config's optimiser at learning rate 1: `apply_gradients` scales its step by the traced
+    rate. The state's tree is that of the optimiser at any rate, so checkpoints do not change."""
+    base = {"adam": optax.adam, "radam": optax.radam, "sgd": optax.sgd}[config.optimizer](1.0)
     return optax.chain(optax.clip_by_global_norm(config.max_grad_norm), base) if config.max_grad_norm else base
 
 
-def make_epsilon(config: TrainConfig) -> optax.Schedule:
-    """Exploration rate against env steps taken (all envs together)."""
-    return optax.linear_schedule(config.epsilon_start, config.epsilon_end,
-                                 max(1, int(config.epsilon_fraction * config.total_env_steps)))
+def apply_gradients(optimizer: optax.GradientTransformation, grads, opt_state, params, learning_rate: jax.Array):
+    """One optimiser step of size `learning_rate` (traced); the new params and optimiser state."""
+    with optax_promotion():
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        updates = jax.tree.map(lambda u: (learning_rate * u).astype(u.dtype), updates)
+        return optax.apply_updates(params, updates), opt_state
+
+
+def epsilon(hyper: Hyperparams, env_steps: jax.Array, total_env_steps: int) -> jax.Array:
+    """Exploration rate after `env_steps` (all envs together): linear from epsilon_start to
+    epsilon_end over the first epsilon_fraction of the run, then constant."""
+    decay_steps = jnp.maximum(1.0, jnp.floor(hyper.epsilon_fraction * total_env_steps))
+    done = jnp.clip(env_steps.astype(jnp.float32) / decay_steps, 0.0, 1.0)
+    return hyper.epsilon_start + (hyper.epsilon_end - hyper.epsilon_start) * done
 
 
 def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array) -> jax.Array:

@@ -113,19 +113,22 @@ class Trainer:
     optimizer: optax.GradientTransformation
     buffer: ReplayBuffer
     codec: Codec
-    epsilon: optax.Schedule
 
     def init(self, key: jax.Array) -> TrainState:
         return init_state(self, key)
 
-    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int) -> tuple[TrainState, dict]:
-        """`num_iterations` vectorised env steps (static) from `first_iteration` (traced, unbatched)."""
+    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
+            hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
+        """`num_iterations` vectorised env steps (static) from `first_iteration` (traced, unbatched),
+        with the numeric knobs `hyper` (traced; the config's when None)."""
+        hyper = common.hyperparams(self.config) if hyper is None else hyper
         iterations = first_iteration + jnp.arange(num_iterations, dtype=jnp.int32)
-        return jax.lax.scan(lambda s, i: iteration_step(self, s, i), state, iterations)
+        return jax.lax.scan(lambda s, i: iteration_step(self, hyper, s, i), state, iterations)
 
-    def train(self, key: jax.Array) -> tuple[TrainState, dict]:
-        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds."""
-        return self.run(self.init(key), jnp.int32(0), self.config.iterations)
+    def train(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
+        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds,
+        and vmapping over `hyper` too trains many settings."""
+        return self.run(self.init(key), jnp.int32(0), self.config.iterations, hyper)
 
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
@@ -144,8 +147,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
     stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")
     codec = state_codec(env, env_params, config.n_step) if stateful else frame_codec(config.n_step)
     buffer = make_replay_buffer(config.buffer_size, config.num_envs, config.batch_size, codec.sequence_length)
-    epsilon = common.make_epsilon(config)
-    return Trainer(config, env, env_params, network, optimizer, buffer, codec, epsilon)
+    return Trainer(config, env, env_params, network, optimizer, buffer, codec)
 
 
 def init_state(trainer: Trainer, key: jax.Array) -> TrainState:
@@ -174,11 +176,11 @@ def _env_step(trainer: Trainer, env_state, obs, actions, key):
     return item, (next_obs, env_state, reward, terminated, truncated, info)
 
 
-def collect_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, dict]:
+def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
+                 iteration: jax.Array) -> tuple[TrainState, dict]:
     """Act epsilon-greedily in every env, step (auto-reset), add to replay; episode tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
-    with common.optax_promotion():
-        epsilon = trainer.epsilon(iteration * trainer.config.num_envs).astype(jnp.float32)
+    epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
     actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
     item, (obs, env_state, reward, terminated, truncated, info) = _env_step(trainer, state.env_state, state.obs,
                                                                             actions, key_step)
@@ -205,7 +207,7 @@ def td_loss(trainer: Trainer, params, target_params, obs_tm1, a_tm1, r_t, discou
     return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
 
 
-def learn_step(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
+def learn_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState) -> tuple[TrainState, dict]:
     """Sample a batch, take one gradient step, update the target network."""
     config = trainer.config
     key, key_sample = jax.random.split(jax.random.wrap_key_data(state.key))
@@ -213,15 +215,15 @@ def learn_step(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
     obs_tm1, steps, next_obs = trainer.codec.decode(window)
     done = steps["terminated"] | steps["truncated"]
     reward, discount, last = jax.vmap(losses.n_step_target, in_axes=(0, 0, 0, None))(
-        steps["reward"], steps["terminated"], done, config.gamma)
+        steps["reward"], steps["terminated"], done, hyper.gamma)
     (loss, mean_q), grads = jax.value_and_grad(functools.partial(td_loss, trainer), has_aux=True)(
         state.params, state.target_params, obs_tm1, steps["action"][:, 0], reward, discount, next_obs(last))
     count = state.updates + 1
+    params, opt_state = common.apply_gradients(trainer.optimizer, grads, state.opt_state, state.params,
+                                               hyper.learning_rate)
     with common.optax_promotion():
-        updates, opt_state = trainer.optimizer.update(grads, state.opt_state, state.params)
-        params = optax.apply_updates(state.params, updates)
-        if config.target_tau < 1.0:
-            target = optax.incremental_update(params, state.target_params, config.target_tau)
+        if config.target_tau < 1.0:  # Polyak averaging at the traced rate; the choice itself is static
+            target = optax.incremental_update(params, state.target_params, hyper.target_tau)
         else:
             target = optax.periodic_update(params, state.target_params, count, config.target_update_period)
     state = state.replace(params=params, target_params=target, opt_state=opt_state, updates=count,
@@ -229,9 +231,9 @@ def learn_step(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
     return state, {"loss": loss, "mean_q": mean_q}
 
 
-def learn_burst(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]:
+def learn_burst(trainer: Trainer, hyper: common.Hyperparams, state: TrainState) -> tuple[TrainState, dict]:
     """updates_per_iteration learn steps; their mean loss and Q."""
-    state, metrics = jax.lax.scan(lambda s, _: learn_step(trainer, s), state, None,
+    state, metrics = jax.lax.scan(lambda s, _: learn_step(trainer, hyper, s), state, None,
                                   trainer.config.updates_per_iteration)
     metrics = jax.tree.map(jnp.mean, metrics)
     return state, {**metrics, "updated": jnp.ones((), bool)}
@@ -241,16 +243,17 @@ def _no_learning(trainer: Trainer, state: TrainState) -> tuple[TrainState, dict]
     return state, {"loss": jnp.zeros(()), "mean_q": jnp.zeros(()), "updated": jnp.zeros((), bool)}
 
 
-def iteration_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, dict]:
+def iteration_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
+                   iteration: jax.Array) -> tuple[TrainState, dict]:
     """The scanned body: collect, then learn on schedule once warm.
 
     `iteration` comes from the scan's inputs, never from the (possibly seed-batched)
     carry, so the cond below stays a real branch under vmap instead of a select.
     """
     config = trainer.config
-    state, metrics = collect_step(trainer, state, iteration)
+    state, metrics = collect_step(trainer, hyper, state, iteration)
     warm = iteration >= max(config.warmup_iterations, trainer.codec.sequence_length)
     due = (iteration % config.iterations_per_update) == 0
-    state, learned = jax.lax.cond(warm & due, functools.partial(learn_burst, trainer),
+    state, learned = jax.lax.cond(warm & due, functools.partial(learn_burst, trainer, hyper),
                                   functools.partial(_no_learning, trainer), state)
     return state, {**metrics, **learned}

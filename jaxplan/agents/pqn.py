@@ -54,7 +54,6 @@ class Trainer:
     env_params: Any
     network: QNetwork
     optimizer: optax.GradientTransformation
-    epsilon: optax.Schedule
     final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
 
     def init(self, key: jax.Array) -> TrainState:
@@ -68,8 +67,10 @@ class Trainer:
                           episode_length=jnp.zeros(config.num_envs, jnp.int32),
                           updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run))
 
-    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int) -> tuple[TrainState, dict]:
-        """`num_iterations` vectorised env steps (static, whole rollouts) from `first_iteration`.
+    def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
+            hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
+        """`num_iterations` vectorised env steps (static, whole rollouts) from `first_iteration`,
+        with the numeric knobs `hyper` (traced; the config's when None).
 
         Metrics come per vectorised step, as DQN's do: a rollout's loss and Q sit on its last
         step, the one flagged `updated`.
@@ -78,14 +79,16 @@ class Trainer:
         if num_iterations % steps:
             raise ValueError(f"PQN runs whole rollouts: num_iterations must be a multiple of rollout_steps "
                              f"({steps}), got {num_iterations}")
+        hyper = common.hyperparams(self.config) if hyper is None else hyper
         iterations = first_iteration + jnp.arange(num_iterations, dtype=jnp.int32)
-        state, metrics = jax.lax.scan(functools.partial(rollout_and_learn, self), state,
+        state, metrics = jax.lax.scan(functools.partial(rollout_and_learn, self, hyper), state,
                                       iterations.reshape(-1, steps))
         return state, jax.tree.map(lambda x: x.reshape(num_iterations, *x.shape[2:]), metrics)
 
-    def train(self, key: jax.Array) -> tuple[TrainState, dict]:
-        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds."""
-        return self.run(self.init(key), jnp.int32(0), self.config.iterations)
+    def train(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
+        """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds,
+        and vmapping over `hyper` too trains many settings."""
+        return self.run(self.init(key), jnp.int32(0), self.config.iterations, hyper)
 
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
@@ -107,15 +110,14 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
                 raise ValueError("PQN needs info['final_observation'] from env.step, to bootstrap at truncations")
             return info["final_observation"]
     network = common.make_network(config, env.action_space(env_params).n)
-    return Trainer(config, env, env_params, network, common.make_optimizer(config), common.make_epsilon(config),
-                   final_observation)
+    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation)
 
 
-def collect_step(trainer: Trainer, state: TrainState, iteration: jax.Array) -> tuple[TrainState, tuple[dict, dict]]:
+def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
+                 iteration: jax.Array) -> tuple[TrainState, tuple[dict, dict]]:
     """Act epsilon-greedily in every env and step it; the transition and the step's tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
-    with common.optax_promotion():
-        epsilon = trainer.epsilon(iteration * trainer.config.num_envs).astype(jnp.float32)
+    epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
     actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
     obs, env_state, reward, terminated, truncated, info = step(
@@ -137,14 +139,13 @@ def _in_minibatches(trainer: Trainer, fn: Callable, tree: Any) -> Any:
     return jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), jax.lax.map(fn, chunks))
 
 
-def targets(trainer: Trainer, params: Any, rollout: dict) -> jax.Array:
+def targets(trainer: Trainer, hyper: common.Hyperparams, params: Any, rollout: dict) -> jax.Array:
     """(rollout_steps, num_envs) Q(lambda) targets of a rollout, from the network as it is now."""
-    config = trainer.config
     steps, envs = rollout["reward"].shape
     final_obs = rollout["final_obs"].reshape(steps * envs, *rollout["final_obs"].shape[2:])
     v_t = _in_minibatches(trainer, lambda obs: jnp.max(trainer.network.apply(params, obs), -1), final_obs)
-    discount_t = config.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
-    lambda_t = config.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
+    discount_t = hyper.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
+    lambda_t = hyper.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
     returns = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)
     return returns(rollout["reward"], discount_t, v_t.reshape(steps, envs), lambda_t)
 
@@ -157,10 +158,10 @@ def q_loss(trainer: Trainer, params: Any, obs_tm1: jax.Array, a_tm1: jax.Array, 
     return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
 
 
-def learn(trainer: Trainer, state: TrainState, rollout: dict) -> tuple[TrainState, dict]:
+def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollout: dict) -> tuple[TrainState, dict]:
     """num_epochs shuffled passes of num_minibatches gradient steps over the rollout."""
     config = trainer.config
-    g_t = targets(trainer, state.params, rollout)
+    g_t = targets(trainer, hyper, state.params, rollout)
     flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]),
                         {"obs": rollout["obs"], "action": rollout["action"], "target": g_t})
     size = flat["action"].shape[0]
@@ -171,9 +172,7 @@ def learn(trainer: Trainer, state: TrainState, rollout: dict) -> tuple[TrainStat
         batch = jax.tree.map(lambda x: x[indices], flat)
         (loss, mean_q), grads = jax.value_and_grad(functools.partial(q_loss, trainer), has_aux=True)(
             params, batch["obs"], batch["action"], batch["target"])
-        with common.optax_promotion():
-            updates, opt_state = trainer.optimizer.update(grads, opt_state, params)
-            params = optax.apply_updates(params, updates)
+        params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, hyper.learning_rate)
         return (params, opt_state), {"loss": loss, "mean_q": mean_q}
 
     orders = jax.vmap(lambda k: jax.random.permutation(k, size))(jax.random.split(key_shuffle, config.num_epochs))
@@ -185,10 +184,11 @@ def learn(trainer: Trainer, state: TrainState, rollout: dict) -> tuple[TrainStat
     return state, jax.tree.map(jnp.mean, metrics)
 
 
-def rollout_and_learn(trainer: Trainer, state: TrainState, iterations: jax.Array) -> tuple[TrainState, dict]:
+def rollout_and_learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
+                      iterations: jax.Array) -> tuple[TrainState, dict]:
     """The scanned body: one rollout of every env, then its learning phase; per-step metrics."""
-    state, (rollout, metrics) = jax.lax.scan(functools.partial(collect_step, trainer), state, iterations)
-    state, learned = learn(trainer, state, rollout)
+    state, (rollout, metrics) = jax.lax.scan(functools.partial(collect_step, trainer, hyper), state, iterations)
+    state, learned = learn(trainer, hyper, state, rollout)
     last = jnp.arange(iterations.shape[0]) == iterations.shape[0] - 1
     metrics.update(loss=jnp.where(last, learned["loss"], 0.0), mean_q=jnp.where(last, learned["mean_q"], 0.0),
                    updated=last)
