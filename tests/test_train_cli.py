@@ -113,3 +113,42 @@ def test_progress_line_says_when_no_update_has_run_yet(capsys):
     first, second = capsys.readouterr().err.strip().splitlines()
     assert "nan" not in first and "filling replay" in first
     assert "loss 0.2500 | Q 1.50" in second and "ETA" in second
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path, capsys):
+    from conftest import TINY_PQN_RUN
+
+    from jaxplan import sweep
+
+    out = str(tmp_path / "sweep")
+    assert sweep.main(TINY_PQN_RUN + ["--total-env-steps", "16", "--eval-episodes", "4", "--run-dir", out,
+                                      "--set", "learning_rate=1e-4,1e-2", "--set", "gamma=0.9"]) == 0
+    with open(os.path.join(out, "summary.json")) as f:
+        summary = json.load(f)
+    assert summary["split"] == "validation" and len(summary["rows"]) == 2
+    assert {r["label"] for r in summary["rows"]} == {"learning_rate=0.0001,gamma=0.9", "learning_rate=0.01,gamma=0.9"}
+    for row in summary["rows"]:
+        folder = os.path.join(out, "settings", row["label"])
+        with open(os.path.join(folder, "config.json")) as f:
+            config = json.load(f)
+        assert config["learning_rate"] == row["setting"]["learning_rate"] and config["gamma"] == 0.9
+        with open(os.path.join(folder, "eval.json")) as f:
+            assert json.load(f)["seed_0"]["crossing"]["episodes"] == 4
+    with open(os.path.join(out, "metrics.jsonl")) as f:
+        assert sorted({json.loads(line)["seed"] for line in f}) == [0, 1]  # one member per setting
+    with open(os.path.join(out, "summary.md")) as f:
+        assert "| setting | crossing | mean |" in f.read()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--set", "batch_size=8,16"], "NAME one of"),  # not a traced knob
+    (["--set", "gamma=0.9,2"], "TrainConfig.gamma must be in (0, 1]"),
+    ([], "at least one knob"),
+])
+def test_bad_sweep_is_one_line_exit_2(flags, message, capsys):
+    from jaxplan import sweep
+
+    assert sweep.main(flags) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]

@@ -1,0 +1,144 @@
+"""`python -m jaxplan.sweep`: train a grid of settings of the traced knobs in one program, scored on validation.
+
+    python -m jaxplan.sweep --preset pqn --set learning_rate=1e-4,3e-4,1e-3 --set gamma=0.97,0.99
+    python -m jaxplan.sweep --resume sweeps/pqn-20261215-140000
+
+Every `--set` names a field of `jaxplan.agents.common.Hyperparams` (learning rate, gamma,
+lambda, the epsilon schedule, target rate): those are inputs of the compiled scan, so the grid's
+settings x `--num-seeds` seeds train side by side under `jax.vmap` with one compile. Every other
+flag of `python -m jaxplan.train` sets the shared config. The sweep folder holds the run as
+`python -m jaxplan.train` writes it (members indexed as seeds; `sweep.json` maps them to
+settings), one folder per setting under `settings/` (its config, metrics and validation
+check), and `summary.md` / `summary.json`: each setting's greedy validation success, mean over
+seeds, best first. Only the validation split is read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import os
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import train
+from jaxplan.agents import make_train, seed_keys
+from jaxplan.agents.common import TRACED_FIELDS, Hyperparams, hyperparams
+from jaxplan.config import TrainConfig, read_config
+
+
+def parse_set(text: str) -> tuple[str, list[float]]:
+    """`name=v1,v2,...` -> (name, values); ValueError naming what is wrong."""
+    name, sep, values = text.partition("=")
+    if not sep or name not in TRACED_FIELDS:
+        raise ValueError(f"--set takes NAME=V1,V2,... with NAME one of {', '.join(TRACED_FIELDS)}, got {text!r}")
+    try:
+        return name, [float(v) for v in values.split(",")]
+    except ValueError:
+        raise ValueError(f"--set {name}: values must be numbers separated by commas, got {values!r}") from None
+
+
+def grid(config: TrainConfig, sets: list[tuple[str, list[float]]]) -> list[dict[str, float]]:
+    """Every combination of the values, each checked by TrainConfig's own validation."""
+    names = [name for name, _ in sets]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--set: each field once, got {names}")
+    settings = [dict(zip(names, values)) for values in itertools.product(*(v for _, v in sets))]
+    for setting in settings:
+        dataclasses.replace(config, **setting)
+    return settings
+
+
+def member_inputs(config: TrainConfig, settings: list[dict]) -> tuple[jax.Array, Hyperparams]:
+    """Keys and knobs of every member, setting-major: each setting gets the same seeds, so
+    settings differ only in their knobs (common random numbers)."""
+    hypers = [hyperparams(dataclasses.replace(config, **s)) for s in settings for _ in range(config.num_seeds)]
+    keys = jnp.concatenate([seed_keys(config)] * len(settings))
+    return keys, jax.tree.map(lambda *leaves: jnp.stack(leaves), *hypers)
+
+
+def label(setting: dict) -> str:
+    return ",".join(f"{name}={value:g}" for name, value in setting.items()) or "config"
+
+
+def write_outputs(sweep_dir: str, config: TrainConfig, settings: list[dict], results: dict) -> list[dict]:
+    """Per-setting folders and the summary; the summary's rows, best first."""
+    rows = train._read_metrics(sweep_dir)
+    seeds, summary = config.num_seeds, []
+    for index, setting in enumerate(settings):
+        members = range(index * seeds, (index + 1) * seeds)
+        folder = os.path.join(sweep_dir, "settings", label(setting))
+        os.makedirs(folder, exist_ok=True)
+        with open(os.path.join(folder, "config.json"), "w") as f:
+            json.dump(dataclasses.asdict(dataclasses.replace(config, **setting)), f, indent=2)
+        own = [{**r, "seed": r["seed"] - index * seeds} for r in rows if r["seed"] in members]
+        train._write_metrics(folder, own)
+        evaluation = {k: v for k, v in results.items() if not k.startswith("seed_")}
+        evaluation.update({f"seed_{m - index * seeds}": results[f"seed_{m}"] for m in members})
+        with open(os.path.join(folder, "eval.json"), "w") as f:
+            json.dump(evaluation, f, indent=2)
+        scenarios = sorted({s for m in members for s in results[f"seed_{m}"]})
+        success = {s: float(np.mean([results[f"seed_{m}"][s]["success_rate"] for m in members])) for s in scenarios}
+        summary.append({"setting": setting, "label": label(setting), "validation_success": success,
+                        "mean_success": float(np.mean(list(success.values()))) if success else float("nan")})
+    summary.sort(key=lambda r: -r["mean_success"] if np.isfinite(r["mean_success"]) else np.inf)
+    with open(os.path.join(sweep_dir, "summary.json"), "w") as f:
+        json.dump({"split": "validation", "num_seeds": seeds, "rows": summary}, f, indent=2)
+    scenarios = sorted({s for r in summary for s in r["validation_success"]})
+    lines = [f"Greedy success on the validation split, mean over {seeds} seed(s), best first.", "",
+             "| setting | " + " | ".join(scenarios) + " | mean |", "|" + "---|" * (len(scenarios) + 2)]
+    for r in summary:
+        cells = [f"{100 * r['validation_success'][s]:.1f}" for s in scenarios]
+        lines.append(f"| {r['label']} | " + " | ".join(cells) + f" | {100 * r['mean_success']:.1f} |")
+    with open(os.path.join(sweep_dir, "summary.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = train.build_parser()
+    parser.prog, parser.description = "python -m jaxplan.sweep", __doc__.splitlines()[0]
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2",
+                        help=f"values of one traced knob ({', '.join(TRACED_FIELDS)}); the grid is every combination")
+    args = parser.parse_args(argv)
+    try:
+        if args.resume:
+            sweep_dir = args.resume
+            config = read_config(sweep_dir)
+            with open(os.path.join(sweep_dir, "sweep.json")) as f:
+                settings = json.load(f)["settings"]
+        else:
+            if not args.set:
+                raise ValueError("--set: give at least one knob to sweep")
+            config = train.config_from_args(args)
+            settings = grid(config, [parse_set(text) for text in args.set])
+            sweep_dir = config.run_dir or os.path.join("sweeps", f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+        trainer = make_train(config)
+    except (ValueError, OSError) as error:
+        sys.stderr.write(f"error: {error}\n")
+        return 2
+    if not args.resume:
+        os.makedirs(sweep_dir, exist_ok=True)
+        with open(os.path.join(sweep_dir, "config.json"), "w") as f:
+            json.dump(dataclasses.asdict(config), f, indent=2)
+        with open(os.path.join(sweep_dir, "sweep.json"), "w") as f:
+            json.dump({"settings": settings, "members": [
+                {"member": i * config.num_seeds + s, "setting": i, "seed_index": s}
+                for i in range(len(settings)) for s in range(config.num_seeds)]}, f, indent=2)
+    print(f"sweep folder: {sweep_dir} ({len(settings)} settings x {config.num_seeds} seed(s) in one program)",
+          file=sys.stderr)
+    keys, hypers = member_inputs(config, settings)
+    results = train.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers)
+    for row in write_outputs(sweep_dir, config, settings, results):
+        print(f"{row['label']}: validation success {100 * row['mean_success']:.1f}%")
+    print(f"summary in {os.path.join(sweep_dir, 'summary.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
