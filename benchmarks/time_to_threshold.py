@@ -1,8 +1,8 @@
 """Wall-clock time for each learner to reach a greedy success rate on crossing's validation episodes.
 
 Run: `make bench-threshold` (or `python benchmarks/time_to_threshold.py --quick`). Each learner
-(the DQN default preset, the PQN preset) trains one seed in chunks of its `log_every` env
-steps, exactly as `python -m jaxplan.train` does; after every chunk the greedy policy plays
+(the DQN default preset, the PQN preset) trains one seed in chunks of about 4,000-5,000 env
+steps (`LEARNERS`), as `python -m jaxplan.train` runs its chunks; after every chunk the greedy policy plays
 `--episodes` validation episodes of `crossing` (`jaxplan.splits`), outside the timed part.
 A learner's time to threshold is its training wall time, compile excluded (reported apart),
 up to the first chunk whose greedy success rate reaches `--threshold`. The PyTorch baseline
@@ -32,7 +32,9 @@ from jaxplan import evaluation, splits  # noqa: E402
 from jaxplan.agents import make_train  # noqa: E402
 from jaxplan.config import PRESETS, TrainConfig  # noqa: E402
 
-LEARNERS = {"dqn:default": "default", "pqn": "pqn"}
+# Each learner's preset, checked about as often: every 4,000 env steps for DQN (its default logs every
+# 10,000), every 5,120 (10 rollouts) for PQN. Checkpoints are not written here.
+LEARNERS = {"dqn:default": ("default", dict(log_every=4_000, checkpoint_every=200_000)), "pqn": ("pqn", {})}
 
 
 def time_to_threshold(config: TrainConfig, threshold: float, episodes: int, max_env_steps: int) -> dict:
@@ -87,8 +89,9 @@ def main() -> None:
     parser.add_argument("--out", default="benchmarks/results/time_to_threshold.json")
     args = parser.parse_args()
     max_steps = 20_480 if args.quick else args.max_env_steps
-    learners = {name: time_to_threshold(TrainConfig(**PRESETS[preset], eval_episodes=0), args.threshold,
-                                        args.episodes, max_steps) for name, preset in LEARNERS.items()}
+    learners = {name: time_to_threshold(TrainConfig(**{**PRESETS[preset], **checks, "eval_episodes": 0}),
+                                        args.threshold, args.episodes, max_steps)
+                for name, (preset, checks) in LEARNERS.items()}
     dqn = learners["dqn:default"]
     if not args.no_torch and dqn["reached"]:
         try:
