@@ -101,7 +101,8 @@ PRESETS: dict[str, dict] = {
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
                     checkpoint_every=100_000, eval_episodes=500),
     # The mixture with PQN: the pqn preset's learner with gamma 0.99 (the trap's detour, as above) and 64
-    # envs, so each rollout draws from every component; a first setting, not yet tuned on validation.
+    # envs, so each rollout draws from every component. A first setting: its one run's greedy policy stalls
+    # into timeouts on validation (docs/ablations/mixture_pqn_first/).
     "mixture-pqn": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
                         total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
