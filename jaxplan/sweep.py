@@ -20,7 +20,6 @@ import itertools
 import json
 import os
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -117,15 +116,13 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError("--set: give at least one knob to sweep")
             config = train.config_from_args(args)
             settings = grid(config, [parse_set(text) for text in args.set])
-            sweep_dir = config.run_dir or os.path.join("sweeps", f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+            sweep_dir = train.default_run_dir(config, root="sweeps")
         trainer = make_train(config)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
     if not args.resume:
-        os.makedirs(sweep_dir, exist_ok=True)
-        with open(os.path.join(sweep_dir, "config.json"), "w") as f:
-            json.dump(dataclasses.asdict(config), f, indent=2)
+        train.write_config(sweep_dir, config)
         with open(os.path.join(sweep_dir, "sweep.json"), "w") as f:
             json.dump({"settings": settings, "members": [
                 {"member": i * config.num_seeds + s, "setting": i, "seed_index": s}

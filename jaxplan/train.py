@@ -242,6 +242,18 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     return results
 
 
+def default_run_dir(config: TrainConfig, root: str = "runs") -> str:
+    """`config.run_dir`, or `<root>/<env>-<time>` when it is empty."""
+    return config.run_dir or os.path.join(root, f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+
+
+def write_config(run_dir: str, config: TrainConfig) -> None:
+    """Make a new run folder and record the config it starts with (what `--resume` reads)."""
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, "config.json"), "w") as f:
+        json.dump(dataclasses.asdict(config), f, indent=2)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
@@ -251,15 +263,13 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError(f"--resume: no checkpoint in {run_dir}/checkpoints")
         else:
             config = config_from_args(args)
-            run_dir = config.run_dir or os.path.join("runs", f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+            run_dir = default_run_dir(config)
         trainer = make_train(config)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
     if not args.resume:
-        os.makedirs(run_dir, exist_ok=True)
-        with open(os.path.join(run_dir, "config.json"), "w") as f:
-            json.dump(dataclasses.asdict(config), f, indent=2)
+        write_config(run_dir, config)
     print(f"run folder: {run_dir}", file=sys.stderr)
     results = train(config, run_dir, resume=bool(args.resume), trainer=trainer)
     for seed in range(config.num_seeds):
