@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 sys.path.insert(0, os.path.dirname(__file__))
+import flops  # noqa: E402
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
 from jaxplan.agents import common, dqn  # noqa: E402
@@ -105,25 +106,6 @@ def update_flops(config: TrainConfig, repeats: int) -> tuple[float, float]:
     return float(cost["flops"]), seconds
 
 
-def analytic_flops(config: TrainConfig, image: int = 80, channels: int = 3, actions: int = 9) -> tuple[float, float]:
-    """(forward FLOPs per observation, FLOPs per update) counted from the layer shapes.
-
-    An update is the online network's forward and backward on the batch (the backward
-    costs two forwards, less the first layer's input gradient, which is never needed)
-    and the target network's forward on the next observations (twice with Double DQN).
-    """
-    size, inputs, layers = image, channels, []
-    for features, kernel, stride in zip(config.conv_features, (8, 4, 3), (4, 2, 1)):
-        size = (size - kernel) // stride + 1
-        layers.append(2 * size * size * features * kernel * kernel * inputs)
-        inputs = features
-    layers += [2 * size * size * inputs * config.hidden, 2 * config.hidden * actions]
-    forward = float(sum(layers))
-    backward = 2 * forward - layers[0]
-    targets = 2 if config.double_dqn else 1
-    return forward, config.batch_size * (forward + backward + targets * forward)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer iterations (a smoke run)")
@@ -147,19 +129,20 @@ def main() -> None:
               f"({row['fused']['updates_per_s']:.1f} updates/s, compile {row['fused']['compile_s']:.1f} s), "
               f"unfused {row['unfused']['env_steps_per_s']:.0f} env steps/s, x{row['fused_over_unfused']:.2f}",
               flush=True)
-    flops, seconds = update_flops(PAPER, repeats)
+    xla_flops, seconds = update_flops(PAPER, repeats)
     acting = dqn.make_train(PAPER)
     act_flops = jax.jit(lambda p, o: acting.network.apply(p, o)).lower(
         *_params_and_obs(acting)).compile().cost_analysis()
     act_flops = float((act_flops[0] if isinstance(act_flops, list) else act_flops)["flops"])
-    forward, update = analytic_flops(PAPER)
-    per_env_step = update / PAPER.env_steps_per_update + forward
+    forward = flops.forward(PAPER.conv_features, PAPER.hidden)
+    per_env_step = flops.per_env_step(PAPER)
+    update = (per_env_step - forward) * PAPER.env_steps_per_update
     roofline = results["matmul_flops_per_s"] / per_env_step
     paper_fused = results["settings"][next(iter(settings))]["fused"]["env_steps_per_s"]
-    results.update(xla_update_flops=flops, xla_act_flops=act_flops, update_seconds=seconds, update_flops=update,
+    results.update(xla_update_flops=xla_flops, xla_act_flops=act_flops, update_seconds=seconds, update_flops=update,
                    flops_per_env_step=per_env_step, roofline_env_steps_per_s=roofline,
                    fraction_of_roofline=paper_fused / roofline)
-    print(f"\nupdate: {update / 1e9:.3f} GFLOP by layer shapes ({flops / 1e9:.3f} by XLA's cost analysis) in "
+    print(f"\nupdate: {update / 1e9:.3f} GFLOP by layer shapes ({xla_flops / 1e9:.3f} by XLA's cost analysis) in "
           f"{seconds * 1e3:.1f} ms = {update / seconds / 1e9:.1f} GFLOP/s; f32 matmul "
           f"{results['matmul_flops_per_s'] / 1e9:.1f} GFLOP/s. {per_env_step / 1e9:.3f} GFLOP per env step at the "
           f"paper's settings: roofline {roofline:.0f} env steps/s; fused reaches {100 * paper_fused / roofline:.0f}%")

@@ -20,6 +20,7 @@ import numpy as np
 import optax
 
 sys.path.insert(0, os.path.dirname(__file__))
+import flops  # noqa: E402
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
 from jaxplan.networks import QNetwork  # noqa: E402
@@ -27,22 +28,6 @@ from jaxplan.networks import QNetwork  # noqa: E402
 ACTIONS = 9
 TRAIN_BATCHES = (32, 128, 512)
 ACT_BATCHES = (16, 64, 256, 1024)
-
-
-def forward_flops(image: int = 80, channels: int = 3, features=(32, 64, 64), hidden: int = 512) -> float:
-    """FLOPs of one forward pass of one observation, from the layer shapes (a multiply-add is 2)."""
-    size, inputs, total = image, channels, 0.0
-    for width, kernel, stride in zip(features, (8, 4, 3), (4, 2, 1)):
-        size = (size - kernel) // stride + 1
-        total += 2 * size * size * width * kernel * kernel * inputs
-        inputs = width
-    return total + 2 * size * size * inputs * hidden + 2 * hidden * ACTIONS
-
-
-def train_flops() -> float:
-    """Forward, then backward (twice the forward, less the first layer's input gradient, never needed)."""
-    first = 2 * 19 * 19 * 32 * 8 * 8 * 3
-    return 3 * forward_flops() - first
 
 
 def _time(fn, args: tuple, repeats: int) -> float:
@@ -116,9 +101,9 @@ def torch_rows(repeats: int, train_batches, act_batches) -> list[dict]:
 
 
 def _row(framework: str, impl: str, dtype: str, kind: str, batch: int, seconds: float) -> dict:
-    flops = (train_flops() if kind == "train" else forward_flops()) * batch
+    work = (flops.forward() + flops.backward() if kind == "train" else flops.forward()) * batch
     return {"framework": framework, "impl": impl, "dtype": dtype, "pass": kind, "batch": batch,
-            "seconds": seconds, "samples_per_s": batch / seconds, "gflop_per_s": flops / seconds / 1e9}
+            "seconds": seconds, "samples_per_s": batch / seconds, "gflop_per_s": work / seconds / 1e9}
 
 
 def matmul_rates(repeats: int) -> dict:
@@ -154,8 +139,9 @@ def main() -> None:
     from jaxplan import report
 
     write_record(args.out, "make bench-update", args.quick, repeats, report.update_throughput,
-                 matmul_gflop_per_s=matmul_rates(repeats), train_flops_per_sample=train_flops(),
-                 act_flops_per_sample=forward_flops(), rows=rows)
+                 matmul_gflop_per_s=matmul_rates(repeats),
+                 train_flops_per_sample=flops.forward() + flops.backward(),
+                 act_flops_per_sample=flops.forward(), rows=rows)
 
 if __name__ == "__main__":
     main()

@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import os
 import re
 import sys
 from collections.abc import Callable
 
+from jaxplan.config import PRESETS, TrainConfig
 from jaxplan.provenance import REPO
 
 SOURCES = {
@@ -338,31 +340,49 @@ def update_bars(results: dict, train: dict | None = None) -> str:
 
 
 def threshold(record: dict | None) -> str:
-    """Time to a greedy validation success rate per learner, and the issue's two PQN bars."""
+    """Time to a greedy validation success rate per learner and torso, and the issue's two PQN bars."""
     if record is None:
         return "Not yet measured (`make bench-threshold` writes the record)."
-    learners = record["learners"]
-    rows = []
-    for name, r in learners.items():
+    def is_preset(row: dict) -> bool:
+        """Whether the row trained its preset as the code has it now (the checking cadence aside)."""
+        cadence = {"log_every", "checkpoint_every", "eval_episodes"}
+        now = dataclasses.asdict(TrainConfig(**PRESETS[row["preset"]]))
+        then = {k: tuple(v) if isinstance(v, list) else v for k, v in row["config"].items()}
+        return all(then.get(k) == v for k, v in now.items() if k not in cadence)
+
+    table = []
+    for r in record["rows"]:
         steps, seconds = r["env_steps_to_threshold"], r["seconds_to_threshold"]
-        how = ("estimate: the DQN's env steps at this loop's measured env steps/s" if r.get("estimate") else
-               f"compile {r['compile_s']} s apart, {len(r['curve'])} chunk(s) evaluated")
-        rows.append([name, _num(steps) if steps else "not reached", _num(seconds, 1) if seconds else "not reached",
-                     how])
+        how = ("estimate: the DQN default's env steps at this loop's measured env steps/s" if r["estimate"] else
+               f"compile {r['compile_s']} s apart; seeds' s: "
+               + ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "not reached" for x in r["seeds"]))
+        table.append([r["learner"] + (" (preset)" if is_preset(r) and not r["estimate"] else ""), r["torso"],
+                      _num(r["flops_per_env_step"] / 1e6, 1), _num(steps) if steps else "not reached",
+                      _num(seconds, 1) if seconds else "not reached",
+                      _num(r["success_per_minute"], 2) if r["success_per_minute"] else "n/a", how])
     lines = [f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`. Greedy success of at "
              f"least {_pct(record['threshold'])}% on {record['episodes']} validation episodes of {record['env']}, "
-             f"checked after every chunk, one seed per learner.", "",
-             _table(["learner", "env steps to threshold", "training s to threshold", "how"], rows)]
-    pqn = learners.get("pqn", {}).get("seconds_to_threshold")
+             f"checked after every chunk; medians over {len(record['rows'][0]['seeds'])} seed(s) per learner, "
+             "trained one after another; success per minute is the success rate at the threshold over the "
+             "training minutes to it.", "",
+             _table(["learner", "torso", "MFLOP per env step", "env steps to threshold", "training s to threshold",
+                     "success per minute", "how"], table)]
+
+    def preset_seconds(algorithm: str, framework: str) -> float | None:
+        rows = [r for r in record["rows"] if r["algorithm"] == algorithm and r["framework"] == framework
+                and is_preset(r)]
+        return rows[0]["seconds_to_threshold"] if rows else None
+
+    pqn = preset_seconds("pqn", "jax")
     bars = []
-    for name, need in (("dqn:default", 3), ("torch:sb3-style (estimate)", 5)):
-        other = learners.get(name, {}).get("seconds_to_threshold")
+    for name, framework, need in (("the DQN default", "jax", 3), ("the PyTorch DQN (estimate)", "torch", 5)):
+        other = preset_seconds("dqn", framework)
         if other and pqn:
-            bars.append(f"- PQN at least {need}x faster than {name}: {other / pqn:.1f}x, "
+            bars.append(f"- The PQN preset at least {need}x faster than {name}: {other / pqn:.1f}x, "
                         f"{'reached' if other / pqn >= need else 'missed'}.")
         else:
-            bars.append(f"- PQN at least {need}x faster than {name}: not measured (a learner did not reach the "
-                        "threshold).")
+            bars.append(f"- The PQN preset at least {need}x faster than {name}: not measured (a learner did not "
+                        "reach the threshold).")
     return "\n".join(lines + [""] + bars)
 
 

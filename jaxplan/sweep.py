@@ -4,8 +4,10 @@
     python -m jaxplan.sweep --resume sweeps/pqn-20261215-140000
 
 Every `--set` names a field of `jaxplan.agents.common.Hyperparams` (learning rate, gamma,
-lambda, the epsilon schedule, target rate): those are inputs of the compiled scan, so the grid's
-settings x `--num-seeds` seeds train side by side under `jax.vmap` with one compile. Every other
+lambda, the epsilon schedule, target rate) or, as `env.FIELD`, a traced field of the env's
+`EnvParams` (reward weights, obstacle speeds, ...): those are inputs of the compiled scan, so the
+grid's settings x `--num-seeds` seeds train side by side under `jax.vmap` with one compile.
+Every setting is scored on the same validation episodes, drawn with the registered params. Every other
 flag of `python -m jaxplan.train` sets the shared config. The sweep folder holds the run as
 `python -m jaxplan.train` writes it (members indexed as seeds; `sweep.json` maps them to
 settings), one folder per setting under `settings/` (its config, metrics and validation
@@ -20,6 +22,7 @@ import itertools
 import json
 import os
 import sys
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -29,36 +32,69 @@ from jaxplan import train
 from jaxplan.agents import make_train, seed_keys
 from jaxplan.agents.common import TRACED_FIELDS, Hyperparams, hyperparams
 from jaxplan.config import TrainConfig, read_config
+from jaxplan.params import STATIC_FIELDS, EnvParams
+
+ENV_PREFIX = "env."
+
+
+def env_fields() -> tuple[str, ...]:
+    """The EnvParams fields a sweep may set: the traced ones (static fields change shapes)."""
+    return tuple(name for name in EnvParams.__dataclass_fields__ if name not in STATIC_FIELDS)
 
 
 def parse_set(text: str) -> tuple[str, list[float]]:
     """`name=v1,v2,...` -> (name, values); ValueError naming what is wrong."""
     name, sep, values = text.partition("=")
-    if not sep or name not in TRACED_FIELDS:
-        raise ValueError(f"--set takes NAME=V1,V2,... with NAME one of {', '.join(TRACED_FIELDS)}, got {text!r}")
+    field = name.removeprefix(ENV_PREFIX)
+    known = field in env_fields() if name.startswith(ENV_PREFIX) else name in TRACED_FIELDS
+    if not sep or not known:
+        raise ValueError(f"--set takes NAME=V1,V2,... with NAME one of {', '.join(TRACED_FIELDS)}, or env.FIELD "
+                         f"with FIELD a traced EnvParams field ({', '.join(env_fields())}), got {text!r}")
     try:
         return name, [float(v) for v in values.split(",")]
     except ValueError:
         raise ValueError(f"--set {name}: values must be numbers separated by commas, got {values!r}") from None
 
 
-def grid(config: TrainConfig, sets: list[tuple[str, list[float]]]) -> list[dict[str, float]]:
-    """Every combination of the values, each checked by TrainConfig's own validation."""
+def _split(setting: dict) -> tuple[dict, dict]:
+    """(TrainConfig fields, EnvParams fields) of one setting."""
+    config_fields = {k: v for k, v in setting.items() if not k.startswith(ENV_PREFIX)}
+    return config_fields, {k.removeprefix(ENV_PREFIX): v for k, v in setting.items() if k.startswith(ENV_PREFIX)}
+
+
+def _env_params(env_params: Any, fields: dict) -> Any:
+    """The env params with `fields` replaced, checked by EnvParams' own validation (integer fields stay integers)."""
+    if fields and not isinstance(env_params, EnvParams):
+        raise ValueError(f"--set env.FIELD needs a ball-world env (EnvParams), got {type(env_params).__name__}")
+    kinds = {name: type(getattr(env_params, name)) for name in fields}
+    return dataclasses.replace(env_params, **{name: kinds[name](value) for name, value in fields.items()})
+
+
+def grid(config: TrainConfig, sets: list[tuple[str, list[float]]], env_params: Any) -> list[dict[str, float]]:
+    """Every combination of the values, each checked by TrainConfig's and EnvParams' own validation."""
     names = [name for name, _ in sets]
     if len(set(names)) != len(names):
         raise ValueError(f"--set: each field once, got {names}")
     settings = [dict(zip(names, values)) for values in itertools.product(*(v for _, v in sets))]
     for setting in settings:
-        dataclasses.replace(config, **setting)
+        config_fields, params_fields = _split(setting)
+        dataclasses.replace(config, **config_fields)
+        _env_params(env_params, params_fields)
     return settings
 
 
-def member_inputs(config: TrainConfig, settings: list[dict]) -> tuple[jax.Array, Hyperparams]:
+def member_inputs(config: TrainConfig, settings: list[dict], env_params: Any) -> tuple[jax.Array, Hyperparams]:
     """Keys and knobs of every member, setting-major: each setting gets the same seeds, so
-    settings differ only in their knobs (common random numbers)."""
-    hypers = [hyperparams(dataclasses.replace(config, **s)) for s in settings for _ in range(config.num_seeds)]
+    settings differ only in their knobs (common random numbers). Env params go in only when a
+    setting names one, so a sweep of learner knobs alone compiles the program a run does."""
+    with_env = any(_split(s)[1] for s in settings)
+    hypers = []
+    for setting in settings:
+        config_fields, params_fields = _split(setting)
+        params = _env_params(env_params, params_fields) if with_env else None
+        hypers += [hyperparams(dataclasses.replace(config, **config_fields), params)] * config.num_seeds
     keys = jnp.concatenate([seed_keys(config)] * len(settings))
-    return keys, jax.tree.map(lambda *leaves: jnp.stack(leaves), *hypers)
+    return keys, jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(leaf) for leaf in leaves]), *hypers)
 
 
 def label(setting: dict) -> str:
@@ -73,8 +109,12 @@ def write_outputs(sweep_dir: str, config: TrainConfig, settings: list[dict], res
         members = range(index * seeds, (index + 1) * seeds)
         folder = os.path.join(sweep_dir, "settings", label(setting))
         os.makedirs(folder, exist_ok=True)
+        config_fields, params_fields = _split(setting)
         with open(os.path.join(folder, "config.json"), "w") as f:
-            json.dump(dataclasses.asdict(dataclasses.replace(config, **setting)), f, indent=2)
+            json.dump(dataclasses.asdict(dataclasses.replace(config, **config_fields)), f, indent=2)
+        if params_fields:  # what the setting changed in the env's params (validation used the registered ones)
+            with open(os.path.join(folder, "env_params.json"), "w") as f:
+                json.dump(params_fields, f, indent=2)
         own = [{**r, "seed": r["seed"] - index * seeds} for r in rows if r["seed"] in members]
         train._write_metrics(folder, own)
         evaluation = {k: v for k, v in results.items() if not k.startswith("seed_")}
@@ -103,21 +143,23 @@ def main(argv: list[str] | None = None) -> int:
     parser = train.build_parser()
     parser.prog, parser.description = "python -m jaxplan.sweep", __doc__.splitlines()[0]
     parser.add_argument("--set", action="append", default=[], metavar="NAME=V1,V2",
-                        help=f"values of one traced knob ({', '.join(TRACED_FIELDS)}); the grid is every combination")
+                        help=f"values of one traced knob ({', '.join(TRACED_FIELDS)}, or env.FIELD for a "
+                             "traced EnvParams field); the grid is every combination")
     args = parser.parse_args(argv)
     try:
         if args.resume:
             sweep_dir = args.resume
             config = read_config(sweep_dir)
+            trainer = make_train(config)
             with open(os.path.join(sweep_dir, "sweep.json")) as f:
                 settings = json.load(f)["settings"]
         else:
             if not args.set:
                 raise ValueError("--set: give at least one knob to sweep")
             config = train.config_from_args(args)
-            settings = grid(config, [parse_set(text) for text in args.set])
+            trainer = make_train(config)
+            settings = grid(config, [parse_set(text) for text in args.set], trainer.env_params)
             sweep_dir = train.default_run_dir(config, root="sweeps")
-        trainer = make_train(config)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
@@ -129,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                 for i in range(len(settings)) for s in range(config.num_seeds)]}, f, indent=2)
     print(f"sweep folder: {sweep_dir} ({len(settings)} settings x {config.num_seeds} seed(s) in one program)",
           file=sys.stderr)
-    keys, hypers = member_inputs(config, settings)
+    keys, hypers = member_inputs(config, settings, trainer.env_params)
     results = train.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers)
     for row in write_outputs(sweep_dir, config, settings, results):
         print(f"{row['label']}: validation success {100 * row['mean_success']:.1f}%")

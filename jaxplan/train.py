@@ -202,11 +202,12 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     trainer = make_train(config) if trainer is None else trainer
     keys = seed_keys(config) if keys is None else keys
     seeds = keys.shape[0]
-    init = jax.jit(jax.vmap(trainer.init))
+    member_axis = None if hypers is None else 0
+    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, member_axis)))
     run = jax.jit(jax.vmap(lambda state, first, hyper: trainer.run(state, first, config.chunk_iterations, hyper),
-                           in_axes=(0, None, None if hypers is None else 0)))
+                           in_axes=(0, None, member_axis)))
     ckpt_dir = os.path.join(run_dir, "checkpoints")
-    state = init(keys)
+    state = init(keys, hypers)
     iteration, rows, wall_before = 0, [], 0.0
     if resume:
         step = checkpoint.latest_step(ckpt_dir)

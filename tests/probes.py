@@ -20,6 +20,11 @@ class ProbeState:
     time: jax.Array  # () int32
 
 
+@struct.dataclass
+class ProbeParams:
+    reward_scale: float = 1.0  # every reward is multiplied by it: a traced env param with a known effect on Q
+
+
 @dataclasses.dataclass(frozen=True)
 class Probe:
     """kind:
@@ -31,7 +36,7 @@ class Probe:
 
     kind: str
     num_actions: int = 1
-    default_params: None = None
+    default_params: ProbeParams = ProbeParams()
 
     def action_space(self, params=None):
         return spaces.Discrete(self.num_actions)
@@ -55,6 +60,7 @@ class Probe:
             next_obs = jnp.ones(1, jnp.float32)
         else:
             reward, terminated, next_obs = jnp.float32(1.0), jnp.array(False), state.obs
+        reward = reward * (1.0 if params is None else params.reward_scale)
         truncated = (time >= 3) & ~terminated if self.kind == "time_limit" else jnp.array(False)
         done = terminated | truncated
         stepped = ProbeState(obs=next_obs, time=time)

@@ -6,7 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from probes import Probe
+from probes import Probe, ProbeParams
 
 from jaxplan.agents import common, make_train, pqn
 from jaxplan.config import TrainConfig
@@ -96,3 +96,17 @@ def test_knobs_are_traced_inputs_so_one_program_trains_several_settings():
             np.testing.assert_allclose(a, b[index], rtol=1e-3, atol=5e-5)
     gap = max(float(np.max(np.abs(leaf[0] - leaf[1]))) for leaf in jax.tree.leaves(together.params))
     assert gap > 100 * 5e-5
+
+
+def test_env_params_are_traced_inputs_too():
+    # The observed probe's Q(obs) is reward_scale * obs: members given their own env params learn
+    # their own scale in one program, as `python -m jaxplan.sweep --set env.FIELD=...` trains them.
+    config = dataclasses.replace(PROBE_CONFIG, total_env_steps=2_048, log_every=2_048, checkpoint_every=2_048)
+    trainer = make_train(config, env=Probe("observed", num_actions=2))
+    scales = (1.0, 3.0)
+    hypers = jax.tree.map(lambda *x: jnp.stack(x), *[
+        common.hyperparams(config, ProbeParams(reward_scale=jnp.float32(s))) for s in scales])
+    together, _ = jax.jit(jax.vmap(trainer.train))(jnp.stack([jax.random.key(0)] * len(scales)), hypers)
+    q = jax.vmap(trainer.network.apply, in_axes=(0, None))(together.params, jnp.array([[-1.0], [1.0]]))
+    for index, scale in enumerate(scales):
+        np.testing.assert_allclose(q[index], scale * np.array([[-1.0, -1.0], [1.0, 1.0]]), atol=0.1 * scale)

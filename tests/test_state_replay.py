@@ -60,7 +60,7 @@ def _ledger(trainer: dqn.Trainer):
         key_act, key_step = jax.random.split(key)
         actions = jax.random.randint(key_act, (NUM_ENVS,), 0, num_actions)
         item, (obs, env_state, reward, terminated, truncated, info) = dqn._env_step(
-            trainer, state.env_state, state.obs, actions, key_step)
+            trainer, trainer.env_params, state.env_state, state.obs, actions, key_step)
         record = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
                   "truncated": truncated, "final_obs": observe(info["final_state"], trainer.env_params),
                   "step_key": item["step_key"]}
@@ -84,7 +84,7 @@ def test_windows_decode_to_what_happened(sensor):
     @jax.jit
     def sample_and_decode(replay, key):
         window = trainer.buffer.sample(replay, key)
-        obs_tm1, steps, next_obs = trainer.codec.decode(window)
+        obs_tm1, steps, next_obs = trainer.codec.decode(window, trainer.env_params)
         d = steps["terminated"] | steps["truncated"]
         reward, discount, last = jax.vmap(losses.n_step_target, in_axes=(0, 0, 0, None))(
             steps["reward"], steps["terminated"], d, GAMMA)

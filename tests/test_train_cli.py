@@ -123,16 +123,20 @@ def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path,
 
     out = str(tmp_path / "sweep")
     assert sweep.main(TINY_PQN_RUN + ["--total-env-steps", "16", "--eval-episodes", "4", "--run-dir", out,
-                                      "--set", "learning_rate=1e-4,1e-2", "--set", "gamma=0.9"]) == 0
+                                      "--set", "learning_rate=1e-4,1e-2", "--set", "gamma=0.9",
+                                      "--set", "env.goal_reward=7"]) == 0
     with open(os.path.join(out, "summary.json")) as f:
         summary = json.load(f)
     assert summary["split"] == "validation" and len(summary["rows"]) == 2
-    assert {r["label"] for r in summary["rows"]} == {"learning_rate=0.0001,gamma=0.9", "learning_rate=0.01,gamma=0.9"}
+    assert {r["label"] for r in summary["rows"]} == {"learning_rate=0.0001,gamma=0.9,env.goal_reward=7",
+                                                     "learning_rate=0.01,gamma=0.9,env.goal_reward=7"}
     for row in summary["rows"]:
         folder = os.path.join(out, "settings", row["label"])
         with open(os.path.join(folder, "config.json")) as f:
             config = json.load(f)
         assert config["learning_rate"] == row["setting"]["learning_rate"] and config["gamma"] == 0.9
+        with open(os.path.join(folder, "env_params.json")) as f:
+            assert json.load(f) == {"goal_reward": 7}
         with open(os.path.join(folder, "eval.json")) as f:
             assert json.load(f)["seed_0"]["crossing"]["episodes"] == 4
     with open(os.path.join(out, "metrics.jsonl")) as f:
@@ -144,6 +148,8 @@ def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path,
 @pytest.mark.parametrize("flags, message", [
     (["--set", "batch_size=8,16"], "NAME one of"),  # not a traced knob
     (["--set", "gamma=0.9,2"], "TrainConfig.gamma must be in (0, 1]"),
+    (["--set", "env.image_size=40"], "traced EnvParams field"),  # static: it sets the image's shape
+    (["--set", "env.robot_speed=-1"], "EnvParams.robot_speed must be >= 0"),
     ([], "at least one knob"),
 ])
 def test_bad_sweep_is_one_line_exit_2(flags, message, capsys):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -17,7 +18,9 @@ from jaxplan.networks import QNetwork
 class Hyperparams:
     """The numeric knobs a learner reads as traced inputs, not constants baked into its program:
     `jax.vmap` over a batch of them trains that many settings in one program (`jaxplan.sweep`).
-    Each is the `TrainConfig` field of the same name; a learner ignores those it has no use for."""
+    Each is the `TrainConfig` field of the same name; a learner ignores those it has no use for.
+    `env_params`, when given, replaces the trainer's env params (their traced fields, such as the
+    reward weights, may then differ across the batch; static ones must match the trainer's)."""
 
     learning_rate: jax.Array
     gamma: jax.Array
@@ -26,14 +29,20 @@ class Hyperparams:
     epsilon_end: jax.Array
     epsilon_fraction: jax.Array
     target_tau: jax.Array
+    env_params: Any = None
 
 
-TRACED_FIELDS = tuple(field.name for field in dataclasses.fields(Hyperparams))
+TRACED_FIELDS = tuple(field.name for field in dataclasses.fields(Hyperparams) if field.name != "env_params")
 
 
-def hyperparams(config: TrainConfig) -> Hyperparams:
-    """The config's values of the traced knobs, as float32 scalars."""
-    return Hyperparams(**{name: jnp.float32(getattr(config, name)) for name in TRACED_FIELDS})
+def hyperparams(config: TrainConfig, env_params: Any = None) -> Hyperparams:
+    """The config's values of the traced knobs, as float32 scalars, and `env_params` (None: the trainer's)."""
+    return Hyperparams(**{name: jnp.float32(getattr(config, name)) for name in TRACED_FIELDS}, env_params=env_params)
+
+
+def env_params(trainer: Any, hyper: Hyperparams | None) -> Any:
+    """The env params a learner steps with: those in `hyper` when given, else the trainer's."""
+    return trainer.env_params if hyper is None or hyper.env_params is None else hyper.env_params
 
 
 def optax_promotion():

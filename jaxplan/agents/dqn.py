@@ -23,7 +23,6 @@ from jaxplan.agents import common
 from jaxplan.config import TrainConfig
 from jaxplan.environment import Environment
 from jaxplan.networks import QNetwork
-from jaxplan.params import EnvParams
 from jaxplan.registry import make
 from jaxplan.replay import ReplayBuffer, ReplayState, make_replay_buffer
 from jaxplan.tree import select
@@ -57,17 +56,17 @@ class Codec:
     """
 
     encode: Callable[..., dict]
-    decode: Callable[[dict], tuple]
+    decode: Callable[[dict, Any], tuple]  # (window, env_params) -> (obs_tm1, steps, next_obs)
     sequence_length: int
 
 
-def state_codec(env: Environment, env_params: EnvParams, n_step: int) -> Codec:
+def state_codec(env: Environment, n_step: int) -> Codec:
     def encode(obs, step_keys, action, reward, terminated, truncated, info):
         del obs
         return {"final_state": info["final_state"], "step_key": jax.random.key_data(step_keys), "action": action,
                 "reward": reward, "terminated": terminated, "truncated": truncated}
 
-    def decode(window):
+    def decode(window, env_params):
         observe = jax.vmap(env.observe, in_axes=(0, None))
         previous = jax.tree.map(lambda x: x[:, 0], window)
         reset = jax.vmap(env.reset_for_step, in_axes=(0, None))(jax.random.wrap_key_data(previous["step_key"]),
@@ -93,7 +92,9 @@ def frame_codec(n_step: int) -> Codec:
         return {"obs": obs, "next_obs": info["final_observation"], "action": action, "reward": reward,
                 "terminated": terminated, "truncated": truncated}
 
-    def decode(window):
+    def decode(window, env_params):
+        del env_params
+
         def next_obs(last):
             return window["next_obs"][jnp.arange(last.shape[0]), last]
 
@@ -114,8 +115,8 @@ class Trainer:
     buffer: ReplayBuffer
     codec: Codec
 
-    def init(self, key: jax.Array) -> TrainState:
-        return init_state(self, key)
+    def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
+        return init_state(self, key, common.env_params(self, hyper))
 
     def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
             hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
@@ -128,7 +129,7 @@ class Trainer:
     def train(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
         """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds,
         and vmapping over `hyper` too trains many settings."""
-        return self.run(self.init(key), jnp.int32(0), self.config.iterations, hyper)
+        return self.run(self.init(key, hyper), jnp.int32(0), self.config.iterations, hyper)
 
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
@@ -145,20 +146,20 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
     network = common.make_network(config, num_actions)
     optimizer = common.make_optimizer(config)
     stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")
-    codec = state_codec(env, env_params, config.n_step) if stateful else frame_codec(config.n_step)
+    codec = state_codec(env, config.n_step) if stateful else frame_codec(config.n_step)
     buffer = make_replay_buffer(config.buffer_size, config.num_envs, config.batch_size, codec.sequence_length)
     return Trainer(config, env, env_params, network, optimizer, buffer, codec)
 
 
-def init_state(trainer: Trainer, key: jax.Array) -> TrainState:
+def init_state(trainer: Trainer, key: jax.Array, env_params: Any) -> TrainState:
     """Fresh parameters, environments and an empty buffer; every key named by its use."""
     config = trainer.config
     key_env, key_net, key_run = jax.random.split(key, 3)
     reset = jax.vmap(trainer.env.reset, in_axes=(0, None))
-    obs, env_state = reset(jax.random.split(key_env, config.num_envs), trainer.env_params)
+    obs, env_state = reset(jax.random.split(key_env, config.num_envs), env_params)
     params = trainer.network.init(key_net, obs[:1])
-    example = jax.eval_shape(lambda: _env_step(trainer, env_state, obs, jnp.zeros(config.num_envs, jnp.int32),
-                                               jax.random.key(0))[0])
+    example = jax.eval_shape(lambda: _env_step(trainer, env_params, env_state, obs,
+                                               jnp.zeros(config.num_envs, jnp.int32), jax.random.key(0))[0])
     return TrainState(
         params=params, target_params=params, opt_state=trainer.optimizer.init(params),
         replay=trainer.buffer.init(example), env_state=env_state, obs=obs,
@@ -167,11 +168,11 @@ def init_state(trainer: Trainer, key: jax.Array) -> TrainState:
         updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run))
 
 
-def _env_step(trainer: Trainer, env_state, obs, actions, key):
+def _env_step(trainer: Trainer, env_params, env_state, obs, actions, key):
     """One vectorised step and the replay item it makes."""
     step_keys = jax.random.split(key, trainer.config.num_envs)
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
-    next_obs, env_state, reward, terminated, truncated, info = step(step_keys, env_state, actions, trainer.env_params)
+    next_obs, env_state, reward, terminated, truncated, info = step(step_keys, env_state, actions, env_params)
     item = trainer.codec.encode(obs, step_keys, actions, reward, terminated, truncated, info)
     return item, (next_obs, env_state, reward, terminated, truncated, info)
 
@@ -182,8 +183,8 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
     epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
     actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
-    item, (obs, env_state, reward, terminated, truncated, info) = _env_step(trainer, state.env_state, state.obs,
-                                                                            actions, key_step)
+    item, (obs, env_state, reward, terminated, truncated, info) = _env_step(
+        trainer, common.env_params(trainer, hyper), state.env_state, state.obs, actions, key_step)
     metrics, episode_return, episode_length = common.episode_tallies(
         state.episode_return, state.episode_length, reward, terminated, truncated, info)
     metrics["epsilon"] = epsilon
@@ -212,7 +213,7 @@ def learn_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState) -
     config = trainer.config
     key, key_sample = jax.random.split(jax.random.wrap_key_data(state.key))
     window = trainer.buffer.sample(state.replay, key_sample)
-    obs_tm1, steps, next_obs = trainer.codec.decode(window)
+    obs_tm1, steps, next_obs = trainer.codec.decode(window, common.env_params(trainer, hyper))
     done = steps["terminated"] | steps["truncated"]
     reward, discount, last = jax.vmap(losses.n_step_target, in_axes=(0, 0, 0, None))(
         steps["reward"], steps["terminated"], done, hyper.gamma)

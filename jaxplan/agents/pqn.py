@@ -56,11 +56,11 @@ class Trainer:
     optimizer: optax.GradientTransformation
     final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
 
-    def init(self, key: jax.Array) -> TrainState:
+    def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
         config = self.config
         key_env, key_net, key_run = jax.random.split(key, 3)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(key_env, config.num_envs),
-                                                                      self.env_params)
+                                                                      common.env_params(self, hyper))
         params = self.network.init(key_net, obs[:1])
         return TrainState(params=params, opt_state=self.optimizer.init(params), env_state=env_state, obs=obs,
                           episode_return=jnp.zeros(config.num_envs, jnp.float32),
@@ -88,7 +88,7 @@ class Trainer:
     def train(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
         """The whole run in one program: `jax.jit(jax.vmap(trainer.train))(keys)` trains many seeds,
         and vmapping over `hyper` too trains many settings."""
-        return self.run(self.init(key), jnp.int32(0), self.config.iterations, hyper)
+        return self.run(self.init(key, hyper), jnp.int32(0), self.config.iterations, hyper)
 
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
@@ -119,11 +119,12 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
     epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
     actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    env_params = common.env_params(trainer, hyper)
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
     obs, env_state, reward, terminated, truncated, info = step(
-        jax.random.split(key_step, trainer.config.num_envs), state.env_state, actions, trainer.env_params)
+        jax.random.split(key_step, trainer.config.num_envs), state.env_state, actions, env_params)
     transition = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
-                  "truncated": truncated, "final_obs": trainer.final_observation(info, trainer.env_params)}
+                  "truncated": truncated, "final_obs": trainer.final_observation(info, env_params)}
     metrics, episode_return, episode_length = common.episode_tallies(
         state.episode_return, state.episode_length, reward, terminated, truncated, info)
     metrics["epsilon"] = epsilon
