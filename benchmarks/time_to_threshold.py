@@ -25,15 +25,13 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 import flops  # noqa: E402
 from timing import REPEATS, write_record  # noqa: E402
 
-from jaxplan import evaluation, report, splits  # noqa: E402
-from jaxplan.agents import make_train  # noqa: E402
+from jaxplan import distributed, evaluation, report, splits  # noqa: E402
 from jaxplan.config import PRESETS, TrainConfig  # noqa: E402
 
 # Each learner's preset, checked about as often: every 4,000 env steps for DQN (its default logs every
@@ -54,26 +52,29 @@ def time_to_threshold(config: TrainConfig, threshold: float, episodes: int, max_
                       seeds: int) -> dict:
     """The learner's row: each seed's curve, and the median over seeds of its time to threshold
     (None unless every seed reached it). One compile serves every seed."""
-    trainer = make_train(config)
-    init = jax.jit(trainer.init)
+    # The CLI's program: the learner on a mesh of one device (jaxplan.distributed), one member.
+    mesh = distributed.make_mesh(1)
+    trainer = distributed.sharded_trainer(config, mesh)
+    init = functools.partial(distributed.sharded_init, trainer, mesh)
     start = time.perf_counter()
-    run = jax.jit(functools.partial(trainer.run, num_iterations=config.chunk_iterations)).lower(
-        init(jax.random.key(0)), jnp.int32(0)).compile()
+    state = init(np.asarray(jax.random.key_data(jax.random.key(0)))[None])
+    run = distributed.sharded_run(trainer, mesh, state, config.chunk_iterations, False).lower(
+        state, np.int32(0), None).compile()
     compile_s = time.perf_counter() - start
     rollout = jax.jit(lambda p: evaluation.rollout(trainer.env, trainer.env_params,
                                                    evaluation.greedy_q_policy(trainer.network, p),
                                                    splits.scenario_key("validation", config.env), episodes))
     per_seed = []
     for seed in range(seeds):
-        state = init(jax.random.key(seed))
+        state = init(np.asarray(jax.random.key_data(jax.random.key(seed)))[None])
         curve, train_s, iteration = [], 0.0, 0
         while iteration * config.num_envs < max_env_steps:
             start = time.perf_counter()
-            state, _ = run(state, jnp.int32(iteration))
+            state, _ = run(state, np.int32(iteration), None)
             jax.block_until_ready(state)
             train_s += time.perf_counter() - start
             iteration += config.chunk_iterations
-            success = float(np.mean(np.asarray(rollout(state.params).success)))
+            success = float(np.mean(np.asarray(rollout(jax.tree.map(lambda x: x[0], state.params)).success)))
             curve.append({"env_steps": iteration * config.num_envs, "train_s": round(train_s, 1),
                           "success": success})
             print(f"{config.algorithm} seed {seed}: {curve[-1]}", file=sys.stderr)

@@ -33,6 +33,8 @@ class ReplayBuffer:
     init: Callable[[Any], ReplayState]
     add: Callable[[ReplayState, Any], ReplayState]
     sample: Callable[[ReplayState, jax.Array], Any]
+    sample_indices: Callable[[ReplayState, jax.Array], tuple[jax.Array, jax.Array]]
+    take: Callable[[Any, jax.Array, jax.Array], Any]
     can_sample: Callable[[ReplayState], jax.Array]
     capacity: int
     num_envs: int
@@ -80,14 +82,22 @@ def make_replay_buffer(capacity: int, num_envs: int, batch_size: int, sequence_l
     def can_sample(state: ReplayState) -> jax.Array:
         return state.added >= sequence_length
 
-    def sample(state: ReplayState, key: jax.Array) -> Any:
-        """(batch_size, sequence_length, ...) windows; call only when can_sample holds."""
+    def sample_indices(state: ReplayState, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """Where `sample` reads: env (batch_size,) and slot columns (batch_size, sequence_length)."""
         key_env, key_start = jax.random.split(key)
         filled = jnp.minimum(state.added, slots)
         oldest = jnp.where(state.added > slots, state.added % slots, 0)
         env = jax.random.randint(key_env, (batch_size,), 0, num_envs)
         offset = jax.random.randint(key_start, (batch_size,), 0, jnp.maximum(filled - sequence_length + 1, 1))
-        columns = (oldest + offset[:, None] + jnp.arange(sequence_length)) % slots
-        return jax.tree.map(lambda store: store[env[:, None], columns], state.items)
+        return env, (oldest + offset[:, None] + jnp.arange(sequence_length)) % slots
 
-    return ReplayBuffer(init, add, sample, can_sample, capacity, num_envs, batch_size, sequence_length)
+    def take(items: Any, env: jax.Array, columns: jax.Array) -> Any:
+        """The windows at those indices, from items laid out (envs, slots, ...)."""
+        return jax.tree.map(lambda store: store[env[:, None], columns], items)
+
+    def sample(state: ReplayState, key: jax.Array) -> Any:
+        """(batch_size, sequence_length, ...) windows; call only when can_sample holds."""
+        return take(state.items, *sample_indices(state, key))
+
+    return ReplayBuffer(init, add, sample, sample_indices, take, can_sample, capacity, num_envs, batch_size,
+                        sequence_length)

@@ -28,8 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import train
-from jaxplan.agents import make_train, seed_keys
+from jaxplan import distributed, train
+from jaxplan.agents import seed_keys
 from jaxplan.agents.common import TRACED_FIELDS, Hyperparams, hyperparams
 from jaxplan.config import TrainConfig, read_config
 from jaxplan.params import STATIC_FIELDS, EnvParams
@@ -150,20 +150,22 @@ def main(argv: list[str] | None = None) -> int:
         if args.resume:
             sweep_dir = args.resume
             config = read_config(sweep_dir)
-            trainer = make_train(config)
+            mesh = train.join_devices(args)
+            trainer = distributed.sharded_trainer(config, mesh)
             with open(os.path.join(sweep_dir, "sweep.json")) as f:
                 settings = json.load(f)["settings"]
         else:
             if not args.set:
                 raise ValueError("--set: give at least one knob to sweep")
             config = train.config_from_args(args)
-            trainer = make_train(config)
+            mesh = train.join_devices(args)
+            trainer = distributed.sharded_trainer(config, mesh)
             settings = grid(config, [parse_set(text) for text in args.set], trainer.env_params)
             sweep_dir = train.default_run_dir(config, root="sweeps")
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
-    if not args.resume:
+    if not args.resume and jax.process_index() == 0:
         train.write_config(sweep_dir, config)
         with open(os.path.join(sweep_dir, "sweep.json"), "w") as f:
             json.dump({"settings": settings, "members": [
@@ -172,7 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sweep folder: {sweep_dir} ({len(settings)} settings x {config.num_seeds} seed(s) in one program)",
           file=sys.stderr)
     keys, hypers = member_inputs(config, settings, trainer.env_params)
-    results = train.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers)
+    results = train.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers,
+                          mesh=mesh)
+    if jax.process_index() != 0:
+        return 0
     for row in write_outputs(sweep_dir, config, settings, results):
         print(f"{row['label']}: validation success {100 * row['mean_success']:.1f}%")
     print(f"summary in {os.path.join(sweep_dir, 'summary.md')}")

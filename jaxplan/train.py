@@ -17,11 +17,11 @@ import time
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh
 
-from jaxplan import checkpoint, evaluation, provenance, splits
-from jaxplan.agents import Trainer, make_train, seed_keys
+from jaxplan import checkpoint, distributed, evaluation, provenance, splits
+from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
 from jaxplan.config import PRESETS, TrainConfig, read_config
 from jaxplan.registry import evaluation_suite, make, registered
@@ -57,6 +57,13 @@ def build_parser() -> argparse.ArgumentParser:
                         help="starting values; flags given explicitly override them")
     parser.add_argument("--resume", metavar="RUN_DIR", default=None,
                         help="continue the run in RUN_DIR from its latest checkpoint (its config is reused)")
+    where = parser.add_argument_group("devices and hosts (jaxplan.distributed); none of these is in the config")
+    where.add_argument("--devices", type=int, default=None,
+                       help="devices to split the envs over (default: every device JAX sees, on every host)")
+    where.add_argument("--coordinator", metavar="HOST:PORT", default=None,
+                       help="process 0's address, to join several processes into one run")
+    where.add_argument("--num-processes", type=int, default=None, help="processes in the run (with --coordinator)")
+    where.add_argument("--process-id", type=int, default=None, help="this process's index (with --coordinator)")
     comments = _field_comments()
     for field in dataclasses.fields(TrainConfig):
         flag = "--" + field.name.replace("_", "-")
@@ -192,22 +199,28 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
 
 
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None,
-          keys: jax.Array | None = None, hypers: Hyperparams | None = None) -> dict:
+          keys: jax.Array | None = None, hypers: Hyperparams | None = None, mesh: Mesh | None = None) -> dict:
     """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed.
 
     One program trains a member per key (`seed_keys(config)` unless given); with `hypers`
     (`Hyperparams` batched like `keys`) each member trains with its own numeric knobs
-    (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds.
+    (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds. The envs are
+    split over `mesh` (every device JAX sees when None; `jaxplan.distributed`); `trainer`, when
+    given, must be split over it. With several processes, all run this and process 0 writes.
     """
-    trainer = make_train(config) if trainer is None else trainer
-    keys = seed_keys(config) if keys is None else keys
+    mesh = distributed.make_mesh() if mesh is None else mesh
+    trainer = distributed.sharded_trainer(config, mesh) if trainer is None else trainer
+    if trainer.shards.count != mesh.size:
+        raise ValueError(f"the trainer is split in {trainer.shards.count} block(s) but the mesh has {mesh.size} "
+                         "device(s): make it with jaxplan.distributed.sharded_trainer")
+    writer = jax.process_index() == 0
+    # Plain NumPy inputs: every process passes the same values, which jit takes as replicated.
+    keys = np.asarray(jax.random.key_data(seed_keys(config) if keys is None else keys))
+    hypers = None if hypers is None else jax.tree.map(np.asarray, hypers)
     seeds = keys.shape[0]
-    member_axis = None if hypers is None else 0
-    init = jax.jit(jax.vmap(trainer.init, in_axes=(0, member_axis)))
-    run = jax.jit(jax.vmap(lambda state, first, hyper: trainer.run(state, first, config.chunk_iterations, hyper),
-                           in_axes=(0, None, member_axis)))
+    state = distributed.sharded_init(trainer, mesh, keys, hypers)
+    run = distributed.sharded_run(trainer, mesh, state, config.chunk_iterations, hypers is not None)
     ckpt_dir = os.path.join(run_dir, "checkpoints")
-    state = init(keys, hypers)
     iteration, rows, wall_before = 0, [], 0.0
     if resume:
         step = checkpoint.latest_step(ckpt_dir)
@@ -220,26 +233,30 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     started = time.perf_counter()
     while iteration < config.iterations:
         chunk_start = time.perf_counter()
-        state, metrics = run(state, jnp.int32(iteration), hypers)
-        metrics = jax.tree.map(np.asarray, metrics)
+        state, metrics = run(state, np.int32(iteration), hypers)
+        metrics = distributed.to_host(metrics)
         iteration += config.chunk_iterations
         env_steps = iteration * config.num_envs
         seconds = time.perf_counter() - chunk_start
         wall = wall_before + time.perf_counter() - started
         new_rows = chunk_rows(metrics, env_steps, wall, config.log_every * seeds / seconds,
-                              np.asarray(state.updates))
+                              distributed.to_host(state.updates))
         rows.extend(new_rows)
-        _write_metrics(run_dir, rows)
-        progress.update(env_steps, {k: _mean_over_seeds(new_rows, k) for k in new_rows[0]})
+        if writer:
+            _write_metrics(run_dir, rows)
+            progress.update(env_steps, {k: _mean_over_seeds(new_rows, k) for k in new_rows[0]})
         if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
-    progress.close()
+    if writer:
+        progress.close()
     results: dict[str, Any] = {"split": "validation", "seed": splits.VALIDATION_SEED,
                                "train_wall_s": round(wall_before + time.perf_counter() - started, 1),
                                "provenance": origin}
-    results.update(evaluate_policy(trainer, state.params, config.eval_episodes))
-    with open(os.path.join(run_dir, "eval.json"), "w") as f:
-        json.dump(results, f, indent=2)
+    # Every process evaluates the same replicated parameters on its own devices; process 0 writes.
+    results.update(evaluate_policy(trainer, distributed.to_host(state.params), config.eval_episodes))
+    if writer:
+        with open(os.path.join(run_dir, "eval.json"), "w") as f:
+            json.dump(results, f, indent=2)
     return results
 
 
@@ -255,6 +272,20 @@ def write_config(run_dir: str, config: TrainConfig) -> None:
         json.dump(dataclasses.asdict(config), f, indent=2)
 
 
+def join_devices(args: argparse.Namespace) -> Mesh:
+    """Join a multi-process run when asked (one line of error for bad flags), then the mesh of --devices."""
+    several = (args.coordinator, args.num_processes, args.process_id)
+    if any(v is not None for v in several):
+        if any(v is None for v in several):
+            raise ValueError("--coordinator, --num-processes and --process-id go together")
+        if not 0 <= args.process_id < args.num_processes:
+            raise ValueError(f"--process-id must be in [0, {args.num_processes - 1}], got {args.process_id}")
+        distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+    elif os.environ.get("JAX_COORDINATOR_ADDRESS") or os.environ.get("SLURM_NTASKS", "1") != "1":
+        distributed.initialize(None, None, None)  # the cluster's own settings
+    return distributed.make_mesh(args.devices)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
@@ -265,14 +296,18 @@ def main(argv: list[str] | None = None) -> int:
         else:
             config = config_from_args(args)
             run_dir = default_run_dir(config)
-        trainer = make_train(config)
+        mesh = join_devices(args)
+        trainer = distributed.sharded_trainer(config, mesh)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
-    if not args.resume:
+    if not args.resume and jax.process_index() == 0:
         write_config(run_dir, config)
-    print(f"run folder: {run_dir}", file=sys.stderr)
-    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer)
+    if jax.process_index() == 0:
+        print(f"run folder: {run_dir} ({mesh.size} device(s), {jax.process_count()} process(es))", file=sys.stderr)
+    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer, mesh=mesh)
+    if jax.process_index() != 0:
+        return 0
     for seed in range(config.num_seeds):
         for scenario, summary in results[f"seed_{seed}"].items():
             print(f"seed index {seed} (root seed {config.seed}): greedy on {summary['episodes']} validation "

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from jaxplan import checkpoint, splits, train
+from jaxplan.agents import make_train
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -46,7 +47,7 @@ def _resume_and_compare(finished_run, tmp_path, last: int, previous: int, chunk:
     assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == previous
     assert train.main(["--resume", resumed]) == 0
     config = train.read_config(finished_run)
-    trainer = train.make_train(config)
+    trainer = make_train(config)
     like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
     original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), last, like)
     again, meta = checkpoint.restore(os.path.join(resumed, "checkpoints"), last, like)

@@ -11,15 +11,17 @@ from typing import Any
 
 from jaxplan.agents import dqn, pqn
 from jaxplan.agents.common import seed_keys
+from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
 
 Trainer = dqn.Trainer | pqn.Trainer
 
 
-def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
-    """The Trainer of `config.algorithm`; `env` (with `env_params`) overrides `config.env`."""
+def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, shards: Shards = ONE_BLOCK) -> Trainer:
+    """The Trainer of `config.algorithm`; `env` (with `env_params`) overrides `config.env`; `shards`
+    splits its envs over a mesh axis (`jaxplan.distributed`)."""
     factory = {"dqn": dqn.make_train, "pqn": pqn.make_train}[config.algorithm]
-    return factory(config, env, env_params)
+    return factory(config, env, env_params, shards)
 
 
-__all__ = ["Trainer", "dqn", "make_train", "pqn", "seed_keys"]
+__all__ = ["Shards", "Trainer", "dqn", "make_train", "pqn", "seed_keys"]

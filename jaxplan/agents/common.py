@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
 from jaxplan.networks import QNetwork
 
@@ -62,6 +63,18 @@ def make_network(config: TrainConfig, num_actions: int) -> QNetwork:
                     conv_impl=conv_impl, dtype=jnp.dtype(dtype))
 
 
+def check_shards(config: TrainConfig, shards: Shards) -> None:
+    """ValueError unless the envs and every batch split evenly over the devices: sizes are global."""
+    if config.num_envs % shards.count:
+        raise ValueError(f"TrainConfig.num_envs must be a multiple of the device count ({shards.count}), "
+                         f"got {config.num_envs}")
+    field, batch = (("batch_size", config.batch_size) if config.algorithm == "dqn" else
+                    ("num_minibatches", config.num_envs * config.rollout_steps // config.num_minibatches))
+    if batch % shards.count:
+        raise ValueError(f"TrainConfig.{field} must give batches of a multiple of the device count "
+                         f"({shards.count}) transitions, got batches of {batch}")
+
+
 def seed_keys(config: TrainConfig) -> jax.Array:
     """The root key of each of the run's `num_seeds` seeds: the only randomness training draws from."""
     return jax.random.split(jax.random.key(config.seed), config.num_seeds)
@@ -90,18 +103,21 @@ def epsilon(hyper: Hyperparams, env_steps: jax.Array, total_env_steps: int) -> j
     return hyper.epsilon_start + (hyper.epsilon_end - hyper.epsilon_start) * done
 
 
-def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array) -> jax.Array:
-    """argmax q per row, or a uniform action with probability epsilon."""
+def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array, shards: Shards = ONE_BLOCK) -> jax.Array:
+    """argmax q per row, or a uniform action with probability epsilon. The draws are made for the
+    rows of every block and cut to this one, so they do not depend on how the envs are split."""
     key_explore, key_action = jax.random.split(key)
-    random_action = jax.random.randint(key_action, q.shape[:1], 0, q.shape[-1])
-    explore = jax.random.uniform(key_explore, q.shape[:1]) < epsilon
+    rows = (shards.count * q.shape[0],)
+    random_action = shards.block(jax.random.randint(key_action, rows, 0, q.shape[-1]))
+    explore = shards.block(jax.random.uniform(key_explore, rows)) < epsilon
     return jnp.where(explore, random_action, jnp.argmax(q, -1)).astype(jnp.int32)
 
 
 def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward: jax.Array,
-                    terminated: jax.Array, truncated: jax.Array, info: dict) -> tuple[dict, jax.Array, jax.Array]:
-    """One vectorised step's sums over the episodes it ended (the metrics every agent logs),
-    and the running return and length after it (reset where an episode ended)."""
+                    terminated: jax.Array, truncated: jax.Array, info: dict,
+                    shards: Shards = ONE_BLOCK) -> tuple[dict, jax.Array, jax.Array]:
+    """One vectorised step's sums over the episodes it ended in every block (the metrics every
+    agent logs), and the running return and length after it (reset where an episode ended)."""
     done = terminated | truncated
     episode_return = episode_return + reward
     episode_length = episode_length + 1
@@ -111,4 +127,4 @@ def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward
         "length_sum": jnp.sum(jnp.where(done, episode_length, 0)), "successes": flag("success"),
         "collisions": flag("collision"), "timeouts": jnp.sum(truncated),
     }
-    return metrics, jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length)
+    return shards.sum(metrics), jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length)

@@ -20,6 +20,7 @@ from flax import struct
 
 from jaxplan import losses
 from jaxplan.agents import common
+from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
 from jaxplan.environment import Environment
 from jaxplan.networks import QNetwork
@@ -114,9 +115,15 @@ class Trainer:
     optimizer: optax.GradientTransformation
     buffer: ReplayBuffer
     codec: Codec
+    shards: Shards = ONE_BLOCK  # how the envs are split over devices (jaxplan.distributed); one block by default
+
+    @property
+    def local_envs(self) -> int:
+        return self.config.num_envs // self.shards.count
 
     def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
-        return init_state(self, key, common.env_params(self, hyper))
+        # The whole run's state, made outside any device split (jaxplan.distributed places it).
+        return init_state(dataclasses.replace(self, shards=Shards()), key, common.env_params(self, hyper))
 
     def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
             hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
@@ -132,11 +139,12 @@ class Trainer:
         return self.run(self.init(key, hyper), jnp.int32(0), self.config.iterations, hyper)
 
 
-def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
+def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, shards: Shards = ONE_BLOCK) -> Trainer:
     """A Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
 
     Environments with `observe` and `reset_for_step` (the ball world) get state replay;
-    any other gymnax-style environment gets frame replay.
+    any other gymnax-style environment gets frame replay. `shards` splits the envs, the replay
+    and each batch into equal blocks over a mesh axis (`jaxplan.distributed`).
     """
     if env is None:
         env, env_params = make(config.env)
@@ -148,7 +156,8 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
     stateful = hasattr(env, "observe") and hasattr(env, "reset_for_step")
     codec = state_codec(env, config.n_step) if stateful else frame_codec(config.n_step)
     buffer = make_replay_buffer(config.buffer_size, config.num_envs, config.batch_size, codec.sequence_length)
-    return Trainer(config, env, env_params, network, optimizer, buffer, codec)
+    common.check_shards(config, shards)
+    return Trainer(config, env, env_params, network, optimizer, buffer, codec, shards)
 
 
 def init_state(trainer: Trainer, key: jax.Array, env_params: Any) -> TrainState:
@@ -170,7 +179,7 @@ def init_state(trainer: Trainer, key: jax.Array, env_params: Any) -> TrainState:
 
 def _env_step(trainer: Trainer, env_params, env_state, obs, actions, key):
     """One vectorised step and the replay item it makes."""
-    step_keys = jax.random.split(key, trainer.config.num_envs)
+    step_keys = trainer.shards.block(jax.random.split(key, trainer.config.num_envs))
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
     next_obs, env_state, reward, terminated, truncated, info = step(step_keys, env_state, actions, env_params)
     item = trainer.codec.encode(obs, step_keys, actions, reward, terminated, truncated, info)
@@ -182,11 +191,11 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     """Act epsilon-greedily in every env, step (auto-reset), add to replay; episode tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
     epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
-    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon, trainer.shards)
     item, (obs, env_state, reward, terminated, truncated, info) = _env_step(
         trainer, common.env_params(trainer, hyper), state.env_state, state.obs, actions, key_step)
     metrics, episode_return, episode_length = common.episode_tallies(
-        state.episode_return, state.episode_length, reward, terminated, truncated, info)
+        state.episode_return, state.episode_length, reward, terminated, truncated, info, trainer.shards)
     metrics["epsilon"] = epsilon
     state = state.replace(
         replay=trainer.buffer.add(state.replay, item), env_state=env_state, obs=obs,
@@ -205,14 +214,21 @@ def td_loss(trainer: Trainer, params, target_params, obs_tm1, a_tm1, r_t, discou
     else:
         td = jax.vmap(losses.q_learning_td)(q_tm1, a_tm1, r_t, discount_t, q_t_value)
     loss = losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td)
-    return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
+    # Means over the whole batch, every device's block of it: differentiating this mean gives the
+    # whole batch's gradient on every device (shard_map sums a replicated input's gradient over blocks).
+    return trainer.shards.mean((jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))))
 
 
 def learn_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState) -> tuple[TrainState, dict]:
-    """Sample a batch, take one gradient step, update the target network."""
-    config = trainer.config
+    """Sample a batch, take one gradient step, update the target network. Split over devices, the
+    batch is the whole run's (gathered from every replay block), each device renders and
+    differentiates its block of it, and the gradients are averaged."""
+    config, shards = trainer.config, trainer.shards
     key, key_sample = jax.random.split(jax.random.wrap_key_data(state.key))
-    window = trainer.buffer.sample(state.replay, key_sample)
+    env, columns = trainer.buffer.sample_indices(state.replay, key_sample)
+    window = shards.gather(lambda local: trainer.buffer.take(state.replay.items, local, columns), env,
+                           trainer.local_envs)
+    window = jax.tree.map(shards.block, window)
     obs_tm1, steps, next_obs = trainer.codec.decode(window, common.env_params(trainer, hyper))
     done = steps["terminated"] | steps["truncated"]
     reward, discount, last = jax.vmap(losses.n_step_target, in_axes=(0, 0, 0, None))(

@@ -26,6 +26,7 @@ from flax import struct
 
 from jaxplan import losses
 from jaxplan.agents import common
+from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
 from jaxplan.networks import QNetwork
 from jaxplan.registry import make
@@ -55,8 +56,14 @@ class Trainer:
     network: QNetwork
     optimizer: optax.GradientTransformation
     final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
+    shards: Shards = ONE_BLOCK  # how the envs are split over devices (jaxplan.distributed); one block by default
+
+    @property
+    def local_envs(self) -> int:
+        return self.config.num_envs // self.shards.count
 
     def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
+        """The whole run's state, made outside any device split (jaxplan.distributed places it)."""
         config = self.config
         key_env, key_net, key_run = jax.random.split(key, 3)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(key_env, config.num_envs),
@@ -91,8 +98,9 @@ class Trainer:
         return self.run(self.init(key, hyper), jnp.int32(0), self.config.iterations, hyper)
 
 
-def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> Trainer:
-    """A PQN Trainer for `config`; `env` (with `env_params`) overrides `config.env`.
+def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, shards: Shards = ONE_BLOCK) -> Trainer:
+    """A PQN Trainer for `config`; `env` (with `env_params`) overrides `config.env`; `shards` splits
+    the envs, the rollout and each minibatch into equal blocks over a mesh axis (`jaxplan.distributed`).
 
     The ball world's final observations are rendered from `info["final_state"]`; any other
     gymnax-style env must give `info["final_observation"]`.
@@ -110,7 +118,8 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None) -> 
                 raise ValueError("PQN needs info['final_observation'] from env.step, to bootstrap at truncations")
             return info["final_observation"]
     network = common.make_network(config, env.action_space(env_params).n)
-    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation)
+    common.check_shards(config, shards)
+    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, shards)
 
 
 def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
@@ -118,37 +127,29 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     """Act epsilon-greedily in every env and step it; the transition and the step's tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
     epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
-    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon)
+    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon, trainer.shards)
     env_params = common.env_params(trainer, hyper)
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
     obs, env_state, reward, terminated, truncated, info = step(
-        jax.random.split(key_step, trainer.config.num_envs), state.env_state, actions, env_params)
+        trainer.shards.block(jax.random.split(key_step, trainer.config.num_envs)), state.env_state, actions, env_params)
     transition = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
                   "truncated": truncated, "final_obs": trainer.final_observation(info, env_params)}
     metrics, episode_return, episode_length = common.episode_tallies(
-        state.episode_return, state.episode_length, reward, terminated, truncated, info)
+        state.episode_return, state.episode_length, reward, terminated, truncated, info, trainer.shards)
     metrics["epsilon"] = epsilon
     state = state.replace(env_state=env_state, obs=obs, episode_return=episode_return,
                           episode_length=episode_length, key=jax.random.key_data(key))
     return state, (transition, metrics)
 
 
-def _in_minibatches(trainer: Trainer, fn: Callable, tree: Any) -> Any:
-    """`fn` over (num_envs * rollout_steps, ...) arrays, one minibatch at a time: one compiled shape."""
-    split = trainer.config.num_minibatches
-    chunks = jax.tree.map(lambda x: x.reshape(split, -1, *x.shape[1:]), tree)
-    return jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), jax.lax.map(fn, chunks))
-
-
 def targets(trainer: Trainer, hyper: common.Hyperparams, params: Any, rollout: dict) -> jax.Array:
-    """(rollout_steps, num_envs) Q(lambda) targets of a rollout, from the network as it is now."""
-    steps, envs = rollout["reward"].shape
-    final_obs = rollout["final_obs"].reshape(steps * envs, *rollout["final_obs"].shape[2:])
-    v_t = _in_minibatches(trainer, lambda obs: jnp.max(trainer.network.apply(params, obs), -1), final_obs)
+    """(rollout_steps, num_envs) Q(lambda) targets of a rollout, from the network as it is now
+    (a step of every env at a time: one compiled shape, whatever the rollout's length)."""
+    v_t = jax.lax.map(lambda obs: jnp.max(trainer.network.apply(params, obs), -1), rollout["final_obs"])
     discount_t = hyper.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
     lambda_t = hyper.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
     returns = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)
-    return returns(rollout["reward"], discount_t, v_t.reshape(steps, envs), lambda_t)
+    return returns(rollout["reward"], discount_t, v_t, lambda_t)
 
 
 def q_loss(trainer: Trainer, params: Any, obs_tm1: jax.Array, a_tm1: jax.Array, g_t: jax.Array):
@@ -156,21 +157,25 @@ def q_loss(trainer: Trainer, params: Any, obs_tm1: jax.Array, a_tm1: jax.Array, 
     q_tm1 = trainer.network.apply(params, obs_tm1)
     td = g_t - jnp.take_along_axis(q_tm1, a_tm1[:, None], -1)[:, 0]
     loss = losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td)
-    return jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))
+    # Over every device's block of the minibatch: the gradient is then the whole minibatch's (as in DQN's td_loss).
+    return trainer.shards.mean((jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))))
 
 
 def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollout: dict) -> tuple[TrainState, dict]:
-    """num_epochs shuffled passes of num_minibatches gradient steps over the rollout."""
-    config = trainer.config
+    """num_epochs shuffled passes of num_minibatches gradient steps over the rollout. Split over
+    devices, each minibatch is the whole run's (gathered from every block of envs), each device
+    differentiates its block of it, and the gradients are averaged."""
+    config, shards = trainer.config, trainer.shards
     g_t = targets(trainer, hyper, state.params, rollout)
-    flat = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]),
-                        {"obs": rollout["obs"], "action": rollout["action"], "target": g_t})
-    size = flat["action"].shape[0]
+    columns = {"obs": rollout["obs"], "action": rollout["action"], "target": g_t}  # (rollout_steps, envs, ...)
+    size = config.rollout_steps * config.num_envs
     key, key_shuffle = jax.random.split(jax.random.wrap_key_data(state.key))
 
     def gradient_step(carry, indices):
         params, opt_state = carry
-        batch = jax.tree.map(lambda x: x[indices], flat)
+        step, env = indices // config.num_envs, indices % config.num_envs  # flat index = step * num_envs + env
+        batch = shards.gather(lambda local: jax.tree.map(lambda x: x[step, local], columns), env, trainer.local_envs)
+        batch = jax.tree.map(shards.block, batch)
         (loss, mean_q), grads = jax.value_and_grad(functools.partial(q_loss, trainer), has_aux=True)(
             params, batch["obs"], batch["action"], batch["target"])
         params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, hyper.learning_rate)
