@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
-	bench-env bench-train bench-update bench-threshold bench-suite clean
+	bench-env bench-train bench-update bench-threshold bench-scaling bench-suite clean
 
 install: $(STAMP)
 
@@ -76,6 +76,10 @@ bench-update: $(STAMP)
 bench-threshold: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch estimate"
 	$(PY) benchmarks/time_to_threshold.py
+
+# Throughput against the device count (forced host devices on a CPU-only machine; --real on accelerators).
+bench-scaling: $(STAMP)
+	$(PY) benchmarks/scaling.py
 
 # The suite's size and time from a fresh clone of HEAD, as CI runs it.
 bench-suite: $(STAMP)

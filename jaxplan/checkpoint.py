@@ -1,8 +1,9 @@
 """Atomic checkpoints of a whole TrainState with orbax-checkpoint.
 
 orbax writes each step into a temporary folder and renames it when complete, so a run
-killed mid-save leaves the previous checkpoint intact; it also handles sharded arrays,
-which the multi-device trainer will need. Nothing is pickled.
+killed mid-save leaves the previous checkpoint intact. It writes sharded arrays as the global
+arrays they are (every process its own shards), and restores into whatever sharding `like`
+has: a run saved on 4 devices resumes on 1 (`jaxplan.distributed`). Nothing is pickled.
 """
 
 from __future__ import annotations

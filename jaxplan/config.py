@@ -88,10 +88,11 @@ PRESETS: dict[str, dict] = {
     # PQN on crossing: 32 envs x 16 steps a rollout, one pass of 16 minibatches of 32 over it (a gradient
     # step per 32 env steps, a quarter of the default DQN's), Q(lambda 0.65) targets, LayerNorm, no replay;
     # epsilon down over the first 10,240 env steps. One pass and the short decay were chosen on validation
-    # (docs/ablations/pqn_crossing_tuning.json).
+    # (docs/ablations/pqn_crossing_tuning.json); the small torso (half the Nature torso's channels and
+    # hidden width, a third of its FLOPs) by time to 95% validation success (docs/compute_per_step.md).
     "pqn": dict(algorithm="pqn", num_envs=32, rollout_steps=16, num_epochs=1, num_minibatches=16, q_lambda=0.65,
-                layer_norm=True, total_env_steps=102_400, epsilon_fraction=0.1, log_every=5_120,
-                checkpoint_every=51_200),
+                layer_norm=True, conv_features=(16, 32, 32), hidden=256, total_env_steps=102_400,
+                epsilon_fraction=0.1, log_every=5_120, checkpoint_every=51_200),
     # One policy for every suite scenario, the trap included: episodes drawn uniformly from the
     # seven and from trap_escape, the trap with exploring starts (env "mixture"); 3-step returns, six
     # times the default's experience, and gamma 0.99: at 0.98 staying stuck in the trap's U is worth
@@ -100,9 +101,9 @@ PRESETS: dict[str, dict] = {
                     env_steps_per_update=16, buffer_size=200_000, gamma=0.99, n_step=3,
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
                     checkpoint_every=100_000, eval_episodes=500),
-    # The mixture with PQN: the pqn preset's learner with gamma 0.99 (the trap's detour, as above) and 64
-    # envs, so each rollout draws from every component. A first setting: its one run's greedy policy stalls
-    # into timeouts on validation (docs/ablations/mixture_pqn_first/).
+    # The mixture with PQN: the pqn preset's learner (with the Nature torso, as its one run had) with gamma
+    # 0.99 (the trap's detour, as above) and 64 envs, so each rollout draws from every component. A first
+    # setting: its one run's greedy policy stalls into timeouts on validation (docs/ablations/mixture_pqn_first/).
     "mixture-pqn": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
                         total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,

@@ -1,7 +1,7 @@
 """`python -m jaxplan.report`: the README's figures, regenerated from the committed results files.
 
-Every block of the `DOCUMENTS` (README.md, docs/update_speed.md) between `<!-- generated:NAME -->`
-and `<!-- /generated:NAME -->` is `BLOCKS[NAME]` applied to the files in `SOURCES`;
+Every block of the `DOCUMENTS` (README.md, docs/update_speed.md, docs/compute_per_step.md)
+between `<!-- generated:NAME -->` and `<!-- /generated:NAME -->` is `BLOCKS[NAME]` applied to the files in `SOURCES`;
 `python -m jaxplan.report` rewrites them and `--check` exits 1 when a document differs
 (tests/test_readme.py runs the check), so no figure can drift from its file.
 """
@@ -29,9 +29,10 @@ SOURCES = {
     "update": "benchmarks/results/update_throughput.json",
     "suite": "benchmarks/results/test_suite.json",
     "threshold": "benchmarks/results/time_to_threshold.json",
+    "scaling": "benchmarks/results/scaling.json",
     "test_log": "docs/test_split_log.jsonl",
 }
-DOCUMENTS = ("README.md", "docs/update_speed.md")
+DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
 PLANNER_TEXT = {
     "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
@@ -386,6 +387,44 @@ def threshold(record: dict | None) -> str:
     return "\n".join(lines + [""] + bars)
 
 
+def torso_choice(record: dict | None) -> str:
+    """Per learner, the torso that reached the threshold soonest (median over seeds), and the preset's."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    lines = []
+    for algorithm in ("dqn", "pqn"):
+        rows = [r for r in record["rows"] if r["algorithm"] == algorithm and r["framework"] == "jax"]
+        reached = sorted((r for r in rows if r["seconds_to_threshold"]), key=lambda r: r["seconds_to_threshold"])
+        preset = PRESETS[rows[0]["preset"]] if rows else {}
+        preset_torso = (tuple(preset.get("conv_features", TrainConfig.conv_features)),
+                        preset.get("hidden", TrainConfig.hidden))
+        uses = [r for r in rows if (tuple(r["config"]["conv_features"]), r["config"]["hidden"]) == preset_torso]
+        if not reached:
+            lines.append(f"- {algorithm}: no torso reached the threshold.")
+            continue
+        best = reached[0]
+        others = ", ".join(f"{r['torso']} {_num(r['seconds_to_threshold'], 1)} s" for r in reached[1:]) or "none"
+        seconds = _num(best["seconds_to_threshold"], 1)
+        lines.append(f"- {algorithm}: soonest with the {best['torso']} torso, {seconds} s "
+                     f"(others: {others}); the `{rows[0]['preset']}` preset uses "
+                     f"{uses[0]['torso'] if uses else 'another torso'}.")
+    return "\n".join(lines)
+
+
+def scaling(record: dict | None) -> str:
+    """Throughput against the number of devices the envs are split over."""
+    if record is None:
+        return "Not yet measured (`make bench-scaling` writes the record)."
+    base = {r["learner"]: r["env_steps_per_s"] for r in record["rows"] if r["devices"] == 1}
+    table = [[r["learner"], str(r["devices"]), _num(r["env_steps_per_s"]), _num(r["updates_per_s"], 1),
+              f"{r['env_steps_per_s'] / base[r['learner']]:.2f}x" if r["learner"] in base else "n/a",
+              _num(r["compile_s"], 1)] for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['scaling']}` ({where(record)}); `{record['command']}`; devices: "
+                      f"{record['device_kind']} ({record['platform']}). Median of {record['repeats']} chunks of "
+                      f"the same global config per row.", "",
+                      _table(["learner", "devices", "env steps/s", "updates/s", "vs 1 device", "compile s"], table)])
+
+
 def tests(suite: dict | None) -> str:
     if suite is None:  # the record is made from a fresh clone of a commit that must already pass without it
         return "Not yet timed from a fresh clone (`make bench-suite` writes the record)."
@@ -424,6 +463,9 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "test-log": lambda: test_log(load("test_log")),
     "threshold": lambda: threshold(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
                                    else None),
+    "torso-choice": lambda: torso_choice(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
+                                         else None),
+    "scaling": lambda: scaling(load("scaling") if os.path.exists(os.path.join(REPO, SOURCES["scaling"])) else None),
 }
 
 
