@@ -83,22 +83,30 @@ def _metrics(run_dir) -> list[dict]:
         return [json.loads(line) for line in f]
 
 
-def test_cli_on_four_devices_resumes_on_one(tmp_path):
-    four = str(tmp_path / "four")
+@pytest.fixture(scope="module")
+def four_device_run(tmp_path_factory):
+    four = str(tmp_path_factory.mktemp("distributed") / "four")
     err = _run(["-m", "jaxplan.train", *TINY, "--devices", "4", "--run-dir", four], _env(4)).stderr
     assert "(4 device(s), 1 process(es))" in err
+    return four
+
+
+@pytest.mark.xdist_group("four_device_run")
+@pytest.mark.parametrize("devices", [1, 2])
+def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices):
+    four = four_device_run
     resumed = str(tmp_path / "resumed")
     shutil.copytree(four, resumed)
     shutil.rmtree(os.path.join(resumed, "checkpoints", "48"))
-    err = _run(["-m", "jaxplan.train", "--resume", resumed, "--devices", "1"], _env(4)).stderr
-    assert "resuming" in err and "(1 device(s), 1 process(es))" in err
+    err = _run(["-m", "jaxplan.train", "--resume", resumed, "--devices", str(devices)], _env(4)).stderr
+    assert "resuming" in err and f"({devices} device(s), 1 process(es))" in err
     before, after = _metrics(four), _metrics(resumed)
     assert [r["env_steps"] for r in after] == [16, 32, 48]
     for a, b in zip(before, after):
         assert a["episodes"] == b["episodes"] and a["updates"] == b["updates"]
-        np.testing.assert_allclose(b["loss"], a["loss"], rtol=1e-5)  # rounding only: 4 blocks summed, then 1
+        np.testing.assert_allclose(b["loss"], a["loss"], rtol=1e-5)  # rounding only: 4 blocks summed, then fewer
     with open(os.path.join(four, "eval.json")) as f, open(os.path.join(resumed, "eval.json")) as g:
-        assert json.load(f)["seed_0"]["crossing"]["episodes"] == json.load(g)["seed_0"]["crossing"]["episodes"] == 4
+        assert json.load(f)["seed_0"]["crossing"] == json.load(g)["seed_0"]["crossing"]
 
 
 @pytest.mark.parametrize("flags, message", [
