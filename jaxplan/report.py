@@ -387,6 +387,22 @@ def threshold(record: dict | None) -> str:
     return "\n".join(lines + [""] + bars)
 
 
+def torso_table(record: dict | None) -> str:
+    """The time-to-threshold rows side by side by torso: the measurement behind the choice."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    table = [[r["learner"], r["torso"], _num(r["flops_per_env_step"] / 1e6, 1),
+              _num(r["env_steps_to_threshold"]) if r["env_steps_to_threshold"] else "not reached",
+              _num(r["seconds_to_threshold"], 1) if r["seconds_to_threshold"] else "not reached",
+              ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "-" for x in r["seeds"])]
+             for r in record["rows"] if not r["estimate"]]
+    return "\n".join([f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`: training seconds "
+                      f"to {_pct(record['threshold'])}% greedy success on {record['episodes']} validation episodes "
+                      "of crossing, median over seeds.", "",
+                      _table(["learner", "torso", "MFLOP per env step", "env steps to threshold",
+                              "training s to threshold", "each seed's s"], table)])
+
+
 def torso_choice(record: dict | None) -> str:
     """Per learner, the torso that reached the threshold soonest (median over seeds), and the preset's."""
     if record is None:
@@ -463,6 +479,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "test-log": lambda: test_log(load("test_log")),
     "threshold": lambda: threshold(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
                                    else None),
+    "torso-table": lambda: torso_table(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
+                                       else None),
     "torso-choice": lambda: torso_choice(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
                                          else None),
     "scaling": lambda: scaling(load("scaling") if os.path.exists(os.path.join(REPO, SOURCES["scaling"])) else None),

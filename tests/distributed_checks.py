@@ -22,8 +22,9 @@ CONFIGS = {
     "dqn": dict(num_envs=4, total_env_steps=192, log_every=64, checkpoint_every=64, learning_starts=32,
                 buffer_size=128, batch_size=8, env_steps_per_update=4, optimizer="sgd", learning_rate=0.05,
                 conv_features=(8, 8, 8), hidden=32, eval_episodes=0),
+    # tests/test_distributed.py's CLI run has this config (TINY): they share compiled programs.
     "pqn": dict(algorithm="pqn", num_envs=4, rollout_steps=4, num_minibatches=2, num_epochs=2,
-                total_env_steps=64, log_every=32, checkpoint_every=32, optimizer="sgd", learning_rate=0.05,
+                total_env_steps=48, log_every=16, checkpoint_every=16, optimizer="sgd", learning_rate=0.05,
                 conv_features=(8, 8, 8), hidden=32, eval_episodes=0),
 }
 
@@ -77,7 +78,8 @@ def process(port: int, index: int) -> dict:
     config = TrainConfig(**CONFIGS["pqn"])
     state, metrics, losses = _train(config, None)
     run_dir = os.environ["JAXPLAN_CHECK_DIR"]
-    checkpoint.save(os.path.join(run_dir, "checkpoints"), config.total_env_steps, state, {"iteration": 16})
+    checkpoint.save(os.path.join(run_dir, "checkpoints"), config.total_env_steps, state,
+                    {"iteration": config.iterations})
     params = distributed.to_host(state.params)
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(leaf).tobytes() for leaf in jax.tree.leaves(params)))
     return {"process": index, "devices": jax.device_count(), "local_devices": jax.local_device_count(),

@@ -33,6 +33,9 @@ def _run(args: list[str], env: dict, timeout: int = 300) -> subprocess.Completed
     return result
 
 
+# One worker for the 4-device checks and CLI runs: they compile the same PQN programs, which XLA's
+# persistent cache (conftest) then compiles once.
+@pytest.mark.xdist_group("four_devices")
 def test_four_devices_compute_what_one_does_with_arrays_really_split():
     out = json.loads(_run([CHECKS, "equal"], _env(4)).stdout.strip().splitlines()[-1])
     for algorithm in ("dqn", "pqn"):
@@ -70,7 +73,7 @@ def test_two_processes_on_localhost_train_as_one(tmp_path):
     assert [o["devices"] for o in outs] == [2, 2] and [o["local_devices"] for o in outs] == [1, 1]
     assert all(o["obs_devices"] == 2 for o in outs)  # the envs span both processes
     assert outs[0]["digest"] == outs[1]["digest"] and outs[0]["losses"] == outs[1]["losses"]
-    assert os.path.isfile(tmp_path / "checkpoints" / "64" / "commit_success.txt")  # orbax, both processes
+    assert os.path.isfile(tmp_path / "checkpoints" / "48" / "commit_success.txt")  # orbax, both processes
 
 
 TINY = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4", "--num-minibatches", "2",
@@ -91,7 +94,7 @@ def four_device_run(tmp_path_factory):
     return four
 
 
-@pytest.mark.xdist_group("four_device_run")
+@pytest.mark.xdist_group("four_devices")
 @pytest.mark.parametrize("devices", [1, 2])
 def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices):
     four = four_device_run
