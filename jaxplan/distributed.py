@@ -6,7 +6,8 @@ observations, episode tallies, the DQN's replay) is split along its env axis ove
 own code on its block of envs under `jax.shard_map`, with `Shards` telling that code where the
 block and the whole differ (`jaxplan.agents.shards`): batches are gathered from every block and
 gradients averaged by the compiled program. Sizes stay global: `num_envs` and the batch are the
-whole run's, split evenly. One device is a mesh of one: the same program.
+whole run's, split evenly. One device is a mesh of one and the learner's own program, with no
+collectives and no shard_map.
 
 Several hosts join one runtime through `jax.distributed.initialize` (`initialize` below);
 `jax.devices()` then lists every host's devices, and the mesh spans them all.
@@ -22,6 +23,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxplan.agents import Shards, Trainer, make_train
+from jaxplan.agents.shards import ONE_BLOCK
 from jaxplan.config import TrainConfig
 
 DATA = "data"
@@ -52,8 +54,13 @@ def make_mesh(devices: int | None = None) -> Mesh:
 
 
 def sharded_trainer(config: TrainConfig, mesh: Mesh, env: Any = None, env_params: Any = None) -> Trainer:
-    """The config's learner, its envs split over the mesh's data axis (ValueError if they do not divide)."""
-    return make_train(config, env, env_params, Shards(DATA, mesh.size))
+    """The config's learner, its envs split over the mesh's data axis (ValueError if they do not
+    divide). On a mesh of one device, one block: the plain program, with no collectives."""
+    if mesh.size > 1 and env is None and config.env == "mixture":
+        # Its reset switches between scenarios under vmap; shard_map's check that the branches agree
+        # on what varies across devices fails there (a fixed field in one, key-drawn in another).
+        raise ValueError("TrainConfig.env 'mixture' cannot be split over devices yet: use --devices 1")
+    return make_train(config, env, env_params, Shards(DATA, mesh.size) if mesh.size > 1 else ONE_BLOCK)
 
 
 def _path(path: tuple) -> str:
@@ -91,6 +98,8 @@ def sharded_run(trainer: Trainer, mesh: Mesh, state: Any, num_iterations: int, w
     member_axis = 0 if with_hypers else None
     body = jax.vmap(lambda s, first, hyper: trainer.run(s, first, num_iterations, hyper),
                     in_axes=(0, None, member_axis))
+    if trainer.shards.axis is None:  # one device: the learner's own program
+        return jax.jit(body, donate_argnums=0)
     specs = state_specs(state)
     return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(specs, P(), P()), out_specs=(specs, P())),
                    donate_argnums=0)

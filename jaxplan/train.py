@@ -210,7 +210,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     """
     mesh = distributed.make_mesh() if mesh is None else mesh
     trainer = distributed.sharded_trainer(config, mesh) if trainer is None else trainer
-    if trainer.shards.count != mesh.size:
+    if trainer.shards.count != mesh.size or (mesh.size > 1) != (trainer.shards.axis is not None):
         raise ValueError(f"the trainer is split in {trainer.shards.count} block(s) but the mesh has {mesh.size} "
                          "device(s): make it with jaxplan.distributed.sharded_trainer")
     writer = jax.process_index() == 0

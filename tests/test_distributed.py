@@ -119,9 +119,11 @@ def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices
     (["--devices", "4", "--batch-size", "6"], "TrainConfig.batch_size must give batches of a multiple"),
     (["--devices", "5"], "--devices must be in [1, 4]"),
     (["--coordinator", "127.0.0.1:1234"], "go together"),
+    (["--devices", "2", "--preset", "mixture-pqn"], "TrainConfig.env 'mixture' cannot be split over devices yet"),
 ])
 def test_bad_device_flags_are_one_line_exit_2(flags, message):
     result = subprocess.run([sys.executable, "-m", "jaxplan.train", *flags], env=_env(4), cwd=ROOT,
                             capture_output=True, text=True, timeout=120)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1 and message in lines[0], result.stderr[-2000:]
+
