@@ -51,7 +51,7 @@ def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
             raw = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(),
                                                                 meta=ocp.args.JsonRestore()))
             return _into(like, rename_legacy_layers(raw["state"])), dict(raw["meta"])
-        wanted = {_path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
+        wanted = {path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
         for name in sorted(set(saved) ^ set(wanted)):
             where = "the checkpoint" if name in saved else "the state to restore into"
             raise ValueError(f"checkpoint {directory} step {step}: leaf {name} is only in {where}")
@@ -70,7 +70,8 @@ def _entry(entry: Any) -> Any:
     return getattr(entry, "key", getattr(entry, "name", getattr(entry, "idx", entry)))
 
 
-def _path_name(path: tuple) -> str:
+def path_name(path: tuple) -> str:
+    """A tree path as 'field/key/index' (leaves are named so in checkpoints and in jaxplan.distributed)."""
     return "/".join(str(_entry(e)) for e in path)
 
 
@@ -78,7 +79,7 @@ def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
     """Every saved leaf's path and shape, from the checkpoint's metadata (no array is read)."""
     with ocp.StandardCheckpointer() as checkpointer:
         tree = checkpointer.metadata(os.path.join(os.path.abspath(directory), str(step), "state")).item_metadata
-    return {_path_name(path): leaf.shape for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]}
+    return {path_name(path): leaf.shape for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]}
 
 
 _LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")

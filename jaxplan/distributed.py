@@ -22,6 +22,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
+from jaxplan import checkpoint
 from jaxplan.agents import Shards, Trainer, make_train
 from jaxplan.agents.shards import ONE_BLOCK
 from jaxplan.config import TrainConfig
@@ -63,17 +64,13 @@ def sharded_trainer(config: TrainConfig, mesh: Mesh, env: Any = None, env_params
     return make_train(config, env, env_params, Shards(DATA, mesh.size) if mesh.size > 1 else ONE_BLOCK)
 
 
-def _path(path: tuple) -> str:
-    return "/".join(str(getattr(e, "name", getattr(e, "key", getattr(e, "idx", e)))) for e in path)
-
-
 def state_specs(state: Any, member_axis: bool = True) -> Any:
     """A PartitionSpec per leaf: per-env leaves split along their env axis (after the members'
     axis when `member_axis`), every other leaf replicated."""
     lead = (None,) if member_axis else ()
 
     def spec(path, leaf):
-        name = _path(path)
+        name = checkpoint.path_name(path)
         return P(*lead, DATA) if any(name == f or name.startswith(f + "/") for f in PER_ENV) else P()
 
     return jax.tree_util.tree_map_with_path(spec, state)

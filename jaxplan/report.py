@@ -45,6 +45,11 @@ PLANNER_TEXT = {
 }
 
 
+def load_if_made(name: str):
+    """`load(name)`, or None while the benchmark that writes it has not been run."""
+    return load(name) if os.path.exists(os.path.join(REPO, SOURCES[name])) else None
+
+
 def load(name: str, root: str = REPO):
     path = os.path.join(root, SOURCES[name])
     if name == "test_log":
@@ -475,15 +480,12 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),
     "update-bars": lambda: update_bars(load("update"), load("train")),
-    "tests": lambda: tests(load("suite") if os.path.exists(os.path.join(REPO, SOURCES["suite"])) else None),
+    "tests": lambda: tests(load_if_made("suite")),
     "test-log": lambda: test_log(load("test_log")),
-    "threshold": lambda: threshold(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
-                                   else None),
-    "torso-table": lambda: torso_table(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
-                                       else None),
-    "torso-choice": lambda: torso_choice(load("threshold") if os.path.exists(os.path.join(REPO, SOURCES["threshold"]))
-                                         else None),
-    "scaling": lambda: scaling(load("scaling") if os.path.exists(os.path.join(REPO, SOURCES["scaling"])) else None),
+    "threshold": lambda: threshold(load_if_made("threshold")),
+    "torso-table": lambda: torso_table(load_if_made("threshold")),
+    "torso-choice": lambda: torso_choice(load_if_made("threshold")),
+    "scaling": lambda: scaling(load_if_made("scaling")),
 }
 
 
