@@ -4,6 +4,11 @@ orbax writes each step into a temporary folder and renames it when complete, so 
 killed mid-save leaves the previous checkpoint intact. It writes sharded arrays as the global
 arrays they are (every process its own shards), and restores into whatever sharding `like`
 has: a run saved on 4 devices resumes on 1 (`jaxplan.distributed`). Nothing is pickled.
+
+Beside each checkpoint `save_params` writes the Q-network's parameters alone (`params/<step>.msgpack`
+in the run folder, flax's msgpack of plain dicts of arrays, a few MB against the TrainState's
+replay and optimiser): what evaluation, export and a robot need. Parameter names are the same
+for every conv implementation and dtype, so either artifact loads into any of them.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from typing import Any
 import jax
 import numpy as np
 import orbax.checkpoint as ocp
+from flax import serialization
 
 
 def _manager(directory: str, keep: int = 3) -> ocp.CheckpointManager:
@@ -28,6 +34,35 @@ def save(directory: str, step: int, state: Any, meta: dict) -> None:
         manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
                                                    meta=ocp.args.JsonSave(meta)), force=True)
         manager.wait_until_finished()
+
+
+def save_params(directory: str, step: int, params: Any, meta: dict) -> str:
+    """Write `params` (host arrays, any leading seed axis kept) and `meta` (JSON) as
+    `<directory>/<step>.msgpack`, atomically; older files beyond the checkpoints kept are removed."""
+    os.makedirs(directory, exist_ok=True)
+    path = os.path.join(directory, f"{step}.msgpack")
+    payload = {"params": serialization.to_state_dict(jax.tree.map(np.asarray, params)), "meta": meta}
+    with open(path + ".tmp", "wb") as f:
+        f.write(serialization.msgpack_serialize(payload))
+    os.replace(path + ".tmp", path)
+    for old in params_steps(directory)[:-3]:  # as many as the checkpoint manager keeps
+        os.remove(os.path.join(directory, f"{old}.msgpack"))
+    return path
+
+
+def params_steps(directory: str) -> list[int]:
+    """The steps with a params file in `directory`, oldest first."""
+    if not os.path.isdir(directory):
+        return []
+    return sorted(int(name.removesuffix(".msgpack")) for name in os.listdir(directory)
+                  if name.endswith(".msgpack") and name.removesuffix(".msgpack").isdigit())
+
+
+def load_params(directory: str, step: int) -> tuple[Any, dict]:
+    """(params as nested dicts of NumPy arrays, meta) of `save_params`."""
+    with open(os.path.join(directory, f"{step}.msgpack"), "rb") as f:
+        payload = serialization.msgpack_restore(f.read())
+    return payload["params"], dict(payload["meta"])
 
 
 def latest_step(directory: str) -> int | None:

@@ -43,6 +43,7 @@ class TrainConfig:
     epsilon_fraction: float = 0.25  # share of total_env_steps over which epsilon decays linearly
     conv_features: tuple[int, ...] = (32, 64, 64)  # Nature-DQN torso
     hidden: int = 512  # the first dense layer
+    mlp_features: tuple[int, ...] = (256, 256)  # the MLP's layer widths, for flat observations (gymnax envs)
     conv_impl: str = "auto"  # "patches" (CPU-fast), "xla", or "auto" (patches on CPU only)
     compute_dtype: str = "auto"  # the Q-network's torso: "float32", "bfloat16", or "auto" (float32 on CPU only)
     seed: int = 0  # root of the training keys
@@ -150,6 +151,8 @@ def _validate(config: TrainConfig) -> None:
     need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")
     need(len(config.conv_features) == 3 and all(f >= 1 for f in config.conv_features), "conv_features",
          "three positive widths (the paper's three conv layers)")
+    need(len(config.mlp_features) >= 1 and all(f >= 1 for f in config.mlp_features), "mlp_features",
+         "one or more positive widths")
     need(config.log_every % config.num_envs == 0, "log_every", f"a multiple of num_envs ({config.num_envs})")
     need(config.total_env_steps % config.log_every == 0, "total_env_steps",
          f"a multiple of log_every ({config.log_every})")
@@ -174,4 +177,5 @@ def _validate(config: TrainConfig) -> None:
 
     held_out = sorted({*splits.SPLITS.values(), *splits.RETIRED_TEST_SEEDS})
     need(config.seed not in held_out, "seed", f"none of the held-out split roots {held_out}")
-    need(config.env in registered(), "env", f"one of {', '.join(registered())}")
+    need(config.env in registered() or config.env.startswith("gymnax:"), "env",
+         f"one of {', '.join(registered())}, or gymnax:<id> for a gymnax env")

@@ -69,6 +69,23 @@ class Environment:
         state = self.reset_env(key, params)
         return self.sensor(state, params), state
 
+    def transition(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams
+                   ) -> tuple[EnvState, jax.Array, jax.Array, jax.Array, dict[str, Any]]:
+        """One step without reset or sensor: (stepped state, reward, terminated, truncated, info).
+        `step` is this plus the auto-reset; a caller that resets itself uses it alone."""
+        chex.assert_rank(action, 0)
+        stepped = self.step_env(jax.random.split(key)[0], state, action, params)
+        reward = self.reward(state, action, stepped, params)
+        terminated, truncated = self.episode_end(stepped, params)
+        info = {
+            "final_state": stepped,
+            "success": stepped.reached_goal,
+            "collision": stepped.collided,
+            "distance_to_reference": polyline_distance(stepped.robot_pos, stepped.path),
+            "clearance": dynamics.clearance(stepped, params),
+        }
+        return stepped, reward, terminated, truncated, info
+
     def step(
         self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams | None = None
     ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, jax.Array, dict[str, Any]]:
@@ -78,32 +95,23 @@ class Environment:
         is the state the old episode ended in, for bootstrapping. The sensor runs once.
         """
         params = self.default_params if params is None else params
-        chex.assert_rank(action, 0)
-        stepped = self.step_env(jax.random.split(key)[0], state, action, params)
-        reward = self.reward(state, action, stepped, params)
-        terminated, truncated = self.episode_end(stepped, params)
+        stepped, reward, terminated, truncated, info = self.transition(key, state, action, params)
         done = terminated | truncated
         fresh = self.reset_for_step(key, params)
         next_state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, stepped)
-        info = {
-            "final_state": stepped,
-            "success": stepped.reached_goal,
-            "collision": stepped.collided,
-            "distance_to_reference": polyline_distance(stepped.robot_pos, stepped.path),
-            "clearance": dynamics.clearance(stepped, params),
-        }
         if self.final_observation:
             info["final_observation"] = self.sensor(stepped, params)
         return self.sensor(next_state, params), next_state, reward, terminated, truncated, info
 
-    def action_space(self, params: EnvParams | None = None) -> spaces.Discrete:
+    def action_space(self, params: EnvParams | None = None) -> Any:
+        """The actions' space (gymnax's class once gymnax is imported: `jaxplan.spaces`)."""
         params = self.default_params if params is None else params
-        return spaces.Discrete(params.num_actions)
+        return spaces.discrete(params.num_actions)
 
-    def observation_space(self, params: EnvParams | None = None) -> spaces.Box:
+    def observation_space(self, params: EnvParams | None = None) -> Any:
         """The space of `sensor` outputs, found by tracing it once (no computation)."""
         params = self.default_params if params is None else params
         shape = jax.eval_shape(lambda key: self.reset(key, params)[0], jax.random.key(0))
         high = 255 if jnp.issubdtype(shape.dtype, jnp.integer) else jnp.inf
         low = 0 if jnp.issubdtype(shape.dtype, jnp.integer) else -jnp.inf
-        return spaces.Box(low, high, shape.shape, shape.dtype)
+        return spaces.box(low, high, shape.shape, shape.dtype)

@@ -27,9 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import checkpoint, evaluation, planners, provenance, scenarios, splits, video
-from jaxplan.agents import make_train, seed_keys
-from jaxplan.config import read_config
+from jaxplan import evaluation, planners, policy, provenance, scenarios, splits, video
 from jaxplan.params import EnvParams
 from jaxplan.registry import evaluation_suite, make
 
@@ -57,27 +55,15 @@ def planner_method(name: str) -> Method:
 
 
 def dqn_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
-    """The greedy policy of a training run's latest checkpoint (seed `seed_index` of the run).
-
-    `network` may set `conv_impl` and `compute_dtype`: every implementation and dtype has the
-    same parameter tree, so a checkpoint trained with one evaluates with another.
-    """
-    config = dataclasses.replace(read_config(run_dir), **network)
-    if not 0 <= seed_index < config.num_seeds:
-        raise ValueError(f"--seed-index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
-    ckpt_dir = os.path.join(run_dir, "checkpoints")
-    step = checkpoint.latest_step(ckpt_dir)
-    if step is None:
-        raise ValueError(f"no checkpoint in {ckpt_dir}")
-    trainer = make_train(config)
-    like = jax.eval_shape(jax.vmap(trainer.init), seed_keys(config))
-    state, meta = checkpoint.restore(ckpt_dir, step, like)
-    params = jax.tree.map(lambda x: x[seed_index], state.params)
+    """The greedy policy of a training run's latest save (seed `seed_index` of the run); `network`
+    may set `conv_impl` and `compute_dtype` (`jaxplan.policy.load`)."""
+    run = policy.load(run_dir, seed_index, **network)
+    config, trainer = run.config, run.trainer
     label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"
     height, width, channels = trainer.env.observation_space(trainer.env_params).shape
     return Method(label, f"{height}x{width}x{channels} image",
-                  lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), params,
-                  {"run_dir": run_dir, "env_steps": step, "train_wall_s": meta.get("wall_s"), "trained_on": config.env,
+                  lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), run.params,
+                  {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "seed_index": seed_index, "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
 
 

@@ -200,6 +200,43 @@ def summarise(stats: EpisodeStats, dt: float) -> dict:
     return out
 
 
+def episode_returns(env, params, act: Callable[[jax.Array], jax.Array], key: jax.Array, episodes: int,
+                    max_steps: int) -> tuple[jax.Array, jax.Array]:
+    """(returns, lengths), each (episodes,), of the first episode of `act` (batched observations to
+    actions) in any gymnax-style env, each run from its own key for at most `max_steps` steps. The
+    trainer's evaluation for envs that are not the ball world; jittable."""
+    reset_keys, run_keys = _episode_keys(key, episodes)
+    obs, states = jax.vmap(env.reset, in_axes=(0, None))(reset_keys, params)
+
+    def running(carry):
+        *_, live, t = carry
+        return (t < max_steps) & jnp.any(live)
+
+    def body(carry):
+        obs, states, returns, lengths, live, t = carry
+        step_keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, t)
+        obs, states, reward, terminated, truncated, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+            step_keys, states, act(obs), params)
+        returns = returns + jnp.where(live, reward, 0.0)
+        lengths = lengths + live.astype(jnp.int32)
+        return obs, states, returns, lengths, live & ~(terminated | truncated), t + 1
+
+    carry = (obs, states, jnp.zeros(episodes), jnp.zeros(episodes, jnp.int32), jnp.ones(episodes, bool), 0)
+    _, _, returns, lengths, _, _ = jax.lax.while_loop(running, body, carry)
+    return returns, lengths
+
+
+def summarise_returns(returns: jax.Array, lengths: jax.Array) -> dict:
+    """Mean return with a 95% normal interval (the episodes differ by their keys), and lengths."""
+    returns, lengths = np.asarray(returns, np.float64), np.asarray(lengths)
+    n = returns.size
+    half = 1.959964 * returns.std(ddof=1) / math.sqrt(n) if n > 1 else float("inf")
+    return {"episodes": n, "mean_return": float(returns.mean()),
+            "return_ci95": [float(returns.mean() - half), float(returns.mean() + half)],
+            "min_return": float(returns.min()), "max_return": float(returns.max()),
+            "mean_length": float(lengths.mean())}
+
+
 def greedy_q_policy(network, network_params) -> Policy:
     """argmax_a Q(obs, a)."""
     return lambda keys, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)

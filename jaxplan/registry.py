@@ -6,6 +6,7 @@ import dataclasses
 from typing import Any
 
 from jaxplan import scenarios
+from jaxplan.compat import gymnax as gymnax_compat
 from jaxplan.environment import Environment
 from jaxplan.params import STATIC_FIELDS, EnvParams
 
@@ -31,8 +32,12 @@ def registered() -> tuple[str, ...]:
 def make(name: str, **overrides: Any) -> tuple[Environment, EnvParams]:
     """The environment called `name` and its params, with EnvParams fields overridden.
 
-    Raises ValueError for an unknown name, an unknown field or a value out of range.
+    `gymnax:<id>` is a gymnax environment (`jaxplan.compat.gymnax`), its overrides gymnax's
+    keyword arguments. Raises ValueError for an unknown name, an unknown field or a value out
+    of range.
     """
+    if gymnax_compat.is_gymnax_name(name):
+        return gymnax_compat.make(name, **overrides)
     if name not in _REGISTRY:
         raise ValueError(f"unknown environment {name!r}; registered: {', '.join(_REGISTRY)}")
     env, defaults = _REGISTRY[name]

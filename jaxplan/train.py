@@ -24,6 +24,7 @@ from jaxplan import checkpoint, distributed, evaluation, provenance, splits
 from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
 from jaxplan.config import PRESETS, TrainConfig, read_config
+from jaxplan.environment import Environment
 from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
@@ -187,14 +188,28 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     """
     seeds = jax.tree.leaves(params)[0].shape[0]
     results: dict[str, dict] = {f"seed_{seed}": {} for seed in range(seeds)}
-    if not hasattr(trainer.env, "reset_env") or episodes == 0:
+    if episodes == 0:
         return results
+    if not isinstance(trainer.env, Environment):  # not the ball world: greedy returns, no success flags
+        return _evaluate_returns(trainer, params, episodes, results)
     for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
         rollout = jax.jit(lambda p, key, env=env, env_params=env_params: evaluation.rollout(
             env, env_params, evaluation.greedy_q_policy(trainer.network, p), key, episodes))
         for seed in range(seeds):
             stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), splits.scenario_key("validation", scenario))
             results[f"seed_{seed}"][scenario] = evaluation.summarise(stats, dt=float(env_params.dt))
+    return results
+
+
+def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dict) -> dict:
+    env, env_params, name = trainer.env, trainer.env_params, trainer.config.env
+    max_steps = int(getattr(env_params, "max_steps_in_episode", 0) or getattr(env_params, "max_steps", 0) or 10_000)
+    rollout = jax.jit(lambda p, key: evaluation.episode_returns(
+        env, env_params, lambda obs: jax.numpy.argmax(trainer.network.apply(p, obs), -1), key, episodes, max_steps))
+    for seed in range(len(results)):
+        seed_params = jax.tree.map(lambda x, s=seed: x[s], params)
+        returns, lengths = rollout(seed_params, splits.scenario_key("validation", name))
+        results[f"seed_{seed}"][name] = evaluation.summarise_returns(returns, lengths)
     return results
 
 
@@ -247,6 +262,9 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
             progress.update(env_steps, {k: _mean_over_seeds(new_rows, k) for k in new_rows[0]})
         if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
+            if writer:
+                checkpoint.save_params(os.path.join(run_dir, "params"), env_steps, distributed.to_host(state.params),
+                                       {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds})
     if writer:
         progress.close()
     results: dict[str, Any] = {"split": "validation", "seed": splits.VALIDATION_SEED,
@@ -310,6 +328,12 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     for seed in range(config.num_seeds):
         for scenario, summary in results[f"seed_{seed}"].items():
+            if "success_rate" not in summary:
+                print(f"seed index {seed} (root seed {config.seed}): greedy on {summary['episodes']} validation "
+                      f"{scenario} episodes: mean return {summary['mean_return']:.2f} (95% interval "
+                      f"{summary['return_ci95'][0]:.2f} to {summary['return_ci95'][1]:.2f}), mean length "
+                      f"{summary['mean_length']:.1f}")
+                continue
             print(f"seed index {seed} (root seed {config.seed}): greedy on {summary['episodes']} validation "
                   f"{scenario} episodes: success {summary['success_rate']:.3f}, collision "
                   f"{summary['collision_rate']:.3f}, timeout {summary['timeout_rate']:.3f}, mean deviation "

@@ -1,9 +1,9 @@
 """`python -m jaxplan.evaluate` end to end: a checkpoint and a planner, side by side, with videos,
 on the validation split; the test split only when asked, and every such run logged."""
 
-import dataclasses
 import json
 import os
+import shutil
 
 import chex
 import jax
@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 import jaxplan
-from jaxplan import evaluate, evaluation, planners, splits
+from jaxplan import evaluate, evaluation, planners, policy, splits
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -89,17 +89,20 @@ def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
     assert len(_read(merged)["methods"]) == 2
 
 
-def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_run):
-    # dqn_method restores into the tree of the network it builds: this fails if the trees differ.
+def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_run, tmp_path):
+    # The params come from the params file and, for a run without one, from the whole checkpoint;
+    # each is read into the tree of the network built here, which fails if the trees differ.
     patches = evaluate.dqn_method(finished_run, conv_impl="patches")
+    checkpoint_only = str(tmp_path / "checkpoint_only")
+    shutil.copytree(finished_run, checkpoint_only, ignore=shutil.ignore_patterns("params"))
     obs = jax.vmap(jaxplan.make("crossing")[0].reset)(jax.random.split(jax.random.key(0), 4))[0]
-    config = evaluate.read_config(finished_run)
     q = {}
     for impl, dtype in (("patches", "float32"), ("xla", "float32"), ("xla", "bfloat16")):
+        run = policy.load(checkpoint_only, conv_impl=impl, compute_dtype=dtype)
+        chex.assert_trees_all_equal(run.params, patches.policy_params)
         method = evaluate.dqn_method(finished_run, conv_impl=impl, compute_dtype=dtype)
         chex.assert_trees_all_equal(method.policy_params, patches.policy_params)
-        network = evaluate.make_train(dataclasses.replace(config, conv_impl=impl, compute_dtype=dtype)).network
-        q[impl, dtype] = np.asarray(network.apply(method.policy_params, obs))
+        q[impl, dtype] = np.asarray(run.trainer.network.apply(method.policy_params, obs))
     np.testing.assert_allclose(q["xla", "float32"], q["patches", "float32"], rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(q["xla", "bfloat16"], q["patches", "float32"], rtol=0.05, atol=1e-2)
 

@@ -59,6 +59,7 @@ def make_network(config: TrainConfig, num_actions: int) -> QNetwork:
     # float32 on CPU by measurement (benchmarks/update_throughput.py); bfloat16 where matrix units take it.
     dtype = ("float32" if on_cpu else "bfloat16") if config.compute_dtype == "auto" else config.compute_dtype
     return QNetwork(num_actions, conv_features=config.conv_features, hidden=config.hidden,
+                    mlp_features=config.mlp_features,
                     dueling=config.dueling, layer_norm=config.layer_norm,
                     conv_impl=conv_impl, dtype=jnp.dtype(dtype))
 

@@ -109,14 +109,14 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
         env, env_params = make(config.env)
     elif env_params is None:
         env_params = env.default_params
-    if hasattr(env, "observe"):
-        observe = jax.vmap(env.observe, in_axes=(0, None))
-        final_observation = lambda info, params: observe(info["final_state"], params)  # noqa: E731
-    else:
-        def final_observation(info, params):
-            if "final_observation" not in info:
-                raise ValueError("PQN needs info['final_observation'] from env.step, to bootstrap at truncations")
+    def final_observation(info, params):
+        if "final_observation" in info:  # the env rendered it (gymnax's envs do)
             return info["final_observation"]
+        if "final_state" in info and hasattr(env, "observe"):  # the ball world: render only what is needed
+            return jax.vmap(env.observe, in_axes=(0, None))(info["final_state"], params)
+        raise ValueError("PQN needs info['final_observation'] (or info['final_state'] and env.observe) from "
+                         "env.step, to bootstrap at truncations")
+
     network = common.make_network(config, env.action_space(env_params).n)
     common.check_shards(config, shards)
     return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, shards)

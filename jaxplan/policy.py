@@ -1,0 +1,81 @@
+"""A finished run's greedy policy: its config, network and parameters, from the run folder.
+
+The parameters come from the params file written beside the latest checkpoint
+(`jaxplan.checkpoint.save_params`), or from the checkpoint itself for runs older than those
+files. `network` may set `conv_impl` and `compute_dtype`: every implementation and dtype has
+the same parameter tree, so a policy trained with one runs with another.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import jax
+import numpy as np
+
+from jaxplan import checkpoint
+from jaxplan.agents import Trainer, make_train, seed_keys
+from jaxplan.config import TrainConfig, read_config
+
+
+@dataclasses.dataclass(frozen=True)
+class RunPolicy:
+    """`network.apply(params, obs)` gives Q values; `step` is the env step it was saved at."""
+
+    config: TrainConfig
+    trainer: Trainer
+    params: Any
+    step: int
+    wall_s: float | None
+    run_dir: str
+
+
+def load(run_dir: str, seed_index: int = 0, **network: str) -> RunPolicy:
+    """The greedy policy of `run_dir`'s latest save, for seed `seed_index`; ValueError when the
+    folder holds no run, no checkpoint, or no such seed."""
+    if not os.path.isfile(os.path.join(run_dir, "config.json")):
+        raise ValueError(f"{run_dir} is not a run folder (no config.json)")
+    config = dataclasses.replace(read_config(run_dir), **network)
+    if not 0 <= seed_index < config.num_seeds:
+        raise ValueError(f"seed index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
+    trainer = make_train(config)
+    like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
+    params_dir, ckpt_dir = os.path.join(run_dir, "params"), os.path.join(run_dir, "checkpoints")
+    steps = checkpoint.params_steps(params_dir)
+    if steps:
+        raw, meta = checkpoint.load_params(params_dir, steps[-1])
+        stacked = _into(like, raw, seeds=config.num_seeds, source=f"{params_dir}/{steps[-1]}.msgpack")
+        step, wall = steps[-1], meta.get("wall_s")
+    else:
+        step = checkpoint.latest_step(ckpt_dir)
+        if step is None:
+            raise ValueError(f"no checkpoint in {ckpt_dir}")
+        state, meta = checkpoint.restore(ckpt_dir, step, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
+        stacked, wall = state.params, meta.get("wall_s")
+    params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
+    return RunPolicy(config, trainer, params, step, wall, run_dir)
+
+
+def _example_obs(trainer: Trainer) -> jax.ShapeDtypeStruct:
+    space = trainer.env.observation_space(trainer.env_params)
+    return jax.ShapeDtypeStruct((1, *space.shape), space.dtype)
+
+
+def _into(like: Any, raw: Any, seeds: int, source: str) -> Any:
+    """The params file's nested dicts as `like`'s tree, each leaf (seeds, *shape), checked."""
+    def pick(path, target):
+        node = raw
+        for entry in path:
+            name = str(checkpoint.path_name((entry,)))
+            if not isinstance(node, dict) or name not in node:
+                raise ValueError(f"{source}: no parameter {checkpoint.path_name(path)}")
+            node = node[name]
+        expected = (seeds, *target.shape)
+        if np.shape(node) != expected:
+            raise ValueError(f"{source}: parameter {checkpoint.path_name(path)} has shape {np.shape(node)}, "
+                             f"expected {expected}")
+        return np.asarray(node, target.dtype)
+
+    return jax.tree_util.tree_map_with_path(pick, like)

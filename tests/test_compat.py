@@ -1,0 +1,122 @@
+"""jaxplan with its neighbours: gymnax's own spaces and wrappers, gymnax 0.x's step, Gymnasium's checker."""
+
+import dataclasses
+
+import gymnasium
+import gymnax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnax.wrappers.compat import LegacyStepAPIWrapper
+from gymnax.wrappers.gym import GymnaxToGymWrapper, GymnaxToVectorGymWrapper
+from gymnax.wrappers.purerl import FlattenObservationWrapper, StickyActionWrapper
+
+import jaxplan
+from jaxplan import spaces
+from jaxplan.compat import gymnax as gymnax_compat
+from jaxplan.compat.gymnasium import GymnasiumVectorEnv, register_envs
+
+
+def test_spaces_are_gymnax_classes_once_gymnax_is_imported_and_ours_behave_alike(crossing):
+    env, params = crossing
+    assert isinstance(env.action_space(params), gymnax.environments.spaces.Discrete)
+    assert isinstance(env.observation_space(params), gymnax.environments.spaces.Box)
+    theirs, ours = env.action_space(params), spaces.Discrete(params.num_actions)
+    assert (ours.n, ours.shape, ours.dtype) == (theirs.n, theirs.shape, theirs.dtype) == (9, (), jnp.int32)
+    draws = jax.vmap(ours.sample)(jax.random.split(jax.random.key(0), 500))
+    assert set(np.unique(draws).tolist()) == set(range(9))
+    box = spaces.Box(0, 255, (80, 80, 3), jnp.uint8)
+    theirs = env.observation_space(params)
+    assert (box.low, box.high, box.shape, box.dtype) == (theirs.low, theirs.high, theirs.shape, theirs.dtype)
+
+
+def test_gymnax_wrappers_run_on_the_ball_world(crossing):
+    env, params = crossing
+    env = dataclasses.replace(env, final_observation=True)  # what Flatten needs for its final observation
+    flat = FlattenObservationWrapper(StickyActionWrapper(env, sticky_action_prob=0.5))
+    assert flat.observation_space(params).shape == (80 * 80 * 3,)
+    obs, state = flat.reset(jax.random.key(0), params)
+    assert obs.shape == (80 * 80 * 3,)
+    obs, state, reward, terminated, truncated, info = flat.step(jax.random.key(1), state, jnp.int32(3), params)
+    assert obs.shape == info["final_observation"].shape == (80 * 80 * 3,)
+    legacy = LegacyStepAPIWrapper(env)
+    _, state = legacy.reset(jax.random.key(0), params)
+    assert len(legacy.step(jax.random.key(1), state, jnp.int32(0), params)) == 5
+    gym_env = GymnaxToGymWrapper(env, params, seed=0)
+    obs, _ = gym_env.reset(seed=3)
+    assert gym_env.action_space.n == 9 and obs.shape == gym_env.observation_space.shape
+    vec = GymnaxToVectorGymWrapper(gymnax_compat.Mutable(env), num_envs=2, params=params, seed=0)
+    obs, _ = vec.reset(seed=3)
+    assert obs.shape == (2, 80, 80, 3)
+    assert vec.step(np.array([1, 2]))[0].shape == (2, 80, 80, 3)
+
+
+def test_legacy_step_merges_the_flags_and_keeps_them(crossing, jitted):
+    env, params = crossing
+    legacy = gymnax_compat.LegacyStep(env)
+    assert legacy.action_space(params).n == 9 and legacy.default_params is env.default_params
+    _, state = legacy.reset(jax.random.key(0), params)
+    step = jax.jit(legacy.step)
+    for t in range(60):  # straight to the goal's side: the episode ends in a collision or at the goal
+        obs, state, reward, done, info = step(jax.random.key(t), state, jnp.int32(1), params)
+        assert bool(done) == bool(info["terminated"] | info["truncated"])
+        if done:
+            break
+    assert done, "an episode driving one way ends within 60 steps"
+
+
+def test_gymnasium_env_passes_the_checker_and_ends_on_the_terminal_frame():
+    ids = register_envs()
+    assert "jaxplan/crossing-v0" in ids and register_envs() == ids
+    env = gymnasium.make("jaxplan/crossing-v0", render_mode="rgb_array")
+    check_env(env.unwrapped)
+    obs, _ = env.reset(seed=5)
+    assert obs.flags.writeable and obs.dtype == np.uint8
+    for _ in range(300):
+        obs, reward, terminated, truncated, info = env.step(1)
+        if terminated or truncated:
+            break
+    assert terminated or truncated
+    inner = env.unwrapped
+    np.testing.assert_array_equal(obs, np.asarray(inner.env.observe(inner._state, inner.params)))  # not a reset
+    assert -6.0 <= reward <= 10.0 and set(info) == {"success", "collision", "distance_to_reference", "clearance"}
+    with pytest.raises(ValueError, match=r"actions must be integers in \[0, 8\]"):
+        inner.step(9)
+
+
+def test_vector_env_resets_in_the_step_and_hands_back_the_terminal_frame(crossing):
+    env, params = crossing
+    vec = GymnasiumVectorEnv(env, 3, params)
+    assert vec.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
+    obs, _ = vec.reset(seed=1)
+    again, _ = GymnasiumVectorEnv(env, 3, params).reset(seed=1)
+    np.testing.assert_array_equal(obs, again)  # seeded
+    ended = None
+    for _ in range(300):
+        before, key = vec._state, vec._key
+        obs, reward, terminated, truncated, info = vec.step(np.array([1, 1, 1]))
+        if "final_obs" in info:
+            ended = (before, key, obs, terminated | truncated, info)
+            break
+    assert ended is not None
+    before, key, obs, done, info = ended
+    np.testing.assert_array_equal(info["_final_obs"], done)
+    index = int(np.flatnonzero(done)[0])
+    # The terminal frame is the render of the state the episode ended in (the same step, redone from its
+    # key); the observation beside it is the new episode's first.
+    env_key = jax.random.split(jax.random.split(key)[1], 3)[index]
+    last = env.transition(env_key, jax.tree.map(lambda x: x[index], before), jnp.int32(1), params)[0]
+    np.testing.assert_array_equal(info["final_obs"][index], np.asarray(env.observe(last, params)))
+    assert not np.array_equal(info["final_obs"][index], obs[index]) and obs.flags.writeable
+    assert int(jax.tree.map(lambda x: x[index], vec._state).time) == 0
+    with pytest.raises(ValueError, match="shape"):
+        vec.step(np.array([1, 1]))
+
+
+def test_trainer_takes_gymnax_envs_by_name():
+    env, params = jaxplan.make("gymnax:CartPole-v1")
+    assert env.action_space(params).n == 2
+    with pytest.raises(ValueError, match="unknown gymnax env"):
+        jaxplan.make("gymnax:NoSuchEnv-v0")
