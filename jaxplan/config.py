@@ -3,6 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+
+
+def knob(default, help: str):
+    """A config field with its help text, which `--help` and the docs read from the field's metadata."""
+    return dataclasses.field(default=default, metadata={"help": help})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -15,43 +22,44 @@ class TrainConfig:
     fields (rollout_steps, num_epochs, num_minibatches, q_lambda); the rest are shared.
     """
 
-    algorithm: str = "dqn"  # "dqn" (replay and a target network) or "pqn" (online Q(lambda) over parallel envs)
-    env: str = "crossing"  # a name from jaxplan.registered()
-    num_envs: int = 16  # environments stepped in parallel
-    total_env_steps: int = 200_000  # length of the run
-    learning_starts: int = 10_000  # env steps of random-ish play before the first update
-    env_steps_per_update: int = 8  # one gradient update per this many env steps (the paper: 4)
-    buffer_size: int = 100_000  # replay capacity in transitions (the paper's 200,000)
-    batch_size: int = 32  # transitions per update (the paper's 32)
-    gamma: float = 0.97  # discount per step
-    n_step: int = 1  # n-step returns; 1 is plain Q-learning
-    learning_rate: float = 5e-4  # optimiser step size
-    optimizer: str = "adam"  # "adam", "radam" (PQN's) or "sgd" (the paper's)
-    max_grad_norm: float = 10.0  # global-norm gradient clipping; 0 turns it off
-    loss: str = "huber"  # "huber" or "squared" (the paper's)
-    double_dqn: bool = True  # the online net picks the bootstrap action, the target net values it
-    dueling: bool = False  # value + advantage head
-    layer_norm: bool = False  # LayerNorm after every hidden layer of the Q-network (PQN's)
-    target_update_period: int = 500  # updates between hard target copies (used when target_tau is 1)
-    target_tau: float = 1.0  # < 1: Polyak averaging with this rate after every update
-    rollout_steps: int = 32  # pqn: steps of every env between learning phases
-    num_epochs: int = 2  # pqn: passes over each rollout
-    num_minibatches: int = 8  # pqn: gradient steps per pass; the minibatch is num_envs * rollout_steps / this
-    q_lambda: float = 0.65  # pqn: lambda of the Q(lambda) targets; 0 is one-step Q-learning
-    epsilon_start: float = 1.0  # exploration rate at the first step
-    epsilon_end: float = 0.02  # exploration rate once the decay is over
-    epsilon_fraction: float = 0.25  # share of total_env_steps over which epsilon decays linearly
-    conv_features: tuple[int, ...] = (32, 64, 64)  # Nature-DQN torso
-    hidden: int = 512  # the first dense layer
-    mlp_features: tuple[int, ...] = (256, 256)  # the MLP's layer widths, for flat observations (gymnax envs)
-    conv_impl: str = "auto"  # "patches" (CPU-fast), "xla", or "auto" (patches on CPU only)
-    compute_dtype: str = "auto"  # the Q-network's torso: "float32", "bfloat16", or "auto" (float32 on CPU only)
-    seed: int = 0  # root of the training keys
-    num_seeds: int = 1  # seeds trained side by side in one program (vmap)
-    log_every: int = 10_000  # env steps per compiled chunk: logging, progress and checkpoints happen between
-    checkpoint_every: int = 50_000  # env steps; a multiple of log_every
-    eval_episodes: int = 1_000  # greedy validation episodes per scenario at the end (jaxplan.splits)
-    run_dir: str = ""  # empty: runs/<env>-<time>
+    algorithm: str = knob("dqn", "'dqn' (replay and a target network) or 'pqn' (online Q(lambda) over parallel envs)")
+    env: str = knob("crossing", "a name from jaxplan.registered(), or gymnax:<id> for a gymnax env")
+    env_overrides: tuple = knob((), "EnvParams fields changed from the env's registered values, (name, value) pairs")
+    num_envs: int = knob(16, "environments stepped in parallel")
+    total_env_steps: int = knob(200_000, "length of the run")
+    learning_starts: int = knob(10_000, "env steps of random-ish play before the first update")
+    env_steps_per_update: int = knob(8, "one gradient update per this many env steps (the paper: 4)")
+    buffer_size: int = knob(100_000, "replay capacity in transitions (the paper's 200,000)")
+    batch_size: int = knob(32, "transitions per update (the paper's 32)")
+    gamma: float = knob(0.97, "discount per step")
+    n_step: int = knob(1, "n-step returns; 1 is plain Q-learning")
+    learning_rate: float = knob(5e-4, "optimiser step size")
+    optimizer: str = knob("adam", "'adam', 'radam' (PQN's) or 'sgd' (the paper's)")
+    max_grad_norm: float = knob(10.0, "global-norm gradient clipping; 0 turns it off")
+    loss: str = knob("huber", "'huber' or 'squared' (the paper's)")
+    double_dqn: bool = knob(True, "the online net picks the bootstrap action, the target net values it")
+    dueling: bool = knob(False, "value + advantage head")
+    layer_norm: bool = knob(False, "LayerNorm after every hidden layer of the Q-network (PQN's)")
+    target_update_period: int = knob(500, "updates between hard target copies (used when target_tau is 1)")
+    target_tau: float = knob(1.0, "< 1: Polyak averaging with this rate after every update")
+    rollout_steps: int = knob(32, "pqn: steps of every env between learning phases")
+    num_epochs: int = knob(2, "pqn: passes over each rollout")
+    num_minibatches: int = knob(8, "pqn: gradient steps per pass; the minibatch is num_envs * rollout_steps / this")
+    q_lambda: float = knob(0.65, "pqn: lambda of the Q(lambda) targets; 0 is one-step Q-learning")
+    epsilon_start: float = knob(1.0, "exploration rate at the first step")
+    epsilon_end: float = knob(0.02, "exploration rate once the decay is over")
+    epsilon_fraction: float = knob(0.25, "share of total_env_steps over which epsilon decays linearly")
+    conv_features: tuple[int, ...] = knob((32, 64, 64), "Nature-DQN torso")
+    hidden: int = knob(512, "the first dense layer")
+    mlp_features: tuple[int, ...] = knob((256, 256), "the MLP's layer widths, for flat observations (gymnax envs)")
+    conv_impl: str = knob("auto", "'patches' (CPU-fast), 'xla', or 'auto' (patches on CPU only)")
+    compute_dtype: str = knob("auto", "the Q-network's torso: 'float32', 'bfloat16', or 'auto' (float32 on CPU only)")
+    seed: int = knob(0, "root of the training keys")
+    num_seeds: int = knob(1, "seeds trained side by side in one program (vmap)")
+    log_every: int = knob(10_000, "env steps per compiled chunk: logging, progress and checkpoints happen between")
+    checkpoint_every: int = knob(50_000, "env steps; a multiple of log_every")
+    eval_episodes: int = knob(1_000, "greedy validation episodes per scenario at the end (jaxplan.splits)")
+    run_dir: str = knob("", "empty: runs/<env>-<time>")
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -114,13 +122,36 @@ PRESETS: dict[str, dict] = {
 
 def read_config(run_dir: str) -> TrainConfig:
     """The TrainConfig a run folder was started with (its config.json)."""
-    import json
-    import os
-
     with open(os.path.join(run_dir, "config.json")) as f:
         saved = json.load(f)
     retired = {"eval_seed"}  # fields of earlier versions that no longer mean anything
-    return TrainConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items() if k not in retired})
+    return config_from_dict({k: v for k, v in saved.items() if k not in retired}, source=os.path.join(run_dir,
+                                                                                                     "config.json"))
+
+
+def json_tuples(value):
+    """JSON's lists as the config's tuples, nested ones included."""
+    return tuple(json_tuples(v) for v in value) if isinstance(value, list | tuple) else value
+
+
+def config_from_dict(values: dict, source: str = "config") -> TrainConfig:
+    """A TrainConfig from a dict of field values (a run's config.json, a --config file), with one-line
+    errors for unknown fields and values of the wrong type."""
+    fields = {field.name: field for field in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ValueError(f"{source}: unknown TrainConfig field(s) {unknown}; see python -m jaxplan.train --help")
+    typed = {}
+    for name, value in values.items():
+        value = json_tuples(value)
+        default = fields[name].default
+        kind = type(default)
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise ValueError(f"{source}: TrainConfig.{name} must be of type {kind.__name__}, got {value!r}")
+        typed[name] = value
+    return TrainConfig(**typed)
 
 
 def _validate(config: TrainConfig) -> None:
@@ -151,6 +182,8 @@ def _validate(config: TrainConfig) -> None:
     need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")
     need(len(config.conv_features) == 3 and all(f >= 1 for f in config.conv_features), "conv_features",
          "three positive widths (the paper's three conv layers)")
+    need(all(isinstance(pair, tuple) and len(pair) == 2 and isinstance(pair[0], str) for pair in config.env_overrides),
+         "env_overrides", "(name, value) pairs of EnvParams fields")
     need(len(config.mlp_features) >= 1 and all(f >= 1 for f in config.mlp_features), "mlp_features",
          "one or more positive widths")
     need(config.log_every % config.num_envs == 0, "log_every", f"a multiple of num_envs ({config.num_envs})")

@@ -12,6 +12,16 @@ LAYERS = ("obstacles", "obstacles_prev", "path", "goal", "outside")
 """What a sensor channel can draw; a channel spec joins layers with '+'."""
 
 
+def traced(default: Any, help: str) -> Any:
+    """A field that is a traced input (it may differ across a vmapped batch), with its help text and unit."""
+    return struct.field(default=default, metadata={"help": help})
+
+
+def static(default: Any, help: str) -> Any:
+    """A field that sets shapes or the action set: part of the compiled program, not an input."""
+    return struct.field(pytree_node=False, default=default, metadata={"help": help})
+
+
 @struct.dataclass
 class EnvParams:
     """Constants of one ball-world task; every field has a unit and a default.
@@ -21,53 +31,56 @@ class EnvParams:
     """
 
     # Arena: the rectangle [0, arena_width] x [0, arena_height].
-    arena_width: float = 10.0  # m
-    arena_height: float = 10.0  # m
-    dt: float = 0.2  # s per environment step
-    max_steps: int = 200  # steps before an episode is truncated
+    arena_width: float = traced(10.0, "m, the arena's extent along x")
+    arena_height: float = traced(10.0, "m, the arena's extent along y")
+    dt: float = traced(0.2, "s per environment step")
+    max_steps: int = traced(200, "steps before an episode is truncated")
 
     # Robot: a holonomic disk; each action sets its velocity for one step.
-    robot_radius: float = 0.3  # m
-    robot_speed: float = 1.0  # m/s, full speed of the action set
-    action_speed_fractions: tuple[float, ...] = struct.field(pytree_node=False, default=(1.0,))  # of robot_speed
-    num_headings: int = struct.field(pytree_node=False, default=8)  # headings per speed, evenly spaced
+    robot_radius: float = traced(0.3, "m, the robot disk's radius")
+    robot_speed: float = traced(1.0, "m/s, full speed of the action set")
+    action_speed_fractions: tuple[float, ...] = static((1.0,), "speeds of the action set, as fractions of robot_speed")
+    num_headings: int = static(8, "headings per speed, evenly spaced")
 
     # Task: start and goal of the straight reference trajectory.
-    start: tuple[float, float] = (1.0, 1.0)  # m
-    goal: tuple[float, float] = (9.0, 9.0)  # m
-    position_noise: float = 0.3  # m, uniform jitter of start and goal in random scenarios
-    goal_radius: float = 0.4  # m, reached when the robot's centre comes this close
-    max_path_points: int = struct.field(pytree_node=False, default=8)  # polyline capacity of the reference
+    start: tuple[float, float] = traced((1.0, 1.0), "m, (x, y) where the reference starts")
+    goal: tuple[float, float] = traced((9.0, 9.0), "m, (x, y) of the goal")
+    position_noise: float = traced(0.3, "m, uniform jitter of start and goal in random scenarios")
+    goal_radius: float = traced(0.4, "m, reached when the robot's centre comes this close")
+    max_path_points: int = static(8, "polyline capacity of the reference")
 
     # Obstacles: a fixed number of slots, of which num_obstacles are active.
-    max_obstacles: int = struct.field(pytree_node=False, default=8)  # slots (static shape)
-    num_obstacles: int = 1  # active obstacles in random scenarios
-    obstacle_radius_min: float = 0.3  # m
-    obstacle_radius_max: float = 0.5  # m
-    obstacle_speed_min: float = 0.4  # m/s
-    obstacle_speed_max: float = 1.0  # m/s
+    max_obstacles: int = static(8, "obstacle slots (the state's static shape)")
+    num_obstacles: int = traced(1, "active obstacles in random scenarios")
+    obstacle_radius_min: float = traced(0.3, "m, smallest obstacle radius drawn")
+    obstacle_radius_max: float = traced(0.5, "m, largest obstacle radius drawn")
+    obstacle_speed_min: float = traced(0.4, "m/s, slowest obstacle speed drawn")
+    obstacle_speed_max: float = traced(1.0, "m/s, fastest obstacle speed drawn")
 
     # Reward weights (see jaxplan.rewards); the total is clipped to [reward_min, reward_max].
-    goal_reward: float = 10.0  # on reaching the goal
-    collision_reward: float = -6.0  # on touching an obstacle or the arena's edge
-    progress_weight: float = 1.0  # per m of distance to the goal gained
-    deviation_weight: float = 0.5  # per m of distance from the reference, per s
-    time_weight: float = 0.1  # per s
-    reward_min: float = -6.0
-    reward_max: float = 10.0
+    goal_reward: float = traced(10.0, "on reaching the goal")
+    collision_reward: float = traced(-6.0, "on touching an obstacle or the arena's edge")
+    progress_weight: float = traced(1.0, "per m of distance to the goal gained")
+    deviation_weight: float = traced(0.5, "per m of distance from the reference, per s")
+    time_weight: float = traced(0.1, "cost per s of the episode")
+    reward_min: float = traced(-6.0, "lower clip of the step's total reward")
+    reward_max: float = traced(10.0, "upper clip of the step's total reward")
 
     # Sensor: an egocentric image centred on the robot, axes aligned with the arena.
-    image_size: int = struct.field(pytree_node=False, default=80)  # pixels per side
-    pixel_size: float = 0.1  # m per pixel
-    path_width_px: float = 1.5  # drawn width of the reference, pixels
-    channels: tuple[str, ...] = struct.field(
-        pytree_node=False,
-        default=("obstacles+outside", "obstacles_prev+outside", "path+goal"),
-    )  # one image channel per entry, each a '+'-joined union of LAYERS
+    image_size: int = static(80, "pixels per side")
+    pixel_size: float = traced(0.1, "m per pixel")
+    path_width_px: float = traced(1.5, "drawn width of the reference, pixels")
+    channels: tuple[str, ...] = static(("obstacles+outside", "obstacles_prev+outside", "path+goal"),
+                                       "one image channel per entry, each a '+'-joined union of LAYERS")
 
     @property
     def num_actions(self) -> int:
         return 1 + len(self.action_speed_fractions) * self.num_headings
+
+    @property
+    def max_steps_in_episode(self) -> int:
+        """gymnax's name for max_steps (rejax and gymnax's evaluators read it)."""
+        return self.max_steps
 
     def __post_init__(self) -> None:
         _validate(self)

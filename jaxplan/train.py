@@ -23,7 +23,7 @@ from jax.sharding import Mesh
 from jaxplan import checkpoint, distributed, evaluation, provenance, splits
 from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
-from jaxplan.config import PRESETS, TrainConfig, read_config
+from jaxplan.config import PRESETS, TrainConfig, config_from_dict, json_tuples, read_config
 from jaxplan.environment import Environment
 from jaxplan.registry import evaluation_suite, make, registered
 
@@ -39,16 +39,37 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def _field_comments() -> dict[str, str]:
-    """Each TrainConfig field's trailing comment, for --help."""
-    import inspect
+def _env_param(text: str) -> tuple[str, Any]:
+    """NAME=VALUE of --env-param: a number, true/false, or comma-separated numbers for a tuple field."""
+    name, sep, value = text.partition("=")
+    try:
+        parts = [json.loads(v) for v in value.split(",")]
+    except json.JSONDecodeError:
+        parts = []
+    if not sep or not name.isidentifier() or not parts or not all(isinstance(v, int | float) for v in parts):
+        raise argparse.ArgumentTypeError(f"--env-param takes NAME=NUMBER or NAME=N1,N2, got {text!r}")
+    return name, tuple(parts) if len(parts) > 1 else parts[0]
 
-    comments = {}
-    for line in inspect.getsource(TrainConfig).splitlines():
-        name, sep, rest = line.strip().partition(":")
-        if sep and name.isidentifier() and "#" in rest:
-            comments[name] = rest.split("#", 1)[1].strip()
-    return comments
+
+def read_config_file(path: str) -> dict:
+    """A --config file's fields: JSON (a run's config.json) or YAML."""
+    try:
+        with open(path) as f:
+            text = f.read()
+        if path.endswith((".yaml", ".yml")):
+            import yaml
+
+            try:
+                values = yaml.safe_load(text)
+            except yaml.YAMLError as error:
+                raise ValueError(str(error).replace("\n", " ")) from error
+        else:
+            values = json.loads(text)
+    except (OSError, ValueError) as error:  # JSON's parse errors are ValueErrors
+        raise ValueError(f"--config {path}: {getattr(error, 'strerror', None) or error}") from error
+    if not isinstance(values, dict):
+        raise ValueError(f"--config {path}: expected a mapping of TrainConfig fields, got {type(values).__name__}")
+    return values
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,12 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
                        help="process 0's address, to join several processes into one run")
     where.add_argument("--num-processes", type=int, default=None, help="processes in the run (with --coordinator)")
     where.add_argument("--process-id", type=int, default=None, help="this process's index (with --coordinator)")
-    comments = _field_comments()
+    parser.add_argument("--config", metavar="FILE", default=None,
+                        help="TrainConfig fields from a JSON file (a run's config.json) or YAML; flags override it")
+    parser.add_argument("--env-param", metavar="NAME=VALUE", type=_env_param, action="append", default=None,
+                        help="set an EnvParams field of the env (repeatable), e.g. --env-param num_obstacles=3; "
+                             "see help(jaxplan.EnvParams)")
     for field in dataclasses.fields(TrainConfig):
+        if field.name == "env_overrides":
+            continue  # --env-param
         flag = "--" + field.name.replace("_", "-")
-        help_text = comments.get(field.name, "")
+        help_text = field.metadata["help"]
         if field.name == "env":
-            help_text = f"one of {', '.join(registered())}"
+            help_text = f"one of {', '.join(registered())}, or gymnax:<id> for a gymnax env"
         if isinstance(field.default, bool):
             parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS,
                                 help=f"{help_text} (default: {field.default})")
@@ -85,9 +112,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The preset's values, overridden by the flags that were given."""
+    """The preset's values, overridden by the --config file's, overridden by the flags that were given."""
     given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
-    return TrainConfig(**{**PRESETS[args.preset], **given})
+    # A run's config.json names its folder: a new run from it gets a new folder unless --run-dir says otherwise.
+    from_file = {k: v for k, v in read_config_file(args.config).items() if k != "run_dir"} if args.config else {}
+    values = {**PRESETS[args.preset], **from_file, **given}
+    if args.env_param:
+        values["env_overrides"] = (*json_tuples(values.get("env_overrides", ())), *args.env_param)
+    return config_from_dict(values, source=args.config or "flags")
 
 
 class Progress:

@@ -1,16 +1,19 @@
 """`python -m jaxplan.train` end to end: metrics, checkpoints, exact resume, clear errors."""
 
+import dataclasses
 import json
 import os
 import shutil
 import subprocess
 import sys
 
+import jax
 import numpy as np
 import pytest
 
 from jaxplan import checkpoint, splits, train
 from jaxplan.agents import make_train
+from jaxplan.config import read_config
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -78,12 +81,59 @@ def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run,
     (["--num-envs", "0"], "num_envs"),
     (["--learning-rate", "-0.1"], "learning_rate"),
     (["--env", "nowhere"], "env"),
+    (["--env", "gymnax:Nowhere-v0"], "Nowhere-v0"),
+    (["--env-param", "bogus=1"], "bogus"),
+    (["--env-param", "num_obstacles=99"], "num_obstacles"),
+    (["--config", "/nonexistent/config.json"], "--config"),
 ])
 def test_bad_config_is_one_line_exit_2(flags, field, capsys):
     code = train.main(flags)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 1 and err[0].startswith("error:") and field in err[0] and "Traceback" not in err[0]
+
+
+@pytest.mark.parametrize("text, message", [
+    ('{"num_envs": "4"}', "num_envs must be of type int"),
+    ('{"no_such_field": 1}', "unknown TrainConfig field(s) ['no_such_field']"),
+    ("[1, 2]", "expected a mapping"),
+    ("{not json", "--config"),
+])
+def test_bad_config_file_is_one_line_exit_2(text, message, tmp_path, capsys):
+    path = tmp_path / "config.json"
+    path.write_text(text)
+    assert train.main(["--config", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_config_file_then_flags_and_env_params(finished_run, tmp_path):
+    parse = train.build_parser().parse_args
+    again = train.config_from_args(parse(["--config", os.path.join(finished_run, "config.json")]))
+    assert again == dataclasses.replace(read_config(finished_run), run_dir="")  # a new run gets a new folder
+    (tmp_path / "c.yaml").write_text("num_envs: 8\nconv_features: [4, 4, 4]\nhidden: 16\n")
+    config = train.config_from_args(parse(["--config", str(tmp_path / "c.yaml"), "--hidden", "8",
+                                           "--env-param", "num_obstacles=3", "--env-param", "goal=8,8.5"]))
+    assert (config.num_envs, config.conv_features, config.hidden) == (8, (4, 4, 4), 8)
+    assert config.env_overrides == (("num_obstacles", 3), ("goal", (8, 8.5)))
+    params = make_train(config).env_params
+    assert params.num_obstacles == 3 and params.goal == (8, 8.5)
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_a_gymnax_env_trains_by_name_and_is_judged_by_greedy_returns(tmp_path):
+    run_dir = str(tmp_path / "cartpole")
+    with jax.numpy_dtype_promotion("standard"):  # gymnax's CartPole mixes Python floats and int32 actions
+        code = train.main(["--env", "gymnax:CartPole-v1", "--mlp-features", "8", "--num-envs", "4",
+                           "--total-env-steps", "64", "--log-every", "32", "--checkpoint-every", "32",
+                           "--learning-starts", "16", "--buffer-size", "64", "--batch-size", "8",
+                           "--eval-episodes", "6", "--run-dir", run_dir])
+    assert code == 0
+    with open(os.path.join(run_dir, "eval.json")) as f:
+        summary = json.load(f)["seed_0"]["gymnax:CartPole-v1"]
+    assert summary["episodes"] == 6 and 1 <= summary["mean_length"] <= 500
+    assert summary["mean_return"] == pytest.approx(summary["mean_length"])  # CartPole pays 1 a step
+    assert summary["return_ci95"][0] <= summary["mean_return"] <= summary["return_ci95"][1]
 
 
 def test_bad_flag_value_from_the_shell():
@@ -99,7 +149,8 @@ def test_help_lists_every_field_with_its_meaning(capsys):
         train.main(["--help"])
     out = capsys.readouterr().out
     for flag, meaning in (("--buffer-size", "replay capacity"), ("--double-dqn", "online net picks"),
-                          ("--preset", "starting values")):
+                          ("--preset", "starting values"), ("--env-param", "EnvParams field"),
+                          ("--config", "JSON file"), ("--mlp-features", "MLP's layer widths")):
         assert flag in out and meaning in out
 
 

@@ -147,7 +147,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     and each batch into equal blocks over a mesh axis (`jaxplan.distributed`).
     """
     if env is None:
-        env, env_params = make(config.env)
+        env, env_params = make(config.env, **dict(config.env_overrides))
     elif env_params is None:
         env_params = env.default_params
     num_actions = env.action_space(env_params).n

@@ -106,7 +106,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     gymnax-style env must give `info["final_observation"]`.
     """
     if env is None:
-        env, env_params = make(config.env)
+        env, env_params = make(config.env, **dict(config.env_overrides))
     elif env_params is None:
         env_params = env.default_params
     def final_observation(info, params):

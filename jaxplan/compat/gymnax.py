@@ -21,9 +21,9 @@ def is_gymnax_name(name: str) -> bool:
     return isinstance(name, str) and name.startswith(PREFIX)
 
 
-def make(name: str, **env_kwargs: Any) -> tuple[Any, Any]:
-    """`(env, params)` of the gymnax environment `gymnax:<id>`; ValueError for an unknown id or
-    when gymnax is not installed."""
+def make(name: str, **overrides: Any) -> tuple[Any, Any]:
+    """`(env, params)` of the gymnax environment `gymnax:<id>`, with fields of its params overridden;
+    ValueError for an unknown id or field, or when gymnax is not installed."""
     env_id = name.removeprefix(PREFIX)
     try:
         import gymnax
@@ -31,7 +31,11 @@ def make(name: str, **env_kwargs: Any) -> tuple[Any, Any]:
         raise ValueError(f"env {name!r} needs gymnax: pip install 'jaxplan[gymnax]'") from error
     if env_id not in gymnax.registered_envs:
         raise ValueError(f"unknown gymnax env {env_id!r}; gymnax has {', '.join(gymnax.registered_envs)}")
-    return gymnax.make(env_id, **env_kwargs)
+    env, params = gymnax.make(env_id)
+    unknown = sorted(set(overrides) - {field.name for field in dataclasses.fields(params)})
+    if unknown:
+        raise ValueError(f"unknown field(s) {unknown} of {env_id}'s params ({type(params).__name__})")
+    return env, params.replace(**overrides)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
