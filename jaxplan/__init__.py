@@ -1,4 +1,27 @@
-"""jaxplan: local trajectory planning among moving obstacles with deep Q-learning, in JAX."""
+"""jaxplan: local trajectory planning among moving obstacles with deep Q-learning, in JAX.
+
+The world (imported with the package):
+  make, register, registered     named scenarios -> (Environment, EnvParams)
+  Environment, EnvParams, EnvState, new_state, egocentric_image, bouncing_motion, ObstacleMotion
+  dynamics, geometry, render, rewards, scenarios, spaces   the world's parts, one idea a module
+
+The learners and what surrounds them (imported on first use, so `import jaxplan` stays light):
+  TrainConfig, PRESETS           every knob of a run, and the named starting points
+  make_train                     config -> Trainer with jittable init / run / train(key)
+  make_replay_buffer             the on-device circular replay (init / add / sample)
+  QNetwork                       the Q-network (conv torso or MLP)
+  planners                       classical baselines: velocity obstacle, dynamic window, fields
+  rollout                        held-out episodes of any policy, to their end
+  compat                         Gymnasium and gymnax adapters
+  export, policy                 a run's policy as a jax.export program; loading a run's policy
+
+Command-line programs: python -m jaxplan.train | .sweep | .evaluate | .export | .tune_planners | .report
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from jaxplan import dynamics, geometry, render, rewards, scenarios, spaces
 from jaxplan.dynamics import ObstacleMotion, bouncing_motion
@@ -8,9 +31,40 @@ from jaxplan.registry import make, register, registered
 from jaxplan.render import egocentric_image
 from jaxplan.state import EnvState, new_state
 
+_LAZY = {
+    "TrainConfig": ("jaxplan.config", "TrainConfig"),
+    "PRESETS": ("jaxplan.config", "PRESETS"),
+    "make_train": ("jaxplan.agents", "make_train"),
+    "make_replay_buffer": ("jaxplan.replay", "make_replay_buffer"),
+    "QNetwork": ("jaxplan.networks", "QNetwork"),
+    "rollout": ("jaxplan.evaluation", "rollout"),
+    "planners": ("jaxplan.planners", None),
+    "compat": ("jaxplan.compat", None),
+    "export": ("jaxplan.export", None),
+    "policy": ("jaxplan.policy", None),
+    "agents": ("jaxplan.agents", None),
+    "evaluation": ("jaxplan.evaluation", None),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module 'jaxplan' has no attribute {name!r}")
+    module_name, attribute = _LAZY[name]
+    module = importlib.import_module(module_name)
+    value = module if attribute is None else getattr(module, attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
-    "EnvParams", "EnvState", "Environment", "ObstacleMotion", "bouncing_motion", "dynamics",
-    "egocentric_image", "geometry", "make", "new_state", "register", "registered", "render",
-    "rewards", "scenarios", "spaces",
+    "EnvParams", "EnvState", "Environment", "ObstacleMotion", "PRESETS", "QNetwork", "TrainConfig", "agents",
+    "bouncing_motion", "compat", "dynamics", "egocentric_image", "evaluation", "export", "geometry", "make",
+    "make_replay_buffer", "make_train", "new_state", "planners", "policy", "register", "registered", "render",
+    "rewards", "rollout", "scenarios", "spaces",
 ]
 __version__ = "0.1.0"
