@@ -20,7 +20,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh
 
-from jaxplan import checkpoint, distributed, evaluation, provenance, splits
+from jaxplan import checkpoint, distributed, evaluation, loggers, provenance, splits
 from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
 from jaxplan.config import PRESETS, TrainConfig, config_from_dict, json_tuples, read_config
@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="starting values; flags given explicitly override them")
     parser.add_argument("--resume", metavar="RUN_DIR", default=None,
                         help="continue the run in RUN_DIR from its latest checkpoint (its config is reused)")
+    parser.add_argument("--log", metavar="WRITERS", default="",
+                        help="extra metric writers beside metrics.jsonl/csv: tensorboard, wandb (comma-separated; "
+                             "W&B runs offline unless WANDB_MODE is set)")
     where = parser.add_argument_group("devices and hosts (jaxplan.distributed); none of these is in the config")
     where.add_argument("--devices", type=int, default=None,
                        help="devices to split the envs over (default: every device JAX sees, on every host)")
@@ -246,7 +249,8 @@ def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dic
 
 
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None,
-          keys: jax.Array | None = None, hypers: Hyperparams | None = None, mesh: Mesh | None = None) -> dict:
+          keys: jax.Array | None = None, hypers: Hyperparams | None = None, mesh: Mesh | None = None,
+          log: tuple[str, ...] = ()) -> dict:
     """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed.
 
     One program trains a member per key (`seed_keys(config)` unless given); with `hypers`
@@ -254,6 +258,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds. The envs are
     split over `mesh` (every device JAX sees when None; `jaxplan.distributed`); `trainer`, when
     given, must be split over it. With several processes, all run this and process 0 writes.
+    `log` names extra metric writers (`jaxplan.loggers`: "tensorboard", "wandb").
     """
     mesh = distributed.make_mesh() if mesh is None else mesh
     trainer = distributed.sharded_trainer(config, mesh) if trainer is None else trainer
@@ -277,6 +282,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         print(f"resuming {run_dir} at env step {iteration * config.num_envs}", file=sys.stderr)
     origin = provenance.provenance()  # the code that trains, not whatever the checkout holds when it ends
     progress = Progress(config.total_env_steps)
+    writers = loggers.make_writers(log, run_dir, dataclasses.asdict(config)) if writer else []
     started = time.perf_counter()
     while iteration < config.iterations:
         chunk_start = time.perf_counter()
@@ -291,6 +297,8 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         rows.extend(new_rows)
         if writer:
             _write_metrics(run_dir, rows)
+            for metric_writer in writers:
+                metric_writer.write(new_rows)
             progress.update(env_steps, {k: _mean_over_seeds(new_rows, k) for k in new_rows[0]})
         if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
@@ -299,6 +307,8 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
                                        {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds})
     if writer:
         progress.close()
+        for metric_writer in writers:
+            metric_writer.close()
     results: dict[str, Any] = {"split": "validation", "seed": splits.VALIDATION_SEED,
                                "train_wall_s": round(wall_before + time.perf_counter() - started, 1),
                                "provenance": origin}
@@ -346,6 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             config = config_from_args(args)
             run_dir = default_run_dir(config)
+        log = loggers.parse_kinds(args.log)
         mesh = join_devices(args)
         trainer = distributed.sharded_trainer(config, mesh)
     except (ValueError, OSError) as error:
@@ -355,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
         write_config(run_dir, config)
     if jax.process_index() == 0:
         print(f"run folder: {run_dir} ({mesh.size} device(s), {jax.process_count()} process(es))", file=sys.stderr)
-    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer, mesh=mesh)
+    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer, mesh=mesh, log=log)
     if jax.process_index() != 0:
         return 0
     for seed in range(config.num_seeds):

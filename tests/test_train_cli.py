@@ -61,6 +61,39 @@ def _resume_and_compare(finished_run, tmp_path, last: int, previous: int, chunk:
         assert [json.loads(line)["env_steps"] for line in f] == list(range(chunk, last + 1, chunk))
 
 
+def _tensorboard_scalars(folder: str) -> dict[str, list[tuple[int, float]]]:
+    """Every scalar in a folder's event files, read as TFRecords of Event protos."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    scalars: dict[str, list[tuple[int, float]]] = {}
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name), "rb") as f:
+            data = f.read()
+        offset = 0
+        while offset < len(data):
+            (length,) = struct.unpack("<Q", data[offset:offset + 8])
+            event = event_pb2.Event.FromString(data[offset + 12:offset + 12 + length])
+            offset += 12 + length + 4
+            for value in event.summary.value:
+                scalars.setdefault(value.tag, []).append((event.step, value.simple_value))
+    return scalars
+
+
+def test_tensorboard_and_wandb_get_the_metrics_rows(finished_run):
+    with open(os.path.join(finished_run, "metrics.jsonl")) as f:
+        rows = [json.loads(line) for line in f]
+    scalars = _tensorboard_scalars(os.path.join(finished_run, "tensorboard"))
+    assert [step for step, _ in scalars["seed_0/loss"]] == [r["env_steps"] for r in rows] == [32, 64, 96]
+    np.testing.assert_allclose([v for _, v in scalars["seed_0/loss"]], [r["loss"] for r in rows], rtol=1e-6)
+    assert "seed_0/env_steps" not in scalars and "seed_0/episode_return" in scalars
+    (offline,) = [d for d in os.listdir(os.path.join(finished_run, "wandb")) if d.startswith("offline-run-")]
+    (record,) = [f for f in os.listdir(os.path.join(finished_run, "wandb", offline)) if f.endswith(".wandb")]
+    with open(os.path.join(finished_run, "wandb", offline, record), "rb") as f:
+        assert b"seed_0/loss" in f.read()  # the logged history, in W&B's offline record
+
+
 def test_resume_continues_bit_identically(finished_run, tmp_path):
     _resume_and_compare(finished_run, tmp_path, last=96, previous=64, chunk=32)
 
