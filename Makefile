@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
-	bench-env bench-train bench-update bench-threshold bench-scaling bench-suite clean
+	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-suite clean
 
 install: $(STAMP)
 
@@ -80,6 +80,11 @@ bench-threshold: $(STAMP)
 # Throughput against the device count (forced host devices on a CPU-only machine; --real on accelerators).
 bench-scaling: $(STAMP)
 	$(PY) benchmarks/scaling.py
+
+# Short runs through each adapter: jaxplan's trainer on gymnax's CartPole, rejax's PPO and SB3's PPO on jaxplan.
+bench-compat: $(STAMP)
+	$(PY) -m pip install --quiet rejax==0.1.3 stable-baselines3==2.9.2 torch==2.13.0
+	$(PY) benchmarks/compat_runs.py
 
 # The suite's size and time from a fresh clone of HEAD, as CI runs it.
 bench-suite: $(STAMP)

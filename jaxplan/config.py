@@ -117,6 +117,12 @@ PRESETS: dict[str, dict] = {
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
                         total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
                         eval_episodes=500),
+    # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
+    # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
+    "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,
+                         optimizer="radam", num_envs=16, rollout_steps=128, num_epochs=5, num_minibatches=16,
+                         learning_rate=3e-4, q_lambda=0.9, gamma=0.99, epsilon_end=0.05, epsilon_fraction=0.1,
+                         total_env_steps=491_520, log_every=32_768, checkpoint_every=491_520, eval_episodes=100),
 }
 
 

@@ -30,6 +30,7 @@ SOURCES = {
     "suite": "benchmarks/results/test_suite.json",
     "threshold": "benchmarks/results/time_to_threshold.json",
     "scaling": "benchmarks/results/scaling.json",
+    "compat": "benchmarks/results/compat.json",
     "test_log": "docs/test_split_log.jsonl",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
@@ -446,6 +447,18 @@ def scaling(record: dict | None) -> str:
                       _table(["learner", "devices", "env steps/s", "updates/s", "vs 1 device", "compile s"], table)])
 
 
+def compat(record: dict | None) -> str:
+    """Short training runs through each adapter (benchmarks/compat_runs.py)."""
+    if record is None:
+        return "Not yet measured (`make bench-compat` writes the record)."
+    table = [[r["path"], r["learner"], r["env"], f"{r['env_steps']:,}", _num(r["wall_s"], 1),
+              f"{r['metric']}: {r['value']} ({r['interval95'][0]} to {r['interval95'][1]}), {r['episodes']} episodes"]
+             for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['compat']}` ({where(record)}); `{record['command']}`. One seed a row; wall "
+                      "time from the start of training, compile included.", "",
+                      _table(["path", "learner", "env", "env steps", "wall s", "result (95% interval)"], table)])
+
+
 def tests(suite: dict | None) -> str:
     if suite is None:  # the record is made from a fresh clone of a commit that must already pass without it
         return "Not yet timed from a fresh clone (`make bench-suite` writes the record)."
@@ -486,6 +499,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "torso-table": lambda: torso_table(load_if_made("threshold")),
     "torso-choice": lambda: torso_choice(load_if_made("threshold")),
     "scaling": lambda: scaling(load_if_made("scaling")),
+    "compat": lambda: compat(load_if_made("compat")),
 }
 
 

@@ -120,3 +120,19 @@ def test_trainer_takes_gymnax_envs_by_name():
     assert env.action_space(params).n == 2
     with pytest.raises(ValueError, match="unknown gymnax env"):
         jaxplan.make("gymnax:NoSuchEnv-v0")
+
+
+def test_flat_sensor_is_the_state_relative_to_the_robot(crossing, reset_episodes):
+    from jaxplan import features
+
+    env, params = crossing
+    flat = dataclasses.replace(env, sensor=features.relative_state)
+    assert flat.observation_space(params).shape == (5 + 5 * params.max_obstacles,)
+    state = jax.tree.map(lambda x: x[0], reset_episodes("crossing"))
+    obs = np.asarray(flat.observe(state, params))
+    scale = 10.0
+    np.testing.assert_allclose(obs[:2], (state.goal - state.robot_pos) / scale, rtol=1e-6)
+    offsets = obs[5:5 + 2 * params.max_obstacles].reshape(-1, 2)
+    active = np.asarray(state.obstacle_active)
+    np.testing.assert_allclose(offsets[active], (state.obstacle_pos[active] - state.robot_pos) / scale, rtol=1e-5)
+    assert active.sum() == 1 and np.all(offsets[~active] == 0) and np.all(obs[-params.max_obstacles:][~active] == 0)
