@@ -150,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.resume:
             sweep_dir = args.resume
             config = read_config(sweep_dir)
+            train.check_resume_flags(args, config)
             mesh = train.join_devices(args)
             trainer = distributed.sharded_trainer(config, mesh)
             with open(os.path.join(sweep_dir, "sweep.json")) as f:
@@ -162,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
             trainer = distributed.sharded_trainer(config, mesh)
             settings = grid(config, [parse_set(text) for text in args.set], trainer.env_params)
             sweep_dir = train.default_run_dir(config, root="sweeps")
+            if jax.process_index() == 0:
+                train.check_new_run_dir(sweep_dir, args.overwrite)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2

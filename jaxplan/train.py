@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import json
 import os
+import shutil
 import sys
 import time
 from typing import Any
@@ -79,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="starting values; flags given explicitly override them")
     parser.add_argument("--resume", metavar="RUN_DIR", default=None,
                         help="continue the run in RUN_DIR from its latest checkpoint (its config is reused)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the run already in --run-dir (refused without it: a folder holds one run)")
     parser.add_argument("--log", metavar="WRITERS", default="",
                         help="extra metric writers beside metrics.jsonl/csv: tensorboard, wandb (comma-separated; "
                              "W&B runs offline unless WANDB_MODE is set)")
@@ -325,6 +328,34 @@ def default_run_dir(config: TrainConfig, root: str = "runs") -> str:
     return config.run_dir or os.path.join(root, f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
+def check_new_run_dir(run_dir: str, overwrite: bool) -> None:
+    """ValueError unless `run_dir` is new or empty: a second run into a run's folder would mix the two. With
+    `overwrite`, a previous run's folder (it has a config.json) is removed first; any other folder is refused."""
+    if os.path.exists(run_dir) and not os.path.isdir(run_dir):
+        raise ValueError(f"--run-dir {run_dir} is a file, not a folder")
+    if not os.path.isdir(run_dir) or not os.listdir(run_dir):
+        return
+    if not overwrite:
+        raise ValueError(f"--run-dir {run_dir} is not empty: continue it with --resume {run_dir}, or replace it "
+                         "with --overwrite")
+    if not os.path.isfile(os.path.join(run_dir, "config.json")):
+        raise ValueError(f"--overwrite: {run_dir} holds no run (no config.json); refusing to delete it")
+    shutil.rmtree(run_dir)
+
+
+def check_resume_flags(args: argparse.Namespace, saved: TrainConfig) -> None:
+    """ValueError naming every flag given with --resume that would change the run's saved config: a resumed run
+    keeps the config it started with (devices, processes and --log may change)."""
+    if args.preset != "default" or args.config or args.env_param:
+        raise ValueError("--resume continues the run's saved config: --preset, --config and --env-param cannot "
+                         "change it")
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if hasattr(args, f.name)}
+    differ = [f"--{name.replace('_', '-')} {value!r} (the run has {getattr(saved, name)!r})"
+              for name, value in given.items() if value != getattr(saved, name)]
+    if differ:
+        raise ValueError(f"--resume continues the run's saved config; these flags differ from it: {', '.join(differ)}")
+
+
 def write_config(run_dir: str, config: TrainConfig) -> None:
     """Make a new run folder and record the config it starts with (what `--resume` reads)."""
     os.makedirs(run_dir, exist_ok=True)
@@ -350,12 +381,17 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
         if args.resume:
+            if not os.path.isfile(os.path.join(args.resume, "config.json")):
+                raise ValueError(f"--resume: {args.resume} is not a run folder (no config.json)")
             config, run_dir = read_config(args.resume), args.resume
+            check_resume_flags(args, config)
             if checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) is None:
                 raise ValueError(f"--resume: no checkpoint in {run_dir}/checkpoints")
         else:
             config = config_from_args(args)
             run_dir = default_run_dir(config)
+            if jax.process_index() == 0:
+                check_new_run_dir(run_dir, args.overwrite)
         log = loggers.parse_kinds(args.log)
         mesh = join_devices(args)
         trainer = distributed.sharded_trainer(config, mesh)

@@ -169,6 +169,38 @@ def test_a_gymnax_env_trains_by_name_and_is_judged_by_greedy_returns(tmp_path):
     assert summary["return_ci95"][0] <= summary["mean_return"] <= summary["return_ci95"][1]
 
 
+def test_a_run_folder_holds_one_run(finished_run, tmp_path, capsys):
+    with open(os.path.join(finished_run, "metrics.jsonl")) as f:
+        before = f.read()
+    assert train.main(["--run-dir", finished_run, "--total-env-steps", "20000"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not empty" in err[0] and "--resume" in err[0] and "--overwrite" in err[0]
+    with open(os.path.join(finished_run, "metrics.jsonl")) as f:
+        assert f.read() == before  # nothing of the old run was touched
+    copy = str(tmp_path / "copy")
+    shutil.copytree(finished_run, copy)
+    train.check_new_run_dir(copy, overwrite=True)
+    assert not os.path.exists(copy)  # --overwrite: the old run is gone before the new one starts
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("not a run")
+    with pytest.raises(ValueError, match="holds no run"):
+        train.check_new_run_dir(str(tmp_path / "notes"), overwrite=True)
+    assert (tmp_path / "notes" / "mine.txt").exists()
+    with pytest.raises(ValueError, match="is a file"):
+        train.check_new_run_dir(str(tmp_path / "notes" / "mine.txt"), overwrite=False)
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--learning-rate", "0.1"], "--learning-rate 0.1 (the run has 0.0005)"),
+    (["--preset", "pqn"], "--preset"),
+    (["--env-param", "num_obstacles=2"], "--env-param"),
+])
+def test_resume_refuses_flags_that_would_change_the_run(finished_run, flags, message, capsys):
+    assert train.main(["--resume", finished_run, *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
 def test_bad_flag_value_from_the_shell():
     result = subprocess.run([sys.executable, "-m", "jaxplan.train", "--num-envs", "many"], capture_output=True,
                             text=True)
