@@ -8,6 +8,7 @@ from typing import Any
 import chex
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxplan import dynamics, render, rewards, spaces
 from jaxplan.geometry import polyline_distance
@@ -72,8 +73,17 @@ class Environment:
     def transition(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams
                    ) -> tuple[EnvState, jax.Array, jax.Array, jax.Array, dict[str, Any]]:
         """One step without reset or sensor: (stepped state, reward, terminated, truncated, info).
-        `step` is this plus the auto-reset; a caller that resets itself uses it alone."""
+        `step` is this plus the auto-reset; a caller that resets itself uses it alone.
+
+        An action outside [0, num_actions) raises ValueError when it is a concrete value. Under jit or
+        vmap it cannot raise: there JAX's indexing takes the last action for a too-large index and counts
+        a negative one from the end, so a traced caller must keep its actions in range (jaxplan's agents
+        and planners produce only in-range actions)."""
         chex.assert_rank(action, 0)
+        if not isinstance(action, jax.core.Tracer):
+            value = np.asarray(action)
+            if not np.issubdtype(value.dtype, np.integer) or not 0 <= int(value) < params.num_actions:
+                raise ValueError(f"action must be an integer in [0, {params.num_actions - 1}], got {action!r}")
         stepped = self.step_env(jax.random.split(key)[0], state, action, params)
         reward = self.reward(state, action, stepped, params)
         terminated, truncated = self.episode_end(stepped, params)

@@ -148,3 +148,11 @@ def test_clutter_keeps_its_band(reset_episodes):
     offsets = jaxplan.geometry.point_segment_distance(states.obstacle_pos, start[:, None], goal[:, None])
     assert np.all(np.asarray(offsets)[static] <= jaxplan.scenarios.CLUTTER_BAND + 1e-4)
     assert static.sum(-1).min() == params.num_obstacles - 1
+
+
+@pytest.mark.parametrize("action", [9, -1, 99, 2.0])
+def test_out_of_range_actions_raise_when_concrete(crossing, action):
+    env, params = crossing
+    _, state = env.reset(jax.random.key(0), params)
+    with pytest.raises(ValueError, match=r"action must be an integer in \[0, 8\]"):
+        env.step(jax.random.key(1), state, action, params)
