@@ -85,9 +85,15 @@ class Environment:
             if not np.issubdtype(value.dtype, np.integer) or not 0 <= int(value) < params.num_actions:
                 raise ValueError(f"action must be an integer in [0, {params.num_actions - 1}], got {action!r}")
         stepped = self.step_env(jax.random.split(key)[0], state, action, params)
-        reward = self.reward(state, action, stepped, params)
+        # A non-finite state (a NaN from a custom part or a bad start) ends the episode as a collision, never
+        # as a success, with a finite reward, and is flagged: it must not run on as a silent NaN episode.
+        broken = ~(jnp.all(jnp.isfinite(stepped.robot_pos)) &
+                   jnp.all(jnp.isfinite(stepped.obstacle_pos) | ~stepped.obstacle_active[:, None]))
+        stepped = stepped.replace(collided=stepped.collided | broken, reached_goal=stepped.reached_goal & ~broken)
+        reward = jnp.where(broken, jnp.float32(params.collision_reward), self.reward(state, action, stepped, params))
         terminated, truncated = self.episode_end(stepped, params)
         info = {
+            "state_error": broken,
             "final_state": stepped,
             "success": stepped.reached_goal,
             "collision": stepped.collided,

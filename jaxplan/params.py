@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import jax
@@ -95,7 +96,9 @@ def _concrete(value: Any) -> np.ndarray | None:
     """A numpy view of `value`, or None while tracing (tracers cannot be checked)."""
     if isinstance(value, jax.core.Tracer):
         return None
-    if isinstance(value, (bool, int, float, np.ndarray, np.generic, jax.Array)):
+    if isinstance(value, tuple | list) and any(isinstance(v, jax.core.Tracer) for v in value):
+        return None
+    if isinstance(value, (bool, int, float, tuple, list, np.ndarray, np.generic, jax.Array)):
         array = np.asarray(value)
         return array if array.dtype.kind in "biuf" else None
     return None
@@ -108,8 +111,14 @@ def _check(params: EnvParams, name: str, ok: Any, allowed: str) -> None:
 
 
 def _validate(params: EnvParams) -> None:
-    """Raise ValueError naming the field for any value outside its range."""
+    """Raise ValueError naming the field for any value outside its range. Values being traced (params
+    built inside jit) cannot be checked here: build params outside jit, or pass them in as arguments."""
     positive = lambda v: np.isfinite(v) & (v > 0)  # noqa: E731
+    for field in dataclasses.fields(EnvParams):
+        if field.metadata.get("pytree_node", True):  # every traced number: NaN or inf is never a setting
+            _check(params, field.name, np.isfinite, f"finite ({field.metadata.get('help', '')})")
+    for name in ("max_steps", "num_obstacles"):
+        _check(params, name, lambda v: v == np.floor(v), "a whole number")
     for name, unit in (
         ("arena_width", "m"), ("arena_height", "m"), ("dt", "s"), ("robot_radius", "m"),
         ("goal_radius", "m"), ("obstacle_radius_min", "m"), ("pixel_size", "m per pixel"),
@@ -154,6 +163,13 @@ def _validate(params: EnvParams) -> None:
     if radius is not None and all(a is not None for a in arena):
         if np.any(np.minimum(*arena) <= 2 * radius):
             raise ValueError(f"EnvParams.robot_radius must be < half the arena's shorter side, got {radius}")
+    if radius is not None and all(a is not None for a in arena):
+        for name in ("start", "goal"):
+            point = _concrete(getattr(params, name))
+            if point is not None and (point.shape[-1:] != (2,) or np.any(point < radius) or
+                                      np.any(point > np.stack(arena, -1) - radius)):
+                raise ValueError(f"EnvParams.{name} must be an (x, y) inside the arena, at least robot_radius "
+                                 f"({radius}) from its edges, got {getattr(params, name)!r}")
     pixel = _concrete(params.pixel_size)
     if pixel is not None and all(a is not None for a in arena):
         window = params.image_size * pixel

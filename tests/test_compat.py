@@ -81,7 +81,8 @@ def test_gymnasium_env_passes_the_checker_and_ends_on_the_terminal_frame():
     assert terminated or truncated
     inner = env.unwrapped
     np.testing.assert_array_equal(obs, np.asarray(inner.env.observe(inner._state, inner.params)))  # not a reset
-    assert -6.0 <= reward <= 10.0 and set(info) == {"success", "collision", "distance_to_reference", "clearance"}
+    assert -6.0 <= reward <= 10.0 and set(info) == {"success", "collision", "state_error", "distance_to_reference",
+                                                   "clearance"}
     with pytest.raises(ValueError, match=r"actions must be integers in \[0, 8\]"):
         inner.step(9)
 

@@ -18,7 +18,7 @@ def test_reset_and_step_shapes(crossing, jitted):
     assert env.action_space(params).n == 9
     obs, state, reward, terminated, truncated, info = step(jax.random.key(1), state, jnp.int32(2), params)
     assert reward.dtype == jnp.float32 and terminated.dtype == jnp.bool_ and truncated.dtype == jnp.bool_
-    assert set(info) == {"final_state", "success", "collision", "distance_to_reference", "clearance"}
+    assert set(info) == {"final_state", "success", "collision", "state_error", "distance_to_reference", "clearance"}
 
 
 def test_jit_and_no_jit_agree(crossing, jitted):
@@ -156,3 +156,15 @@ def test_out_of_range_actions_raise_when_concrete(crossing, action):
     _, state = env.reset(jax.random.key(0), params)
     with pytest.raises(ValueError, match=r"action must be an integer in \[0, 8\]"):
         env.step(jax.random.key(1), state, action, params)
+
+
+def test_a_non_finite_state_ends_the_episode_as_a_flagged_collision(crossing):
+    env, params = crossing
+    _, state = env.reset(jax.random.key(0), params)
+    state = state.replace(robot_pos=jnp.array([jnp.nan, 1.0], jnp.float32))
+    for step in (env.step, jax.jit(env.step)):
+        _, _, reward, terminated, truncated, info = step(jax.random.key(1), state, jnp.int32(0), params)
+        assert bool(terminated) and not bool(info["success"]) and bool(info["collision"]) and bool(info["state_error"])
+        assert float(reward) == params.collision_reward
+    _, _, _, _, _, info = env.step(jax.random.key(1), env.reset(jax.random.key(0), params)[1], 0, params)
+    assert not bool(info["state_error"])

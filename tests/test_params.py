@@ -20,6 +20,16 @@ from jaxplan import EnvParams
         ({"channels": ("obstacles+walls",)}, "channels"),
         ({"action_speed_fractions": (0.5, 1.5)}, "action_speed_fractions"),
         ({"obstacle_speed_max": 50.0}, "obstacle_speed_max"),
+        # issue 13's findings: each of these was accepted before
+        ({"obstacle_radius_max": float("nan")}, "obstacle_radius_max"),  # made a ghost obstacle
+        ({"robot_speed": float("inf")}, "robot_speed"),
+        ({"goal_reward": float("nan")}, "goal_reward"),
+        ({"time_weight": float("-inf")}, "time_weight"),
+        ({"goal": (float("nan"), 9.0)}, "goal"),
+        ({"start": (-1.0, 1.0)}, "start"),
+        ({"goal": (9.9, 5.0)}, "goal"),  # the robot's disk would stick out of the arena
+        ({"max_steps": 10.5}, "max_steps"),
+        ({"num_obstacles": 1.5}, "num_obstacles"),
     ],
 )
 def test_bad_params_name_the_field(overrides, field):

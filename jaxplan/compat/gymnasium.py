@@ -22,7 +22,7 @@ from gymnasium.vector.utils import batch_space
 from jaxplan.environment import Environment
 from jaxplan.params import EnvParams
 
-INFO_KEYS = ("success", "collision", "distance_to_reference", "clearance")
+INFO_KEYS = ("success", "collision", "state_error", "distance_to_reference", "clearance")
 
 
 def _gymnasium_space(space: Any) -> gymnasium.spaces.Space:
