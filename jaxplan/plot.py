@@ -35,7 +35,8 @@ def plot_run(run_dir: str) -> list[str]:
 
     def series(name):
         for seed in seeds:
-            mine = [r for r in rows if r["seed"] == seed and r[name] == r[name]]  # drop NaN (no updates yet)
+            # None: no update (or episode) yet; NaN: older runs' rows for the same
+            mine = [r for r in rows if r["seed"] == seed and r[name] is not None and r[name] == r[name]]
             yield seed, [r["env_steps"] for r in mine], [r[name] for r in mine]
 
     written = []

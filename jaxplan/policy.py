@@ -55,6 +55,9 @@ def load(run_dir: str, seed_index: int = 0, **network: str) -> RunPolicy:
         state, meta = checkpoint.restore(ckpt_dir, step, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
         stacked, wall = state.params, meta.get("wall_s")
     params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
+    if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):
+        raise ValueError(f"{run_dir} (env step {step}, seed index {seed_index}) has non-finite parameters: "
+                         "the run diverged")
     return RunPolicy(config, trainer, params, step, wall, run_dir)
 
 

@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
           file=sys.stderr)
     keys, hypers = member_inputs(config, settings, trainer.env_params)
     results = train.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers,
-                          mesh=mesh)
+                          mesh=mesh, stop_on_divergence=False)  # a diverging setting is one of the results
     if jax.process_index() != 0:
         return 0
     for row in write_outputs(sweep_dir, config, settings, results):

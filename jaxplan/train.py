@@ -18,6 +18,7 @@ import time
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
@@ -141,12 +142,13 @@ class Progress:
         rate = row["steps_per_s"]
         eta = (self.total - steps) / max(rate, 1e-9)
         bar = "#" * int(24 * fraction) + "." * (24 - int(24 * fraction))
-        # Before the first update (the replay still filling) loss and Q are NaN in the metrics: say so instead.
-        learning = np.isfinite(row["loss"])
+        # Before the first update (the replay still filling) the metrics hold no loss and no Q: say so instead.
+        learning = row["loss"] is not None
         loss = f"loss {row['loss']:.4f} | Q {row['mean_q']:.2f}" if learning else "filling replay, no update yet"
+        episodes = ("no episode ended yet" if row["episode_return"] is None else
+                    f"return {row['episode_return']:.2f} | success {row['success_rate']:.2f}")
         text = (f"[{bar}] {100 * fraction:5.1f}% {steps}/{self.total} | {rate:6.0f} env steps/s | "
-                f"eps {row['epsilon']:.3f} | {loss} | "
-                f"return {row['episode_return']:.2f} | success {row['success_rate']:.2f} | ETA {eta / 60:.1f} min")
+                f"eps {row['epsilon']:.3f} | {loss} | {episodes} | ETA {eta / 60:.1f} min")
         sys.stderr.write(("\r" + text) if self.tty else (text + "\n"))
         sys.stderr.flush()
 
@@ -166,8 +168,9 @@ def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float,
         rows.append({
             "env_steps": env_steps, "seed": seed, "wall_s": round(wall_s, 2), "steps_per_s": round(steps_per_s, 1),
             "epsilon": float(m["epsilon"][-1]),
-            "loss": float(m["loss"][updated].mean()) if updated.any() else float("nan"),
-            "mean_q": float(m["mean_q"][updated].mean()) if updated.any() else float("nan"),
+            # None (JSON null, an empty CSV cell) where no update ran: NaN is kept for what diverged.
+            "loss": float(m["loss"][updated].mean()) if updated.any() else None,
+            "mean_q": float(m["mean_q"][updated].mean()) if updated.any() else None,
             "episodes": episodes, "episode_return": per_episode("return_sum"),
             "episode_length": per_episode("length_sum"), "success_rate": per_episode("successes"),
             "collision_rate": per_episode("collisions"), "timeout_rate": per_episode("timeouts"),
@@ -176,13 +179,13 @@ def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float,
     return rows
 
 
-def _per_episode(metrics: dict, episodes: int, name: str) -> float:
-    return float(metrics[name].sum() / episodes) if episodes else float("nan")
+def _per_episode(metrics: dict, episodes: int, name: str) -> float | None:
+    return float(metrics[name].sum() / episodes) if episodes else None
 
 
-def _mean_over_seeds(rows: list[dict], name: str) -> float:
-    values = [r[name] for r in rows if np.isfinite(r[name])]
-    return float(np.mean(values)) if values else float("nan")
+def _mean_over_seeds(rows: list[dict], name: str) -> float | None:
+    values = [r[name] for r in rows if r[name] is not None]
+    return float(np.mean(values)) if values else None
 
 
 def _write_metrics(run_dir: str, rows: list[dict]) -> None:
@@ -239,6 +242,28 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     return results
 
 
+class Diverged(RuntimeError):
+    """Non-finite loss or parameters after a chunk: the run stops before saving it."""
+
+
+@jax.jit
+def _all_finite(tree: Any) -> jax.Array:
+    """One bool, reduced on the device: every leaf of `tree` finite."""
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(leaf)) for leaf in jax.tree.leaves(tree)]))
+
+
+def _check_finite(state: Any, rows: list[dict], env_steps: int, ckpt_dir: str) -> None:
+    """Diverged, naming the env step and the last good checkpoint, unless the chunk's losses and the
+    parameters after it are all finite."""
+    losses_ok = all(r["loss"] is None or np.isfinite(r["loss"]) for r in rows)
+    if losses_ok and bool(distributed.to_host(_all_finite(state.params))):
+        return
+    last = checkpoint.latest_step(ckpt_dir)
+    kept = f"the last good checkpoint is {ckpt_dir}/{last}" if last is not None else "no checkpoint was written"
+    raise Diverged(f"training diverged in the chunk ending at env step {env_steps} (non-finite loss or parameters, "
+                   f"not saved); {kept}; lower --learning-rate or --max-grad-norm")
+
+
 def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dict) -> dict:
     env, env_params, name = trainer.env, trainer.env_params, trainer.config.env
     max_steps = int(getattr(env_params, "max_steps_in_episode", 0) or getattr(env_params, "max_steps", 0) or 10_000)
@@ -253,7 +278,7 @@ def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dic
 
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None,
           keys: jax.Array | None = None, hypers: Hyperparams | None = None, mesh: Mesh | None = None,
-          log: tuple[str, ...] = ()) -> dict:
+          log: tuple[str, ...] = (), stop_on_divergence: bool = True) -> dict:
     """Run (or continue) a training run in `run_dir`; returns the final evaluation per seed.
 
     One program trains a member per key (`seed_keys(config)` unless given); with `hypers`
@@ -261,7 +286,10 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds. The envs are
     split over `mesh` (every device JAX sees when None; `jaxplan.distributed`); `trainer`, when
     given, must be split over it. With several processes, all run this and process 0 writes.
-    `log` names extra metric writers (`jaxplan.loggers`: "tensorboard", "wandb").
+    `log` names extra metric writers (`jaxplan.loggers`: "tensorboard", "wandb"). After every chunk
+    the losses and parameters are checked: non-finite ones raise `Diverged` before that chunk is
+    checkpointed (its metrics rows are kept, with NaN losses), unless `stop_on_divergence` is False
+    (a sweep, where a diverging setting is a result).
     """
     mesh = distributed.make_mesh() if mesh is None else mesh
     trainer = distributed.sharded_trainer(config, mesh) if trainer is None else trainer
@@ -298,6 +326,14 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         new_rows = chunk_rows(metrics, env_steps, wall, config.log_every * seeds / seconds,
                               distributed.to_host(state.updates))
         rows.extend(new_rows)
+        if stop_on_divergence:
+            try:
+                _check_finite(state, new_rows, env_steps, ckpt_dir)
+            except Diverged:
+                if writer:
+                    _write_metrics(run_dir, rows)
+                    progress.close()
+                raise
         if writer:
             _write_metrics(run_dir, rows)
             for metric_writer in writers:
@@ -402,7 +438,11 @@ def main(argv: list[str] | None = None) -> int:
         write_config(run_dir, config)
     if jax.process_index() == 0:
         print(f"run folder: {run_dir} ({mesh.size} device(s), {jax.process_count()} process(es))", file=sys.stderr)
-    results = train(config, run_dir, resume=bool(args.resume), trainer=trainer, mesh=mesh, log=log)
+    try:
+        results = train(config, run_dir, resume=bool(args.resume), trainer=trainer, mesh=mesh, log=log)
+    except Diverged as error:
+        sys.stderr.write(f"error: {error}\n")
+        return 3
     if jax.process_index() != 0:
         return 0
     for seed in range(config.num_seeds):

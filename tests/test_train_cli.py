@@ -10,8 +10,9 @@ import sys
 import jax
 import numpy as np
 import pytest
+from conftest import TINY_RUN
 
-from jaxplan import checkpoint, splits, train
+from jaxplan import checkpoint, policy, splits, train
 from jaxplan.agents import make_train
 from jaxplan.config import read_config
 
@@ -201,6 +202,30 @@ def test_resume_refuses_flags_that_would_change_the_run(finished_run, flags, mes
     assert len(err) == 1 and message in err[0]
 
 
+def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
+    run_dir = str(tmp_path / "diverged")
+    # No update in the first chunk (learning starts at 32), plain SGD at 1e6 without clipping in the second.
+    flags = [*TINY_RUN, "--learning-starts", "32", "--optimizer", "sgd", "--learning-rate", "1e6",
+             "--max-grad-norm", "0", "--run-dir", run_dir]
+    assert train.main(flags) == 3
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "diverged in the chunk ending at env step 64" in err and f"{run_dir}/checkpoints/32" in err
+    assert checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) == 32
+    assert checkpoint.params_steps(os.path.join(run_dir, "params")) == [32]
+    assert not os.path.exists(os.path.join(run_dir, "eval.json"))
+    with open(os.path.join(run_dir, "metrics.jsonl")) as f:
+        rows = [json.loads(line) for line in f]
+    assert rows[0]["loss"] is None  # no update yet: null, not NaN
+    assert rows[1]["env_steps"] == 64 and not np.isfinite(rows[1]["loss"])  # what diverged: NaN
+    assert np.all(np.isfinite(jax.tree.leaves(policy.load(run_dir).params)[0]))  # the kept one is good
+    # A non-finite save is refused by evaluation and export alike.
+    raw, meta = checkpoint.load_params(os.path.join(run_dir, "params"), 32)
+    poisoned = jax.tree.map(lambda x: np.full_like(x, np.nan), raw)
+    checkpoint.save_params(os.path.join(run_dir, "params"), 96, poisoned, {**meta, "env_steps": 96})
+    with pytest.raises(ValueError, match="non-finite parameters"):
+        policy.load(run_dir)
+
+
 def test_bad_flag_value_from_the_shell():
     result = subprocess.run([sys.executable, "-m", "jaxplan.train", "--num-envs", "many"], capture_output=True,
                             text=True)
@@ -222,7 +247,7 @@ def test_help_lists_every_field_with_its_meaning(capsys):
 def test_progress_line_says_when_no_update_has_run_yet(capsys):
     from jaxplan.train import Progress
 
-    row = {"steps_per_s": 100.0, "epsilon": 0.9, "loss": float("nan"), "mean_q": float("nan"),
+    row = {"steps_per_s": 100.0, "epsilon": 0.9, "loss": None, "mean_q": None,
            "episode_return": -6.0, "success_rate": 0.0}
     progress = Progress(1000)
     progress.update(100, row)
