@@ -5,16 +5,21 @@ killed mid-save leaves the previous checkpoint intact. It writes sharded arrays 
 arrays they are (every process its own shards), and restores into whatever sharding `like`
 has: a run saved on 4 devices resumes on 1 (`jaxplan.distributed`). Nothing is pickled.
 
-Beside each checkpoint `save_params` writes the Q-network's parameters alone (`params/<step>.msgpack`
-in the run folder, flax's msgpack of plain dicts of arrays, a few MB against the TrainState's
-replay and optimiser): what evaluation, export and a robot need. Parameter names are the same
-for every conv implementation and dtype, so either artifact loads into any of them.
+Each checkpoint is followed by a digest of its files (`<step>.sha256`, SHA-256 over every file's
+path and bytes), written after it; `restore_latest` checks it and falls back to the newest intact
+checkpoint when the latest is corrupt. Beside each checkpoint `save_params` writes the Q-network's
+parameters alone (`params/<step>.msgpack` in the run folder, flax's msgpack of plain dicts of
+arrays, with its own digest; a few MB against the TrainState's replay and optimiser): what
+evaluation, export and a robot need. Parameter names are the same for every conv implementation
+and dtype, so either artifact loads into any of them.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
+import warnings
 from typing import Any
 
 import jax
@@ -29,11 +34,75 @@ def _manager(directory: str, keep: int = 3) -> ocp.CheckpointManager:
 
 
 def save(directory: str, step: int, state: Any, meta: dict) -> None:
-    """Write `state` (a pytree of arrays) and `meta` (JSON) as checkpoint `step`."""
+    """Write `state` (a pytree of arrays) and `meta` (JSON) as checkpoint `step`, then its digest."""
     with _manager(directory) as manager:
         manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
                                                    meta=ocp.args.JsonSave(meta)), force=True)
         manager.wait_until_finished()
+        kept = set(manager.all_steps())
+    if jax.process_index() == 0:
+        _write_atomic(_digest_path(directory, step), _tree_digest(os.path.join(directory, str(step))).encode())
+        for name in os.listdir(directory):  # digests of the checkpoints orbax has rotated out
+            if name.endswith(".sha256") and name.removesuffix(".sha256").isdigit() and \
+                    int(name.removesuffix(".sha256")) not in kept:
+                os.remove(os.path.join(directory, name))
+
+
+def _digest_path(directory: str, step: int) -> str:
+    return os.path.join(directory, f"{step}.sha256")
+
+
+def _write_atomic(path: str, data: bytes) -> None:
+    with open(path + ".tmp", "wb") as f:
+        f.write(data)
+    os.replace(path + ".tmp", path)
+
+
+def _tree_digest(folder: str) -> str:
+    """SHA-256 over every file under `folder`: its relative path and its bytes, in sorted order."""
+    digest = hashlib.sha256()
+    for root, _, files in sorted(os.walk(folder)):
+        for name in sorted(files):
+            path = os.path.join(root, name)
+            digest.update(os.path.relpath(path, folder).encode() + b"\0")
+            with open(path, "rb") as f:
+                digest.update(f.read())
+    return digest.hexdigest()
+
+
+def verify(directory: str, step: int) -> None:
+    """ValueError unless checkpoint `step` matches the digest written after it. A checkpoint without a
+    digest (runs made before digests, or a kill between the two writes) passes unverified here; its
+    restore still has to succeed."""
+    path = _digest_path(directory, step)
+    if not os.path.exists(path):
+        return
+    with open(path) as f:
+        expected = f.read().strip()
+    if _tree_digest(os.path.join(directory, str(step))) != expected:
+        raise ValueError(f"checkpoint {directory}/{step} does not match its digest (corrupt or changed)")
+
+
+def restore_latest(directory: str, like: Any) -> tuple[int, Any, dict]:
+    """(step, state, meta) of the newest intact checkpoint: one that matches its digest and restores into
+    `like`. A corrupt newer one is skipped with a warning; ValueError (one line) when none is intact."""
+    with _manager(directory) as manager:
+        steps = sorted(manager.all_steps(), reverse=True)
+    if not steps:
+        raise ValueError(f"no checkpoint in {directory}")
+    problems = []
+    for step in steps:
+        try:
+            verify(directory, step)
+            state, meta = restore(directory, step, like)
+        except Exception as error:  # noqa: BLE001 -- any failure to read a step makes it unusable; say which
+            problems.append(f"step {step}: {str(error).splitlines()[0] if str(error) else type(error).__name__}")
+            continue
+        if problems:
+            warnings.warn(f"skipped corrupt checkpoint(s) in {directory} ({'; '.join(problems)}); using step {step}",
+                          stacklevel=2)
+        return step, state, meta
+    raise ValueError(f"no intact checkpoint in {directory}: {'; '.join(problems)}")
 
 
 def save_params(directory: str, step: int, params: Any, meta: dict) -> str:
@@ -42,11 +111,13 @@ def save_params(directory: str, step: int, params: Any, meta: dict) -> str:
     os.makedirs(directory, exist_ok=True)
     path = os.path.join(directory, f"{step}.msgpack")
     payload = {"params": serialization.to_state_dict(jax.tree.map(np.asarray, params)), "meta": meta}
-    with open(path + ".tmp", "wb") as f:
-        f.write(serialization.msgpack_serialize(payload))
-    os.replace(path + ".tmp", path)
+    data = serialization.msgpack_serialize(payload)
+    _write_atomic(path, data)
+    _write_atomic(path + ".sha256", hashlib.sha256(data).hexdigest().encode())
     for old in params_steps(directory)[:-3]:  # as many as the checkpoint manager keeps
-        os.remove(os.path.join(directory, f"{old}.msgpack"))
+        for stale in (f"{old}.msgpack", f"{old}.msgpack.sha256"):
+            if os.path.exists(os.path.join(directory, stale)):
+                os.remove(os.path.join(directory, stale))
     return path
 
 
@@ -59,10 +130,20 @@ def params_steps(directory: str) -> list[int]:
 
 
 def load_params(directory: str, step: int) -> tuple[Any, dict]:
-    """(params as nested dicts of NumPy arrays, meta) of `save_params`."""
-    with open(os.path.join(directory, f"{step}.msgpack"), "rb") as f:
-        payload = serialization.msgpack_restore(f.read())
-    return payload["params"], dict(payload["meta"])
+    """(params as nested dicts of NumPy arrays, meta) of `save_params`; ValueError when the file does not
+    match its digest or cannot be read."""
+    path = os.path.join(directory, f"{step}.msgpack")
+    with open(path, "rb") as f:
+        data = f.read()
+    if os.path.exists(path + ".sha256"):
+        with open(path + ".sha256") as f:
+            if hashlib.sha256(data).hexdigest() != f.read().strip():
+                raise ValueError(f"{path} does not match its digest (corrupt or changed)")
+    try:
+        payload = serialization.msgpack_restore(data)
+        return payload["params"], dict(payload["meta"])
+    except Exception as error:  # noqa: BLE001 -- msgpack raises several kinds for a damaged file
+        raise ValueError(f"{path} cannot be read: {error}") from error
 
 
 def latest_step(directory: str) -> int | None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from typing import Any
 
 import jax
@@ -43,17 +44,23 @@ def load(run_dir: str, seed_index: int = 0, **network: str) -> RunPolicy:
     trainer = make_train(config)
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
     params_dir, ckpt_dir = os.path.join(run_dir, "params"), os.path.join(run_dir, "checkpoints")
-    steps = checkpoint.params_steps(params_dir)
-    if steps:
-        raw, meta = checkpoint.load_params(params_dir, steps[-1])
-        stacked = _into(like, raw, seeds=config.num_seeds, source=f"{params_dir}/{steps[-1]}.msgpack")
-        step, wall = steps[-1], meta.get("wall_s")
-    else:
-        step = checkpoint.latest_step(ckpt_dir)
-        if step is None:
+    stacked, problems = None, []
+    for step in reversed(checkpoint.params_steps(params_dir)):  # the newest intact params file
+        try:
+            raw, meta = checkpoint.load_params(params_dir, step)
+            stacked = _into(like, raw, seeds=config.num_seeds, source=f"{params_dir}/{step}.msgpack")
+            break
+        except ValueError as error:
+            problems.append(str(error))
+    if problems:
+        warnings.warn(f"skipped unreadable params file(s): {'; '.join(problems)}", stacklevel=2)
+    if stacked is None:  # no params file (older runs) or none intact: the checkpoints themselves
+        if checkpoint.latest_step(ckpt_dir) is None:
             raise ValueError(f"no checkpoint in {ckpt_dir}")
-        state, meta = checkpoint.restore(ckpt_dir, step, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
-        stacked, wall = state.params, meta.get("wall_s")
+        step, state, meta = checkpoint.restore_latest(
+            ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
+        stacked = state.params
+    wall = meta.get("wall_s")
     params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
     if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):
         raise ValueError(f"{run_dir} (env step {step}, seed index {seed_index}) has non-finite parameters: "

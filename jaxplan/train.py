@@ -306,8 +306,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     ckpt_dir = os.path.join(run_dir, "checkpoints")
     iteration, rows, wall_before = 0, [], 0.0
     if resume:
-        step = checkpoint.latest_step(ckpt_dir)
-        state, meta = checkpoint.restore(ckpt_dir, step, state)
+        _, state, meta = checkpoint.restore_latest(ckpt_dir, state)
         iteration, wall_before = int(meta["iteration"]), float(meta["wall_s"])
         rows = [r for r in _read_metrics(run_dir) if r["env_steps"] <= iteration * config.num_envs]
         print(f"resuming {run_dir} at env step {iteration * config.num_envs}", file=sys.stderr)

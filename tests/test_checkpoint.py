@@ -1,5 +1,7 @@
 """Checkpoints: a state restores exactly, and checkpoints from before the layers were named still do."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -61,3 +63,73 @@ def test_any_other_mismatch_still_fails(tmp_path):
     like = jax.tree.map(jnp.zeros_like, _state(_layers(CONV_NET[:2] + [("hidden", (12, 7)), ("q", (7, 9))])))
     with pytest.raises(ValueError):
         checkpoint.restore(str(tmp_path), 1, like)
+
+
+def _three_checkpoints(folder):
+    states = [_state(_layers(CONV_NET, seed=step)) for step in (1, 2, 3)]
+    for step, state in zip((1, 2, 3), states):
+        checkpoint.save(folder, step, state, {"iteration": step})
+    return states
+
+
+def _largest_file(folder):
+    files = [os.path.join(root, name) for root, _, names in os.walk(folder) for name in names]
+    return max(files, key=os.path.getsize)
+
+
+def _corrupt_bytes(path):
+    with open(path, "r+b") as f:
+        f.seek(os.path.getsize(path) // 2)
+        f.write(os.urandom(64))
+
+
+def _truncate(path):
+    with open(path, "r+b") as f:
+        f.truncate(os.path.getsize(path) // 3)
+
+
+def _delete_metadata(step_dir):
+    for root, _, names in os.walk(step_dir):
+        for name in names:
+            if "metadata" in name.lower():
+                os.remove(os.path.join(root, name))
+
+
+@pytest.mark.parametrize("damage", ["bytes", "truncate", "metadata"])
+def test_a_corrupt_latest_checkpoint_falls_back_to_the_newest_intact_one(tmp_path, damage):
+    folder = str(tmp_path)
+    states = _three_checkpoints(folder)
+    step_dir = os.path.join(folder, "3")
+    {"bytes": lambda: _corrupt_bytes(_largest_file(step_dir)), "truncate": lambda: _truncate(_largest_file(step_dir)),
+     "metadata": lambda: _delete_metadata(step_dir)}[damage]()
+    with pytest.raises(ValueError, match="does not match its digest"):
+        checkpoint.verify(folder, 3)
+    like = jax.tree.map(jnp.zeros_like, states[0])
+    with pytest.warns(UserWarning, match="skipped corrupt checkpoint.*step 3.*using step 2"):
+        step, restored, meta = checkpoint.restore_latest(folder, like)
+    assert step == 2 and meta == {"iteration": 2}
+    for got, want in zip(jax.tree.leaves(restored["params"]), jax.tree.leaves(states[1]["params"])):
+        np.testing.assert_array_equal(got, want)
+
+
+def test_no_intact_checkpoint_is_one_line(tmp_path):
+    folder = str(tmp_path)
+    states = _three_checkpoints(folder)
+    for step in (1, 2, 3):
+        _corrupt_bytes(_largest_file(os.path.join(folder, str(step))))
+    with pytest.raises(ValueError, match="no intact checkpoint") as error:
+        checkpoint.restore_latest(folder, jax.tree.map(jnp.zeros_like, states[0]))
+    assert "\n" not in str(error.value)
+    assert sorted(f for f in os.listdir(folder) if f.endswith(".sha256")) == ["1.sha256", "2.sha256", "3.sha256"]
+
+
+def test_params_files_carry_a_digest_and_a_damaged_one_is_refused(tmp_path):
+    folder = str(tmp_path)
+    params = {"params": _layers(CONV_NET)}
+    path = checkpoint.save_params(folder, 4, params, {"env_steps": 4})
+    raw, meta = checkpoint.load_params(folder, 4)
+    assert meta == {"env_steps": 4}
+    np.testing.assert_array_equal(raw["params"]["q"]["kernel"], params["params"]["q"]["kernel"])
+    _corrupt_bytes(path)
+    with pytest.raises(ValueError, match="does not match its digest"):
+        checkpoint.load_params(folder, 4)

@@ -83,3 +83,17 @@ def test_params_files_sit_beside_the_checkpoints_and_load_alone(finished_run):
 def test_export_refuses_what_it_cannot_serve(tmp_path, capsys):
     assert export.main([str(tmp_path)]) == 2
     assert "not a run folder" in capsys.readouterr().err
+
+
+def test_a_damaged_params_file_falls_back_to_the_previous_one(finished_run, tmp_path):
+    import shutil
+
+    run_dir = str(tmp_path / "run")
+    shutil.copytree(finished_run, run_dir)
+    params_dir = os.path.join(run_dir, "params")
+    newest, previous = checkpoint.params_steps(params_dir)[-1], checkpoint.params_steps(params_dir)[-2]
+    with open(os.path.join(params_dir, f"{newest}.msgpack"), "r+b") as f:
+        f.truncate(100)
+    with pytest.warns(UserWarning, match=f"{newest}.msgpack does not match its digest"):
+        run = policy.load(run_dir)
+    assert run.step == previous
