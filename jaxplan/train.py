@@ -363,6 +363,31 @@ def default_run_dir(config: TrainConfig, root: str = "runs") -> str:
     return config.run_dir or os.path.join(root, f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
+def available_memory(device: jax.Device) -> int:
+    """Bytes the run's state may use on `device`: its memory limit on an accelerator, the host's RAM on CPU."""
+    stats = device.memory_stats() if device.platform != "cpu" else None
+    if stats and "bytes_limit" in stats:
+        return int(stats["bytes_limit"])
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_memory(trainer: Trainer, config: TrainConfig, mesh: Mesh) -> None:
+    """ValueError naming the fields that size the run when its state (replay or rollout, network,
+    optimiser, envs; every seed) would not fit in 80% of one device's share: estimated from shapes
+    with `jax.eval_shape`, before anything is allocated."""
+    shapes = jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), config.num_seeds))
+    total = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(shapes)
+                if not jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key))
+    per_device = total / mesh.size  # per-env leaves split, the rest replicated: a lower bound, close for replay
+    limit = 0.8 * available_memory(mesh.devices.flat[0])
+    if per_device > limit:
+        sizes = ("buffer_size, num_envs and num_seeds" if config.algorithm == "dqn" else
+                 "num_envs, rollout_steps and num_seeds")
+        raise ValueError(f"TrainConfig.{sizes.split(',')[0]} is too large: the run's state needs about "
+                         f"{per_device / 2**30:.1f} GiB per device ({sizes} size it), more than 80% of the "
+                         f"{limit / 0.8 / 2**30:.1f} GiB this device has")
+
+
 def check_new_run_dir(run_dir: str, overwrite: bool) -> None:
     """ValueError unless `run_dir` is new or empty: a second run into a run's folder would mix the two. With
     `overwrite`, a previous run's folder (it has a config.json) is removed first; any other folder is refused."""
@@ -430,6 +455,7 @@ def main(argv: list[str] | None = None) -> int:
         log = loggers.parse_kinds(args.log)
         mesh = join_devices(args)
         trainer = distributed.sharded_trainer(config, mesh)
+        check_memory(trainer, config, mesh)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2

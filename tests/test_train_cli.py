@@ -119,6 +119,8 @@ def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run,
     (["--env-param", "bogus=1"], "bogus"),
     (["--env-param", "num_obstacles=99"], "num_obstacles"),
     (["--config", "/nonexistent/config.json"], "--config"),
+    (["--buffer-size", "1000000000"], "buffer_size is too large"),  # hundreds of GiB: refused before allocating
+    (["--run-dir", "/proc/version"], "is a file"),
 ])
 def test_bad_config_is_one_line_exit_2(flags, field, capsys):
     code = train.main(flags)
