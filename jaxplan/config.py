@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 
 
@@ -174,6 +175,9 @@ def _validate(config: TrainConfig) -> None:
     need(config.learning_starts >= 0, "learning_starts", ">= 0")
     need(config.eval_episodes >= 0, "eval_episodes", ">= 0")
     need(0.0 < config.gamma <= 1.0, "gamma", "in (0, 1]")
+    for field in ("gamma", "learning_rate", "max_grad_norm", "target_tau", "epsilon_start", "epsilon_end",
+                  "epsilon_fraction", "q_lambda"):
+        need(math.isfinite(getattr(config, field)), field, "finite")
     need(config.learning_rate > 0, "learning_rate", "> 0")
     need(config.max_grad_norm >= 0, "max_grad_norm", ">= 0")
     need(0.0 < config.target_tau <= 1.0, "target_tau", "in (0, 1]")
@@ -204,13 +208,17 @@ def _validate(config: TrainConfig) -> None:
         need(rollout % config.num_minibatches == 0, "num_minibatches",
              f"a divisor of num_envs * rollout_steps ({rollout})")
     else:  # the replay's fields; PQN has no replay
+        need(config.learning_starts < config.total_env_steps, "learning_starts",
+             f"< total_env_steps ({config.total_env_steps}), or no update would run")
         k, n = config.env_steps_per_update, config.num_envs
         need(k % n == 0 or n % k == 0, "env_steps_per_update", f"a divisor or a multiple of num_envs ({n})")
         need(config.batch_size <= config.buffer_size, "batch_size", f"<= buffer_size ({config.buffer_size})")
         need(config.buffer_size % n == 0, "buffer_size", f"a multiple of num_envs ({n})")
         need(config.buffer_size // n > config.n_step + 1, "buffer_size",
              f"more than (n_step + 1) * num_envs ({(config.n_step + 1) * n})")
-    need(isinstance(config.seed, int) and config.seed >= 0, "seed", "an integer >= 0")
+    need(isinstance(config.seed, int) and 0 <= config.seed < 2**31, "seed", "an integer in [0, 2**31)")
+    need(config.total_env_steps // config.num_envs < 2**31, "total_env_steps",
+         f"below 2**31 * num_envs ({2**31 * config.num_envs:.3g}): the step counter is int32")
     from jaxplan import splits  # late: the registry imports the world
     from jaxplan.registry import registered
 

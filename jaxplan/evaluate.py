@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import evaluation, planners, policy, provenance, scenarios, splits, video
+from jaxplan.cli import OneLineParser
 from jaxplan.params import EnvParams
 from jaxplan.registry import evaluation_suite, make
 
@@ -235,7 +236,7 @@ def merge(paths: list[str]) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m jaxplan.evaluate", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="python -m jaxplan.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", default=[],
                         help=f"a run folder or a planner ({', '.join(planners.PLANNERS)}); repeat to compare")
     parser.add_argument("--split", choices=splits.EVALUATION_SPLITS, default="validation",
@@ -268,8 +269,10 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("give at least one --policy (or --compare)")
         if args.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-        if args.video < 0:
-            raise ValueError(f"--video must be >= 0, got {args.video}")
+        if not 0 <= args.video <= min(args.episodes, VIDEO_CANDIDATES):
+            raise ValueError(f"--video must be in [0, min(--episodes, {VIDEO_CANDIDATES}) = "
+                             f"{min(args.episodes, VIDEO_CANDIDATES)}] (episodes filmed are among those counted), "
+                             f"got {args.video}")
         suite = list(SUITE) if args.scenarios == "all" else args.scenarios.split(",")
         unknown = [s for s in suite if s not in SUITE]
         if unknown:

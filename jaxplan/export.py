@@ -16,7 +16,6 @@ asked (`--platforms`, CPU by default).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -27,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import dynamics, policy, provenance, splits
+from jaxplan.cli import OneLineParser
 from jaxplan.environment import Environment
 from jaxplan.state import EnvState
 
@@ -97,7 +97,7 @@ def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ..
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m jaxplan.export", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="python -m jaxplan.export", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir", help="a training run's folder (config.json and a checkpoint)")
     parser.add_argument("--out", default=None, help="output folder (default: RUN_DIR/export)")
     parser.add_argument("--seed-index", type=int, default=0, help="which of the run's seeds")

@@ -7,10 +7,11 @@ Needs matplotlib (`pip install jaxplan[plot]`).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
+
+from jaxplan.cli import OneLineParser
 
 PANELS = (("loss", "TD loss"), ("mean_q", "average max Q"), ("episode_return", "episode return"),
           ("success_rate", "success rate (training)"), ("collision_rate", "collision rate (training)"))
@@ -69,7 +70,7 @@ def plot_run(run_dir: str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m jaxplan.plot", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="python -m jaxplan.plot", description=__doc__.splitlines()[0])
     parser.add_argument("run_dir")
     args = parser.parse_args(argv)
     if not os.path.exists(os.path.join(args.run_dir, "metrics.jsonl")):

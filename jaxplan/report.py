@@ -8,7 +8,6 @@ between `<!-- generated:NAME -->` and `<!-- /generated:NAME -->` is `BLOCKS[NAME
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
@@ -17,6 +16,7 @@ import re
 import sys
 from collections.abc import Callable
 
+from jaxplan.cli import OneLineParser
 from jaxplan.config import PRESETS, TrainConfig
 from jaxplan.provenance import REPO
 
@@ -515,7 +515,7 @@ def regenerate(readme: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m jaxplan.report", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="python -m jaxplan.report", description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="exit 1 if a document differs from its files")
     args = parser.parse_args(argv)
     out_of_date = []

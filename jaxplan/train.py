@@ -25,20 +25,13 @@ from jax.sharding import Mesh
 from jaxplan import checkpoint, distributed, evaluation, loggers, provenance, splits
 from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
+from jaxplan.cli import OneLineParser
 from jaxplan.config import PRESETS, TrainConfig, config_from_dict, json_tuples, read_config
 from jaxplan.environment import Environment
 from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates")
-
-
-class _Parser(argparse.ArgumentParser):
-    """Bad flags end with one line and exit code 2, not a usage dump."""
-
-    def error(self, message: str) -> None:  # noqa: D401
-        sys.stderr.write(f"error: {message}\n")
-        sys.exit(2)
 
 
 def _env_param(text: str) -> tuple[str, Any]:
@@ -75,7 +68,7 @@ def read_config_file(path: str) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m jaxplan.train", description=__doc__.splitlines()[0],
+    parser = OneLineParser(prog="python -m jaxplan.train", description=__doc__.splitlines()[0],
                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--preset", choices=sorted(PRESETS), default="default",
                         help="starting values; flags given explicitly override them")
@@ -208,8 +201,15 @@ def _read_metrics(run_dir: str) -> list[dict]:
     path = os.path.join(run_dir, "metrics.jsonl")
     if not os.path.exists(path):
         return []
+    rows = []
     with open(path) as f:
-        return [json.loads(line) for line in f if line.strip()]
+        for number, line in enumerate(f, 1):
+            if line.strip():
+                try:
+                    rows.append(json.loads(line))
+                except json.JSONDecodeError as error:
+                    raise ValueError(f"{path} line {number} is not a metrics row ({error})") from error
+    return rows
 
 
 def evaluation_scenarios(trainer: Trainer) -> dict[str, tuple[Any, Any]]:
@@ -456,11 +456,11 @@ def main(argv: list[str] | None = None) -> int:
         mesh = join_devices(args)
         trainer = distributed.sharded_trainer(config, mesh)
         check_memory(trainer, config, mesh)
+        if not args.resume and jax.process_index() == 0:
+            write_config(run_dir, config)
     except (ValueError, OSError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
-    if not args.resume and jax.process_index() == 0:
-        write_config(run_dir, config)
     if jax.process_index() == 0:
         print(f"run folder: {run_dir} ({mesh.size} device(s), {jax.process_count()} process(es))", file=sys.stderr)
     try:
@@ -468,6 +468,12 @@ def main(argv: list[str] | None = None) -> int:
     except Diverged as error:
         sys.stderr.write(f"error: {error}\n")
         return 3
+    except (ValueError, OSError) as error:
+        if not args.resume:  # a fresh run's input was checked above: anything else is a bug, with its traceback
+            raise
+        # What a resumed run reads (checkpoints, metrics.jsonl) can be damaged: say which, in one line.
+        sys.stderr.write(f"error: --resume {run_dir}: {str(error).splitlines()[0]}\n")
+        return 2
     if jax.process_index() != 0:
         return 0
     for seed in range(config.num_seeds):

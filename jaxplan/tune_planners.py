@@ -9,7 +9,6 @@ choice is what `jaxplan.planners.TUNED` holds (a test checks the two agree).
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import os
@@ -21,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import evaluation, planners, provenance, splits
+from jaxplan.cli import OneLineParser
 from jaxplan.registry import evaluation_suite, make
 
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
@@ -76,7 +76,7 @@ def tune(name: str, episodes: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m jaxplan.tune_planners", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="python -m jaxplan.tune_planners", description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100, help="validation episodes per scenario and grid point")
     parser.add_argument("--out", default="docs/planner_tuning.json")
     parser.add_argument("--planners", default=",".join(GRIDS), help="comma-separated names")

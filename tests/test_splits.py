@@ -112,7 +112,7 @@ def test_training_validation_and_test_episodes_are_apart(reset_episodes):
     # Training on crossing (a mixture draws its components' episodes from a further split of each
     # reset key, so it is further still from the evaluation streams, which call the scenario directly).
     config = TrainConfig(num_envs=8, num_seeds=2, total_env_steps=256, log_every=256, checkpoint_every=256,
-                         learning_starts=10_000, buffer_size=256, batch_size=8, conv_features=(4, 4, 4), hidden=8,
+                         learning_starts=255, buffer_size=256, batch_size=8, conv_features=(4, 4, 4), hidden=8,
                          eval_episodes=0)
     trained = set(_training_resets(config))
     assert len(trained) == 2 * 8 * (1 + 32)  # every reset key of 2 seeds x 8 envs x 32 steps gives its own episode

@@ -121,6 +121,11 @@ def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run,
     (["--config", "/nonexistent/config.json"], "--config"),
     (["--buffer-size", "1000000000"], "buffer_size is too large"),  # hundreds of GiB: refused before allocating
     (["--run-dir", "/proc/version"], "is a file"),
+    (["--run-dir", "/proc/jaxplan-run"], "/proc/jaxplan-run"),  # unwritable
+    (["--total-env-steps", "100000000000000000000", "--log-every", "16", "--num-envs", "16"], "total_env_steps"),
+    (["--seed", "100000000000000000000000"], "seed"),
+    (["--learning-rate", "inf"], "learning_rate"),
+    (["--learning-starts", "300000"], "learning_starts"),
 ])
 def test_bad_config_is_one_line_exit_2(flags, field, capsys):
     code = train.main(flags)
@@ -202,6 +207,29 @@ def test_resume_refuses_flags_that_would_change_the_run(finished_run, flags, mes
     assert train.main(["--resume", finished_run, *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+@pytest.mark.parametrize("damage, message", [
+    ("metrics", "metrics.jsonl"),
+    ("config", "config.json"),
+    ("checkpoints", "no intact checkpoint"),
+])
+def test_a_damaged_run_folder_on_resume_is_one_line(finished_run, tmp_path, damage, message, capsys):
+    run_dir = str(tmp_path / "run")
+    shutil.copytree(finished_run, run_dir)
+    if damage == "metrics":
+        with open(os.path.join(run_dir, "metrics.jsonl"), "a") as f:
+            f.write("{not json\n")
+    elif damage == "config":
+        with open(os.path.join(run_dir, "config.json"), "w") as f:
+            f.write('{"num_envs": 4, "no_such_field": 1}')
+    else:
+        for step in checkpoint.params_steps(os.path.join(run_dir, "params")):
+            shutil.rmtree(os.path.join(run_dir, "checkpoints", str(step)), ignore_errors=True)
+            os.makedirs(os.path.join(run_dir, "checkpoints", str(step)))
+    code = train.main(["--resume", run_dir])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("error:") and message in err[-1], err
 
 
 def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
