@@ -222,8 +222,13 @@ def merge(paths: list[str]) -> dict:
     """Results files of the same split, seed and episode count, side by side."""
     merged: dict = {}
     for path in paths:
-        with open(path) as f:
-            part = json.load(f)
+        try:
+            with open(path) as f:
+                part = json.load(f)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"--compare: {path} is not JSON ({error})") from error
+        except OSError as error:
+            raise ValueError(f"--compare: {path}: {error.strerror}") from error
         if not isinstance(part, dict) or not {"split", "seed", "episodes", "methods", "scenarios"} <= set(part):
             raise ValueError(f"--compare: {path} is not a results.json of python -m jaxplan.evaluate")
         if merged and (part["split"], part["seed"], part["episodes"]) != (merged["split"], merged["seed"],

@@ -140,9 +140,20 @@ def test_test_split_only_when_asked_and_every_look_logged(monkeypatch, tmp_path,
     (["--policy", "reference_follower", "--scenarios", "head_on_exact"], "--scenarios"),  # deterministic: the grid
     (["--policy", "reference_follower", "--episodes", "0"], "--episodes"),
     ([], "--policy"),
+    (["--policy", "reference_follower", "--episodes", "10", "--video", "11"], "--video"),  # was capped silently
+    (["--policy", "reference_follower", "--out", "/proc/jaxplan-results"], "/proc/jaxplan-results"),
+    (["--compare", "/nonexistent/results.json"], "/nonexistent/results.json"),
+    (["--compare", "/proc/version"], "/proc/version"),  # not JSON
 ])
 def test_bad_arguments_are_one_line_exit_2(argv, words, capsys):
     assert evaluate.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:") and words in err[0]
+
+
+def test_a_bad_flag_value_is_one_line_exit_2(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        evaluate.main(["--episodes", "many"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "--episodes" in err[0]
     assert np.all([("Traceback" not in line) for line in err])

@@ -46,7 +46,8 @@ def test_generated_blocks_equal_their_files():
 
 
 # Tables that define things (terms, names, files) rather than report measurements.
-DESCRIPTIVE_TABLES = {"| term | value | why |", "| name | what |", "| file | what |", "| file | what | made by |"}
+DESCRIPTIVE_TABLES = {"| term | value | why |", "| name | what |", "| file | what |", "| file | what | made by |",
+                      "| guarantee | how | tested in |"}
 
 
 def test_no_measured_figure_stands_outside_a_generated_block():
