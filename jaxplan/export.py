@@ -60,7 +60,8 @@ def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ..
         return act_on_images(image[None])[0]
 
     batch = jax.export.symbolic_shape(f"b, {', '.join(map(str, space.shape))}")
-    example = jax.tree.map(np.asarray, env.reset_env(splits.scenario_key("validation", run.config.env), env_params))
+    example = jax.tree.map(np.asarray, jax.jit(env.reset_env)(splits.scenario_key("validation", run.config.env),
+                                                               env_params))
     example_inputs = state_inputs(example)
     specs = {k: jax.ShapeDtypeStruct(np.shape(v), np.asarray(v).dtype) for k, v in example_inputs.items()}
     programs = {
@@ -88,7 +89,7 @@ def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ..
     }
     with open(os.path.join(out, "policy.json"), "w") as f:
         json.dump(meta, f, indent=2)
-    example_action = int(act_on_state(example_inputs))
+    example_action = int(jax.jit(act_on_state)(example_inputs))  # eager, the rasteriser is thousands of ops
     np.savez(os.path.join(out, "example_state.npz"), **example_inputs)
     with open(os.path.join(out, "example_action.json"), "w") as f:
         json.dump({"action": example_action}, f)

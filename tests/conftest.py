@@ -85,8 +85,7 @@ def finished_run(tmp_path_factory):
     from jaxplan import train
 
     run_dir = str(tmp_path_factory.mktemp("run"))
-    os.environ["WANDB_MODE"] = "offline"  # never the network; also W&B's default here
-    assert train.main(TINY_RUN + ["--run-dir", run_dir, "--log", "tensorboard,wandb"]) == 0
+    assert train.main(TINY_RUN + ["--run-dir", run_dir, "--log", "tensorboard"]) == 0
     return run_dir
 
 

@@ -46,7 +46,7 @@ def _trainer(sensor: str) -> dqn.Trainer:
     env = jaxplan.Environment(scenario=_wall_start, sensor=SENSORS[sensor], default_params=params)
     config = TrainConfig(num_envs=NUM_ENVS, buffer_size=NUM_ENVS * SLOTS, batch_size=NUM_ENVS * SLOTS,
                          n_step=N_STEP, gamma=GAMMA, total_env_steps=160, log_every=80, checkpoint_every=80,
-                         conv_features=(4, 4, 4), hidden=8, eval_episodes=0)
+                         learning_starts=80, conv_features=(4, 4, 4), hidden=8, eval_episodes=0)
     return dqn.make_train(config, env=env, env_params=params)
 
 

@@ -82,17 +82,27 @@ def _tensorboard_scalars(folder: str) -> dict[str, list[tuple[int, float]]]:
     return scalars
 
 
-def test_tensorboard_and_wandb_get_the_metrics_rows(finished_run):
+def test_tensorboard_gets_the_metrics_rows(finished_run):
     with open(os.path.join(finished_run, "metrics.jsonl")) as f:
         rows = [json.loads(line) for line in f]
     scalars = _tensorboard_scalars(os.path.join(finished_run, "tensorboard"))
     assert [step for step, _ in scalars["seed_0/loss"]] == [r["env_steps"] for r in rows] == [32, 64, 96]
     np.testing.assert_allclose([v for _, v in scalars["seed_0/loss"]], [r["loss"] for r in rows], rtol=1e-6)
     assert "seed_0/env_steps" not in scalars and "seed_0/episode_return" in scalars
-    (offline,) = [d for d in os.listdir(os.path.join(finished_run, "wandb")) if d.startswith("offline-run-")]
-    (record,) = [f for f in os.listdir(os.path.join(finished_run, "wandb", offline)) if f.endswith(".wandb")]
-    with open(os.path.join(finished_run, "wandb", offline, record), "rb") as f:
-        assert b"seed_0/loss" in f.read()  # the logged history, in W&B's offline record
+
+
+@pytest.mark.xdist_group("wandb")
+def test_wandb_gets_the_metrics_rows_offline(tmp_path, monkeypatch):
+    from jaxplan import loggers
+
+    monkeypatch.setenv("WANDB_MODE", "offline")  # never the network
+    (writer,) = loggers.make_writers(loggers.parse_kinds("wandb"), str(tmp_path), {"num_envs": 4})
+    writer.write([{"env_steps": 32, "seed": 0, "loss": 0.5, "mean_q": None, "success_rate": 0.25}])
+    writer.close()
+    (offline,) = [d for d in os.listdir(tmp_path / "wandb") if d.startswith("offline-run-")]
+    (record,) = [f for f in os.listdir(tmp_path / "wandb" / offline) if f.endswith(".wandb")]
+    data = (tmp_path / "wandb" / offline / record).read_bytes()
+    assert b"seed_0/loss" in data and b"seed_0/success_rate" in data and b"seed_0/mean_q" not in data
 
 
 def test_resume_continues_bit_identically(finished_run, tmp_path):
@@ -232,6 +242,7 @@ def test_a_damaged_run_folder_on_resume_is_one_line(finished_run, tmp_path, dama
     assert code == 2 and err[-1].startswith("error:") and message in err[-1], err
 
 
+@pytest.mark.xdist_group("diverged_run")  # its own run: free to go to another worker than finished_run's
 def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
     run_dir = str(tmp_path / "diverged")
     # No update in the first chunk (learning starts at 32), plain SGD at 1e6 without clipping in the second.
