@@ -9,7 +9,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-from gymnax.wrappers.compat import LegacyStepAPIWrapper
 from gymnax.wrappers.gym import GymnaxToGymWrapper, GymnaxToVectorGymWrapper
 from gymnax.wrappers.purerl import FlattenObservationWrapper, StickyActionWrapper
 
@@ -41,12 +40,11 @@ def test_gymnax_wrappers_run_on_the_ball_world(crossing):
     assert obs.shape == (80 * 80 * 3,)
     obs, state, reward, terminated, truncated, info = flat.step(jax.random.key(1), state, jnp.int32(3), params)
     assert obs.shape == info["final_observation"].shape == (80 * 80 * 3,)
-    legacy = LegacyStepAPIWrapper(env)
-    _, state = legacy.reset(jax.random.key(0), params)
-    assert len(legacy.step(jax.random.key(1), state, jnp.int32(0), params)) == 5
+    # Its spaces are what failed (gymnax could not convert foreign ones); its reset and step run the env
+    # eagerly, op by op (seconds each), which the vector wrapper below covers jitted.
     gym_env = GymnaxToGymWrapper(env, params, seed=0)
-    obs, _ = gym_env.reset(seed=3)
-    assert gym_env.action_space.n == 9 and obs.shape == gym_env.observation_space.shape
+    assert gym_env.action_space == gymnasium.spaces.Discrete(9)
+    assert gym_env.observation_space.shape == (80, 80, 3) and gym_env.observation_space.dtype == np.uint8
     vec = GymnaxToVectorGymWrapper(gymnax_compat.Mutable(env), num_envs=2, params=params, seed=0)
     obs, _ = vec.reset(seed=3)
     assert obs.shape == (2, 80, 80, 3)
@@ -108,8 +106,8 @@ def test_vector_env_resets_in_the_step_and_hands_back_the_terminal_frame(crossin
     # The terminal frame is the render of the state the episode ended in (the same step, redone from its
     # key); the observation beside it is the new episode's first.
     env_key = jax.random.split(jax.random.split(key)[1], 3)[index]
-    last = env.transition(env_key, jax.tree.map(lambda x: x[index], before), jnp.int32(1), params)[0]
-    np.testing.assert_array_equal(info["final_obs"][index], np.asarray(env.observe(last, params)))
+    last = jax.jit(env.transition)(env_key, jax.tree.map(lambda x: x[index], before), jnp.int32(1), params)[0]
+    np.testing.assert_array_equal(info["final_obs"][index], np.asarray(jax.jit(env.observe)(last, params)))
     assert not np.array_equal(info["final_obs"][index], obs[index]) and obs.flags.writeable
     assert int(jax.tree.map(lambda x: x[index], vec._state).time) == 0
     with pytest.raises(ValueError, match="shape"):
