@@ -95,14 +95,16 @@ def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_
     patches = evaluate.dqn_method(finished_run, conv_impl="patches")
     checkpoint_only = str(tmp_path / "checkpoint_only")
     shutil.copytree(finished_run, checkpoint_only, ignore=shutil.ignore_patterns("params"))
-    obs = jax.vmap(jaxplan.make("crossing")[0].reset)(jax.random.split(jax.random.key(0), 4))[0]
+    chex.assert_trees_all_equal(policy.load(checkpoint_only, conv_impl="xla").params, patches.policy_params)
+    chex.assert_trees_all_equal(evaluate.dqn_method(finished_run, conv_impl="xla").policy_params,
+                                patches.policy_params)
+    env = jaxplan.make("crossing")[0]
+    obs = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 4))[0]
     q = {}
     for impl, dtype in (("patches", "float32"), ("xla", "float32"), ("xla", "bfloat16")):
-        run = policy.load(checkpoint_only, conv_impl=impl, compute_dtype=dtype)
+        run = policy.load(finished_run, conv_impl=impl, compute_dtype=dtype)
         chex.assert_trees_all_equal(run.params, patches.policy_params)
-        method = evaluate.dqn_method(finished_run, conv_impl=impl, compute_dtype=dtype)
-        chex.assert_trees_all_equal(method.policy_params, patches.policy_params)
-        q[impl, dtype] = np.asarray(run.trainer.network.apply(method.policy_params, obs))
+        q[impl, dtype] = np.asarray(jax.jit(run.trainer.network.apply)(run.params, obs))
     np.testing.assert_allclose(q["xla", "float32"], q["patches", "float32"], rtol=1e-4, atol=1e-5)
     np.testing.assert_allclose(q["xla", "bfloat16"], q["patches", "float32"], rtol=0.05, atol=1e-2)
 

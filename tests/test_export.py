@@ -48,8 +48,8 @@ def test_exported_programs_give_the_trainers_actions_with_only_jax(finished_run,
     run = policy.load(finished_run)
     env, params = make("crossing")
     states = jax.tree.map(lambda x: x[:6], reset_episodes("crossing"))
-    images = np.asarray(jax.vmap(env.observe, in_axes=(0, None))(states, params))
-    expected = np.asarray(jnp.argmax(run.trainer.network.apply(run.params, images), -1))
+    images = np.asarray(jax.jit(jax.vmap(env.observe, in_axes=(0, None)))(states, params))
+    expected = np.asarray(jnp.argmax(jax.jit(run.trainer.network.apply)(run.params, images), -1))
     inputs = {f"state_{k}": np.asarray(v) for k, v in export.state_inputs(states).items()}
     np.savez(tmp_path / "cases.npz", images=images, **inputs)
     done = subprocess.run([sys.executable, "-c", JAX_ONLY, out, str(tmp_path / "cases.npz")],

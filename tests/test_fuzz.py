@@ -20,6 +20,7 @@ FLOAT_FIELDS = [f.name for f in dataclasses.fields(jaxplan.EnvParams)
                 if f.metadata.get("pytree_node", True) and isinstance(f.default, float)]
 WILD = st.one_of(st.floats(-1e6, 1e6), st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e-30, 1e30]))
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ_CONFIGS = settings(FUZZ, max_examples=30)  # each accepted config traces a trainer's init
 
 
 @functools.cache
@@ -52,7 +53,7 @@ SMALL = dict(num_envs=4, total_env_steps=64, log_every=32, checkpoint_every=32, 
              batch_size=8, conv_features=(4, 4, 4), hidden=8, eval_episodes=0)
 
 
-@FUZZ
+@FUZZ_CONFIGS
 @given(data=st.data(), algorithm=st.sampled_from(["dqn", "pqn"]))
 def test_train_configs_are_refused_by_name_or_build_a_trainer(data, algorithm):
     field = data.draw(st.sampled_from(INT_FIELDS + RATE_FIELDS))

@@ -16,12 +16,12 @@ from jaxplan.networks import CONV_IMPLS, Conv, QNetwork
 def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():
     obs = jax.random.randint(jax.random.key(0), (2, 80, 80, 3), 0, 256).astype(jnp.uint8)
     xla, patches = QNetwork(9, conv_impl="xla"), QNetwork(9, conv_impl="patches")
-    params = patches.init(jax.random.key(1), obs)
+    params = jax.jit(patches.init)(jax.random.key(1), obs)
     # The same tree, initialised alike: parameters from either path load into the other.
-    chex.assert_trees_all_equal(params, xla.init(jax.random.key(1), obs))
-    np.testing.assert_allclose(patches.apply(params, obs), xla.apply(params, obs), atol=1e-4)
-    grads_xla = jax.grad(lambda p: xla.apply(p, obs).sum())(params)
-    grads_patch = jax.grad(lambda p: patches.apply(p, obs).sum())(params)
+    chex.assert_trees_all_equal(params, jax.jit(xla.init)(jax.random.key(1), obs))
+    np.testing.assert_allclose(jax.jit(patches.apply)(params, obs), jax.jit(xla.apply)(params, obs), atol=1e-4)
+    grads_xla = jax.jit(jax.grad(lambda p: xla.apply(p, obs).sum()))(params)
+    grads_patch = jax.jit(jax.grad(lambda p: patches.apply(p, obs).sum()))(params)
     chex.assert_trees_all_close(grads_patch, grads_xla, rtol=1e-3, atol=1e-3)
 
 
@@ -30,12 +30,12 @@ def test_every_conv_impl_matches_lax_conv_at_any_size():
     # divide 8, so that layer takes the strided-slice path even in "patches"; uint8 input with the 1/255 scale.
     for size, kernel, stride in ((83, 8, 4), (19, 4, 2), (30, 8, 3)):
         x = jax.random.randint(jax.random.key(size), (2, size, size + 2, 3), 0, 256).astype(jnp.uint8)
-        params = Conv(5, kernel, stride).init(jax.random.key(1), x)
+        params = jax.jit(Conv(5, kernel, stride).init)(jax.random.key(1), x)
         expected = jax.lax.conv_general_dilated(x.astype(jnp.float32) / 255, params["params"]["kernel"],
                                                 (stride, stride), "VALID",
                                                 dimension_numbers=("NHWC", "HWIO", "NHWC"))
         for impl in CONV_IMPLS:
-            out = Conv(5, kernel, stride, impl, input_scale=1 / 255).apply(params, x)
+            out = jax.jit(Conv(5, kernel, stride, impl, input_scale=1 / 255).apply)(params, x)
             np.testing.assert_allclose(out, expected, atol=1e-5, err_msg=impl)
 
 
@@ -43,33 +43,33 @@ def test_bfloat16_compute_keeps_float32_parameters_and_q_values():
     obs = jax.random.randint(jax.random.key(0), (2, 80, 80, 3), 0, 256).astype(jnp.uint8)
     full, mixed = QNetwork(9, conv_features=(8, 8, 8), hidden=16), QNetwork(9, conv_features=(8, 8, 8), hidden=16,
                                                                              dtype=jnp.bfloat16)
-    params = full.init(jax.random.key(1), obs)
-    chex.assert_trees_all_equal(params, mixed.init(jax.random.key(1), obs))  # one tree, float32
+    params = jax.jit(full.init)(jax.random.key(1), obs)
+    chex.assert_trees_all_equal(params, jax.jit(mixed.init)(jax.random.key(1), obs))  # one tree, float32
     assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(params))
-    q_full, q_mixed = full.apply(params, obs), mixed.apply(params, obs)
+    q_full, q_mixed = jax.jit(full.apply)(params, obs), jax.jit(mixed.apply)(params, obs)
     assert q_mixed.dtype == jnp.float32
     # bfloat16 keeps 8 bits of mantissa: Q agrees to about 1% of its scale.
     np.testing.assert_allclose(q_mixed, q_full, atol=0.02 * float(jnp.abs(q_full).max()) + 1e-3)
-    grads = jax.grad(lambda p: mixed.apply(p, obs).sum())(params)
+    grads = jax.jit(jax.grad(lambda p: mixed.apply(p, obs).sum()))(params)
     assert all(leaf.dtype == jnp.float32 and bool(jnp.all(jnp.isfinite(leaf))) for leaf in jax.tree.leaves(grads))
 
 
 def test_nature_torso_shapes_and_flat_mlp():
     obs = jnp.zeros((3, 80, 80, 3), jnp.uint8)
-    params = QNetwork(9).init(jax.random.key(0), obs)
+    params = jax.eval_shape(QNetwork(9).init, jax.random.key(0), obs)  # shapes only
     shapes = {k: v["kernel"].shape for k, v in params["params"].items()}
     assert shapes["conv_0"] == (8, 8, 3, 32) and shapes["conv_2"] == (3, 3, 64, 64)
     assert shapes["hidden"] == (6 * 6 * 64, 512) and shapes["q"] == (512, 9)
-    flat = QNetwork(4).init(jax.random.key(0), jnp.zeros((3, 7)))
+    flat = jax.eval_shape(QNetwork(4).init, jax.random.key(0), jnp.zeros((3, 7)))
     assert flat["params"]["mlp_0"]["kernel"].shape == (7, 256) and flat["params"]["q"]["kernel"].shape == (256, 4)
 
 
 def test_dueling_head_centres_advantages():
     net = QNetwork(5, dueling=True, conv_features=(4, 4, 4), hidden=8)
     obs = jax.random.randint(jax.random.key(0), (4, 80, 80, 3), 0, 256).astype(jnp.uint8)
-    params = net.init(jax.random.key(1), obs)
-    q = net.apply(params, obs)
-    value = net.apply(params, obs, method=lambda module, o: module(o).mean(-1))
+    params = jax.jit(net.init)(jax.random.key(1), obs)
+    q = jax.jit(net.apply)(params, obs)
+    value = jax.jit(lambda p, o: net.apply(p, o, method=lambda module, x: module(x).mean(-1)))(params, obs)
     assert q.shape == (4, 5)
     np.testing.assert_allclose(q.mean(-1), value, atol=1e-5)
 
