@@ -1,7 +1,7 @@
 """Checks of jaxplan.distributed that need several devices or processes, run by tests/test_distributed.py
 in subprocesses (XLA's forced host devices must be set before JAX starts). Prints one JSON line.
 
-    python tests/distributed_checks.py equal            # 1 device against 4, DQN and PQN
+    python tests/distributed_checks.py equal ALGORITHM  # 1 device against 4, for dqn or pqn
     python tests/distributed_checks.py process PORT I   # process I of 2 joined on 127.0.0.1:PORT
 """
 
@@ -45,11 +45,11 @@ def _train(config, devices: int):
     return state, metrics, losses
 
 
-def equal() -> dict:
+def equal(algorithm: str) -> dict:
     from jaxplan.config import TrainConfig
 
     out = {}
-    for name, fields in CONFIGS.items():
+    for name, fields in ((algorithm, CONFIGS[algorithm]),):
         config = TrainConfig(**fields)
         one, one_metrics, one_losses = _train(config, 1)
         four, four_metrics, four_losses = _train(config, 4)
@@ -88,5 +88,5 @@ def process(port: int, index: int) -> dict:
 
 if __name__ == "__main__":
     command = sys.argv[1]
-    result = equal() if command == "equal" else process(int(sys.argv[2]), int(sys.argv[3]))
+    result = equal(sys.argv[2]) if command == "equal" else process(int(sys.argv[2]), int(sys.argv[3]))
     print(json.dumps(result))

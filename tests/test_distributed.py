@@ -33,25 +33,26 @@ def _run(args: list[str], env: dict, timeout: int = 300) -> subprocess.Completed
     return result
 
 
-# One worker for the 4-device checks and CLI runs: they compile the same PQN programs, which XLA's
-# persistent cache (conftest) then compiles once.
-@pytest.mark.xdist_group("four_devices")
-def test_four_devices_compute_what_one_does_with_arrays_really_split():
-    out = json.loads(_run([CHECKS, "equal"], _env(4)).stdout.strip().splitlines()[-1])
-    for algorithm in ("dqn", "pqn"):
-        r = out[algorithm]
-        # The same draws, batches and envs: observations and episode tallies are bit-equal. The
-        # gradients' sums run in another order over 4 blocks, so parameters differ at float32
-        # rounding (~1e-7 of their size per step, SGD so nothing magnifies it); a wrong split
-        # (a batch drawn per device, a gradient summed instead of averaged) moves them by > 1e-3.
-        assert r["obs_equal"] and r["episodes_equal"], algorithm
-        assert r["param_diff"] <= 1e-6 * max(1.0, r["param_scale"]), (algorithm, r["param_diff"])
-        for one, four in zip(r["loss_one"], r["loss_four"]):
-            np.testing.assert_allclose(four, one, rtol=1e-5, atol=1e-8)
-        assert r["updates"] > 0
-        # Envs split one per device, parameters on every device.
-        assert r["obs_spec"] == "P(None, 'data')" and r["obs_devices"] == 4
-        assert r["obs_shard_shapes"] == [[1, 1, 80, 80, 3]] and r["params_replicated"]
+# One worker for the PQN 4-device checks and CLI runs: they compile the same PQN programs, which XLA's
+# persistent cache (conftest) then compiles once. DQN's check shares nothing with them: another group.
+@pytest.mark.parametrize("algorithm", [
+    pytest.param("dqn", marks=pytest.mark.xdist_group("four_devices_dqn")),
+    pytest.param("pqn", marks=pytest.mark.xdist_group("four_devices")),
+])
+def test_four_devices_compute_what_one_does_with_arrays_really_split(algorithm):
+    r = json.loads(_run([CHECKS, "equal", algorithm], _env(4)).stdout.strip().splitlines()[-1])[algorithm]
+    # The same draws, batches and envs: observations and episode tallies are bit-equal. The
+    # gradients' sums run in another order over 4 blocks, so parameters differ at float32
+    # rounding (~1e-7 of their size per step, SGD so nothing magnifies it); a wrong split
+    # (a batch drawn per device, a gradient summed instead of averaged) moves them by > 1e-3.
+    assert r["obs_equal"] and r["episodes_equal"]
+    assert r["param_diff"] <= 1e-6 * max(1.0, r["param_scale"]), r["param_diff"]
+    for one, four in zip(r["loss_one"], r["loss_four"]):
+        np.testing.assert_allclose(four, one, rtol=1e-5, atol=1e-8)
+    assert r["updates"] > 0
+    # Envs split one per device, parameters on every device.
+    assert r["obs_spec"] == "P(None, 'data')" and r["obs_devices"] == 4
+    assert r["obs_shard_shapes"] == [[1, 1, 80, 80, 3]] and r["params_replicated"]
 
 
 def _free_port() -> int:

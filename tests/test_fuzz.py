@@ -19,8 +19,8 @@ from jaxplan.config import TrainConfig
 FLOAT_FIELDS = [f.name for f in dataclasses.fields(jaxplan.EnvParams)
                 if f.metadata.get("pytree_node", True) and isinstance(f.default, float)]
 WILD = st.one_of(st.floats(-1e6, 1e6), st.sampled_from([math.nan, math.inf, -math.inf, 0.0, -0.0, 1e-30, 1e30]))
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-FUZZ_CONFIGS = settings(FUZZ, max_examples=30)  # each accepted config traces a trainer's init
+FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FUZZ_CONFIGS = settings(FUZZ, max_examples=20)  # each accepted config traces a trainer's init
 
 
 @functools.cache

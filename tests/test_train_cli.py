@@ -171,7 +171,7 @@ def test_config_file_then_flags_and_env_params(finished_run, tmp_path):
     assert params.num_obstacles == 3 and params.goal == (8, 8.5)
 
 
-@pytest.mark.xdist_group("finished_pqn_run")
+@pytest.mark.xdist_group("cartpole_run")  # its own run: free to go to either worker
 def test_a_gymnax_env_trains_by_name_and_is_judged_by_greedy_returns(tmp_path):
     run_dir = str(tmp_path / "cartpole")
     with jax.numpy_dtype_promotion("standard"):  # gymnax's CartPole mixes Python floats and int32 actions
