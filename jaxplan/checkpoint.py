@@ -41,10 +41,10 @@ def save(directory: str, step: int, state: Any, meta: dict) -> None:
         manager.wait_until_finished()
         kept = set(manager.all_steps())
     if jax.process_index() == 0:
-        _write_atomic(_digest_path(directory, step), _tree_digest(os.path.join(directory, str(step))).encode())
+        write_atomic(_digest_path(directory, step), _tree_digest(os.path.join(directory, str(step))).encode())
         for name in os.listdir(directory):  # digests of the checkpoints orbax has rotated out
-            if name.endswith(".sha256") and name.removesuffix(".sha256").isdigit() and \
-                    int(name.removesuffix(".sha256")) not in kept:
+            stem = name.removesuffix(".sha256")
+            if stem != name and stem.isdigit() and int(stem) not in kept:
                 os.remove(os.path.join(directory, name))
 
 
@@ -52,7 +52,8 @@ def _digest_path(directory: str, step: int) -> str:
     return os.path.join(directory, f"{step}.sha256")
 
 
-def _write_atomic(path: str, data: bytes) -> None:
+def write_atomic(path: str, data: bytes) -> None:
+    """`data` into `path` through a temporary file renamed over it: a reader sees all of it or the old file."""
     with open(path + ".tmp", "wb") as f:
         f.write(data)
     os.replace(path + ".tmp", path)
@@ -112,8 +113,8 @@ def save_params(directory: str, step: int, params: Any, meta: dict) -> str:
     path = os.path.join(directory, f"{step}.msgpack")
     payload = {"params": serialization.to_state_dict(jax.tree.map(np.asarray, params)), "meta": meta}
     data = serialization.msgpack_serialize(payload)
-    _write_atomic(path, data)
-    _write_atomic(path + ".sha256", hashlib.sha256(data).hexdigest().encode())
+    write_atomic(path, data)
+    write_atomic(path + ".sha256", hashlib.sha256(data).hexdigest().encode())
     for old in params_steps(directory)[:-3]:  # as many as the checkpoint manager keeps
         for stale in (f"{old}.msgpack", f"{old}.msgpack.sha256"):
             if os.path.exists(os.path.join(directory, stale)):

@@ -24,6 +24,7 @@ from jaxplan.tree import select
 Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]
 """(keys (B,), observations (B, ...), states (B)) -> actions (B,) int32, one key per episode."""
 
+Z95 = 1.959964  # the standard normal quantile of a two-sided 95% interval
 INTRUSION_DISTANCE = 0.2  # m edge to edge: closer than this counts as an intrusion step
 
 
@@ -153,7 +154,7 @@ def record(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, 
                       success=last.reached_goal, collision=last.collided)
 
 
-def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
+def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
     """The Wilson score interval of a binomial rate (95% by default)."""
     if trials == 0:
         return 0.0, 1.0
@@ -230,7 +231,7 @@ def summarise_returns(returns: jax.Array, lengths: jax.Array) -> dict:
     """Mean return with a 95% normal interval (the episodes differ by their keys), and lengths."""
     returns, lengths = np.asarray(returns, np.float64), np.asarray(lengths)
     n = returns.size
-    half = 1.959964 * returns.std(ddof=1) / math.sqrt(n) if n > 1 else float("inf")
+    half = Z95 * returns.std(ddof=1) / math.sqrt(n) if n > 1 else float("inf")
     return {"episodes": n, "mean_return": float(returns.mean()),
             "return_ci95": [float(returns.mean() - half), float(returns.mean() + half)],
             "min_return": float(returns.min()), "max_return": float(returns.max()),

@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import dynamics, policy, provenance, splits
+from jaxplan import checkpoint, dynamics, policy, provenance, splits
 from jaxplan.cli import OneLineParser
 from jaxplan.environment import Environment
 from jaxplan.state import EnvState
@@ -73,9 +73,7 @@ def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ..
     files = {}
     for name, exported in programs.items():
         files[name] = f"{name}.jaxexport"
-        with open(os.path.join(out, files[name] + ".tmp"), "wb") as f:
-            f.write(exported.serialize())
-        os.replace(os.path.join(out, files[name] + ".tmp"), os.path.join(out, files[name]))
+        checkpoint.write_atomic(os.path.join(out, files[name]), exported.serialize())
     velocities = dynamics.action_directions(env_params) * float(env_params.robot_speed)
     meta = {
         "programs": files, "platforms": list(platforms),
