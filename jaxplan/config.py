@@ -118,6 +118,19 @@ PRESETS: dict[str, dict] = {
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
                         total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
                         eval_episodes=500),
+    # The mixture under noisy sensing (jaxplan.sensing): each episode draws its sensing levels uniformly below
+    # the comparison's "high" level, so one policy covers none to high. The mixture-pqn learner with the small
+    # torso and time_weight 1.0 (the better of the two on validation, docs/ablations/mixture_pqn_time_weight/).
+    "mixture-pqn-sensing": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
+                                num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
+                                conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
+                                total_env_steps=983_040, log_every=20_480, checkpoint_every=204_800,
+                                eval_episodes=200,
+                                env_overrides=(("time_weight", 1.0), ("sensing_position_noise", 0.12),
+                                               ("sensing_miss_probability", 0.2),
+                                               ("sensing_false_positive_rate", 0.02), ("sensing_latency", 2),
+                                               ("sensing_pose_noise", 0.05), ("max_sensing_latency", 2),
+                                               ("sensing_randomise", 1.0))),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,

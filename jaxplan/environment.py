@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import dynamics, render, rewards, spaces
+from jaxplan import dynamics, render, rewards, sensing, spaces
 from jaxplan.geometry import polyline_distance
 from jaxplan.params import EnvParams
 from jaxplan.scenarios import ScenarioFn
@@ -26,6 +26,8 @@ class Environment:
       reward: `(prev_state, action, state, params) -> f32[]`; see `jaxplan.rewards.compose`.
       sensor: `(state, params) -> observation`; the default is the egocentric image.
       obstacle_motion: `(key, state, params) -> ObstacleMotion`, a piecewise-linear path per step.
+      detector: what the robot perceives (`jaxplan.sensing.Detector`); the sensor draws that, while
+        collisions, rewards and metrics read the true state. Noise-free unless the params' sensing_* ask.
       default_params: the params `reset` and `step` use when given none.
       final_observation: also render the pre-reset state into info["final_observation"].
         Off by default: it renders twice per step, and info["final_state"] holds the same
@@ -37,13 +39,14 @@ class Environment:
     reward: rewards.RewardFn = rewards.default_reward
     sensor: render.SensorFn = render.egocentric_image
     obstacle_motion: dynamics.MotionFn = dynamics.bouncing_motion
+    detector: sensing.Detector = sensing.NOISY_DETECTOR
     default_params: EnvParams = EnvParams()
     final_observation: bool = False
     name: str = "custom"
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> EnvState:
-        """A fresh state from the scenario generator."""
-        return self.scenario(key, params)
+        """A fresh state from the scenario generator, sensed."""
+        return self.detector.reset(key, self.scenario(key, params), params)
 
     def reset_for_step(self, key: jax.Array, params: EnvParams) -> EnvState:
         """The state `step(key, ...)` resets to if the episode ends: a pure function of the key,
@@ -51,8 +54,9 @@ class Environment:
         return self.reset_env(jax.random.split(key)[1], params)
 
     def step_env(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams) -> EnvState:
-        """One transition of the world, without reset."""
-        return dynamics.transition(key, state, action, params, self.obstacle_motion)
+        """One transition of the world, without reset, sensed."""
+        stepped = dynamics.transition(key, state, action, params, self.obstacle_motion)
+        return self.detector.step(key, state, stepped, params)
 
     def episode_end(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
         """(terminated, truncated) for a stepped state: a collision or the goal ends it, the step

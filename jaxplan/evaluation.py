@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -23,6 +24,25 @@ from jaxplan.tree import select
 
 Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]
 """(keys (B,), observations (B, ...), states (B)) -> actions (B,) int32, one key per episode."""
+
+
+
+class RecurrentPolicy(NamedTuple):
+    """A policy with memory (a tracker, a recurrent network): `init(states) -> carry` for a batch of
+    reset states, `step(keys, obs, states, carry) -> (actions, carry)`. `rollout` and `record` take
+    either kind."""
+
+    init: Callable[[EnvState], Any]
+    step: Callable[[jax.Array, jax.Array, EnvState, Any], tuple[jax.Array, Any]]
+
+
+def as_recurrent(policy: Policy | RecurrentPolicy) -> RecurrentPolicy:
+    """A memoryless policy as a RecurrentPolicy with an empty carry."""
+    if isinstance(policy, RecurrentPolicy):
+        return policy
+    return RecurrentPolicy(init=lambda states: (), step=lambda keys, obs, states, carry: (policy(keys, obs, states),
+                                                                                          carry))
+
 
 Z95 = 1.959964  # the standard normal quantile of a two-sided 95% interval
 INTRUSION_DISTANCE = 0.2  # m edge to edge: closer than this counts as an intrusion step
@@ -72,19 +92,21 @@ def _reset(env: Environment, params: EnvParams, key: jax.Array, episodes: int):
     return jax.vmap(env.reset_env, in_axes=(0, None))(reset_keys, params), run_keys
 
 
-def _advance(env: Environment, params: EnvParams, policy: Policy, states: EnvState, run_keys: jax.Array,
-             t: jax.Array):
-    """One step of every episode: the actions, the stepped states and the rewards."""
+def _advance(env: Environment, params: EnvParams, policy: RecurrentPolicy, states: EnvState, carry: Any,
+             run_keys: jax.Array, t: jax.Array):
+    """One step of every episode: the stepped states, the rewards and the policy's carry."""
     step_keys = jax.vmap(lambda k: jax.random.split(jax.random.fold_in(k, t)))(run_keys)
     obs = jax.vmap(env.observe, in_axes=(0, None))(states, params)
-    actions = policy(step_keys[:, 0], obs, states)  # a policy that ignores obs costs no render under jit
+    actions, carry = policy.step(step_keys[:, 0], obs, states, carry)  # ignoring obs costs no render under jit
     stepped = jax.vmap(env.step_env, in_axes=(0, 0, 0, None))(step_keys[:, 1], states, actions, params)
     reward = jax.vmap(env.reward, in_axes=(0, 0, 0, None))(states, actions, stepped, params)
-    return stepped, reward
+    return stepped, reward, carry
 
 
-def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, episodes: int) -> EpisodeStats:
+def rollout(env: Environment, params: EnvParams, policy: Policy | RecurrentPolicy, key: jax.Array,
+            episodes: int) -> EpisodeStats:
     """Run `episodes` episodes side by side to their end (no auto-reset); jittable."""
+    policy = as_recurrent(policy)
     states, run_keys = _reset(env, params, key, episodes)
     zeros, counts = jnp.zeros(episodes), jnp.zeros(episodes, jnp.int32)
     path_step = jnp.linalg.norm(jnp.diff(states.path, axis=1), axis=-1)
@@ -94,13 +116,13 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
                          min_clearance=jnp.full(episodes, jnp.inf), intrusion_steps=counts)
 
     def running(carry):
-        _, stats, t = carry
+        _, _, stats, t = carry
         return (t < params.max_steps) & ~jnp.all(stats.success | stats.collision | stats.timeout)
 
     def body(carry):
-        states, stats, t = carry
+        states, memory, stats, t = carry
         live = ~(stats.success | stats.collision | stats.timeout)
-        stepped, reward = _advance(env, params, policy, states, run_keys, t)
+        stepped, reward, memory = _advance(env, params, policy, states, memory, run_keys, t)
         deviation = jax.vmap(polyline_distance)(stepped.robot_pos, stepped.path)
         clearance = jax.vmap(dynamics.clearance, in_axes=(0, None))(stepped, params)
         _, timeout = env.episode_end(stepped, params)
@@ -118,34 +140,36 @@ def rollout(env: Environment, params: EnvParams, policy: Policy, key: jax.Array,
             path_length=add(stats.path_length, moved),
             min_clearance=jnp.where(live, jnp.minimum(stats.min_clearance, clearance), stats.min_clearance),
             intrusion_steps=add(stats.intrusion_steps, (clearance < INTRUSION_DISTANCE).astype(jnp.int32)))
-        return select(live, stepped, states), stats, t + 1
+        return select(live, stepped, states), memory, stats, t + 1
 
-    _, stats, _ = jax.lax.while_loop(running, body, (states, stats, jnp.int32(0)))
+    _, _, stats, _ = jax.lax.while_loop(running, body, (states, policy.init(states), stats, jnp.int32(0)))
     steps = jnp.maximum(stats.length, 1).astype(jnp.float32)
     return stats.replace(deviation_mean=stats.deviation_mean / steps,
                          deviation_rms=jnp.sqrt(stats.deviation_rms / steps))
 
 
-def record(env: Environment, params: EnvParams, policy: Policy, key: jax.Array, episodes: int,
+def record(env: Environment, params: EnvParams, policy: Policy | RecurrentPolicy, key: jax.Array, episodes: int,
            steps: int) -> Trajectory:
     """The first `episodes` episodes of `rollout(..., key, n)` (any n >= episodes), step by step.
 
     Runs exactly `steps` steps; states after an episode's end repeat its last state with
     live False. Jittable, with `episodes` and `steps` static.
     """
+    policy = as_recurrent(policy)
     states, run_keys = _reset(env, params, key, episodes)
 
     def body(carry, t):
-        states, live = carry
-        stepped, _ = _advance(env, params, policy, states, run_keys, t)
+        states, memory, live = carry
+        stepped, _, memory = _advance(env, params, policy, states, memory, run_keys, t)
         terminated, truncated = env.episode_end(stepped, params)
         states = select(live, stepped, states)
         # `live` going in: the state this step makes is part of the episode (its last one included).
-        return (states, live & ~(terminated | truncated)), (states.robot_pos, states.obstacle_pos,
-                                                           states.obstacle_active, live)
+        return (states, memory, live & ~(terminated | truncated)), (states.robot_pos, states.obstacle_pos,
+                                                                   states.obstacle_active, live)
 
     live0 = jnp.ones(episodes, bool)
-    (last, _), (robot, obstacles, active, live) = jax.lax.scan(body, (states, live0), jnp.arange(steps))
+    (last, _, _), (robot, obstacles, active, live) = jax.lax.scan(body, (states, policy.init(states), live0),
+                                                                  jnp.arange(steps))
     first = lambda x0, xs: jnp.concatenate([x0[None], xs])  # noqa: E731
     # After its end an episode's state stays its last one, whose flags are its outcome.
     return Trajectory(robot_pos=first(states.robot_pos, robot), obstacle_pos=first(states.obstacle_pos, obstacles),

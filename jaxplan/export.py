@@ -28,7 +28,7 @@ import numpy as np
 from jaxplan import checkpoint, dynamics, policy, provenance, splits
 from jaxplan.cli import OneLineParser
 from jaxplan.environment import Environment
-from jaxplan.state import EnvState
+from jaxplan.state import EnvState, exact_sensing
 
 STATE_INPUTS = ("robot_pos", "robot_vel", "goal", "path", "obstacle_pos", "obstacle_vel", "obstacle_radius",
                 "obstacle_active", "obstacle_prev_pos")
@@ -40,8 +40,10 @@ def state_inputs(state: EnvState) -> dict[str, jax.Array]:
     return {name: getattr(state, name) for name in STATE_INPUTS}
 
 
-def _state_from(inputs: dict[str, jax.Array]) -> EnvState:
-    return EnvState(**inputs, time=jnp.int32(0), collided=jnp.bool_(False), reached_goal=jnp.bool_(False))
+def _state_from(inputs: dict[str, jax.Array], env_params) -> EnvState:
+    # The robot supplies what it perceives, so the image is drawn from the inputs as they are.
+    return EnvState(**inputs, time=jnp.int32(0), collided=jnp.bool_(False), reached_goal=jnp.bool_(False),
+                    sensing=exact_sensing(env_params, inputs["obstacle_pos"]))
 
 
 def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ...] = ("cpu",)) -> dict:
@@ -56,7 +58,7 @@ def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ..
         return jnp.argmax(network.apply(params, images), -1).astype(jnp.int32)
 
     def act_on_state(inputs):
-        image = env.observe(_state_from(inputs), env_params)
+        image = env.observe(_state_from(inputs, env_params), env_params)
         return act_on_images(image[None])[0]
 
     batch = jax.export.symbolic_shape(f"b, {', '.join(map(str, space.shape))}")

@@ -74,6 +74,18 @@ class EnvParams:
     channels: tuple[str, ...] = static(("obstacles+outside", "obstacles_prev+outside", "path+goal"),
                                        "one image channel per entry, each a '+'-joined union of LAYERS")
 
+    # Sensing (jaxplan.sensing): what the detector reports; the image is drawn from it, while collisions,
+    # rewards and metrics read the truth. All zero: perfect perception, as before these fields existed.
+    sensing_position_noise: float = traced(0.0, "m, standard deviation of a reported obstacle position, per axis")
+    sensing_miss_probability: float = traced(0.0, "chance in [0, 1) that an obstacle goes unreported in a step")
+    sensing_false_positive_rate: float = traced(0.0, "chance in [0, 1] that an empty obstacle slot reports a "
+                                                     "phantom disk in the sensor window in a step")
+    sensing_latency: int = traced(0, "steps from a position to its report, at most max_sensing_latency")
+    sensing_pose_noise: float = traced(0.0, "m, standard deviation of the robot's own position estimate, per axis")
+    sensing_randomise: float = traced(0.0, "1: each episode draws its sensing levels uniformly below the values "
+                                           "above (latency among 0..sensing_latency); 0: they are used as given")
+    max_sensing_latency: int = static(0, "steps of position history kept for sensing_latency (the state's shape)")
+
     @property
     def num_actions(self) -> int:
         return 1 + len(self.action_speed_fractions) * self.num_headings
@@ -117,7 +129,7 @@ def _validate(params: EnvParams) -> None:
     for field in dataclasses.fields(EnvParams):
         if field.metadata.get("pytree_node", True):  # every traced number: NaN or inf is never a setting
             _check(params, field.name, np.isfinite, f"finite ({field.metadata.get('help', '')})")
-    for name in ("max_steps", "num_obstacles"):
+    for name in ("max_steps", "num_obstacles", "sensing_latency"):
         _check(params, name, lambda v: v == np.floor(v), "a whole number")
     for name, unit in (
         ("arena_width", "m"), ("arena_height", "m"), ("dt", "s"), ("robot_radius", "m"),
@@ -129,6 +141,15 @@ def _validate(params: EnvParams) -> None:
     _check(params, "robot_speed", lambda v: v >= 0, ">= 0 (m/s)")
     _check(params, "position_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "obstacle_speed_min", lambda v: v >= 0, ">= 0 (m/s)")
+    _check(params, "sensing_position_noise", lambda v: v >= 0, ">= 0 (m)")
+    _check(params, "sensing_pose_noise", lambda v: v >= 0, ">= 0 (m)")
+    _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")
+    _check(params, "sensing_false_positive_rate", lambda v: (v >= 0) & (v <= 1), "in [0, 1]")
+    _check(params, "sensing_randomise", lambda v: (v == 0) | (v == 1), "0 or 1")
+    if params.max_sensing_latency < 0:
+        raise ValueError(f"EnvParams.max_sensing_latency must be >= 0, got {params.max_sensing_latency}")
+    _check(params, "sensing_latency", lambda v: (v >= 0) & (v <= params.max_sensing_latency),
+           f"in [0, max_sensing_latency={params.max_sensing_latency}] steps (raise max_sensing_latency for more)")
 
     for low, high in (("obstacle_radius_min", "obstacle_radius_max"),
                       ("obstacle_speed_min", "obstacle_speed_max"),

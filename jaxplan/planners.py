@@ -1,8 +1,10 @@
 """Classical local planners on the DQN's action set, for comparison.
 
-Each planner is a pure `(key, state, params) -> action` over one world; it reads the
-true world state (positions and velocities of everything), which the DQN never sees.
-`planner_policy` batches one for `jaxplan.evaluation.rollout`. The factories' arguments
+Each planner is a pure `(key, state, params) -> action` over one world; `planner_policy`
+batches one for `jaxplan.evaluation.rollout` on the true world state (positions and
+velocities of everything, which the DQN never sees). Where sensing is noisy,
+`tracked_planner_policy` runs it on what a tracker (`jaxplan.tracking`) makes of the
+detector's reports instead, never on the truth. The factories' arguments
 may be traced arrays, so one compiled rollout serves a whole tuning grid
 (`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation split.
 """
@@ -14,7 +16,8 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxplan import dynamics
+from jaxplan import dynamics, tracking
+from jaxplan.evaluation import RecurrentPolicy
 from jaxplan.geometry import min_distance_linear, polyline_distance
 from jaxplan.params import EnvParams
 from jaxplan.state import EnvState
@@ -182,3 +185,19 @@ def planner_policy(planner: Planner, params: EnvParams):
         return jax.vmap(planner, in_axes=(0, 0, None))(keys, states, params)
 
     return policy
+
+
+def tracked_planner_policy(planner: Planner, params: EnvParams, tracker: tracking.Tracker) -> RecurrentPolicy:
+    """A batched policy that tracks the detector's reports and plans on the tracks (a RecurrentPolicy)."""
+
+    def init(states: EnvState) -> tracking.Tracks:
+        batch, count = states.obstacle_pos.shape[:2]
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), tracker.init(count))
+
+    def step(keys: jax.Array, obs: jax.Array, states: EnvState, tracks: tracking.Tracks):
+        tracks = jax.vmap(tracker.update, in_axes=(0, 0, None))(tracks, states, params)
+        believed = jax.vmap(tracking.believed_state, in_axes=(0, 0, None, None))(states, tracks, tracker.confirm_hits,
+                                                                                   params)
+        return jax.vmap(planner, in_axes=(0, 0, None))(keys, believed, params), tracks
+
+    return RecurrentPolicy(init=init, step=step)

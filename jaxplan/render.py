@@ -7,6 +7,8 @@ shapes in a layer, and expands the bits to uint8 pixels once per channel. Per-pi
 work is then a shift and a mask, whatever the number of obstacles.
 
 Pixel (row, col) shows the world point at its centre; row 0 is the top (largest y).
+The image shows what the robot perceives (`jaxplan.sensing`): reported obstacles, centred on
+where the robot believes it is; with sensing off that is the true state.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from jaxplan import sensing
 from jaxplan.params import EnvParams
 from jaxplan.state import EnvState
 
@@ -125,8 +128,8 @@ def bits_to_pixels(bits: jax.Array, size: int) -> jax.Array:
 def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, Callable[[], tuple]]:
     """Each layer's x-intervals per row, computed only if a channel asks for it."""
 
-    def obstacles(pos: jax.Array) -> tuple[jax.Array, jax.Array]:
-        return disk_runs(pos, state.obstacle_radius, row_y, state.obstacle_active)
+    def obstacles(pos: jax.Array, visible: jax.Array) -> tuple[jax.Array, jax.Array]:
+        return disk_runs(pos, state.obstacle_radius, row_y, visible)
 
     def outside() -> tuple[jax.Array, jax.Array]:
         # Drawn as the complement of the arena: the arena's run, inverted later.
@@ -135,8 +138,8 @@ def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, C
 
     half_width = params.path_width_px * params.pixel_size / 2
     return {
-        "obstacles": lambda: obstacles(state.obstacle_pos),
-        "obstacles_prev": lambda: obstacles(state.obstacle_prev_pos),
+        "obstacles": lambda: obstacles(*sensing.perceived_obstacles(state)),
+        "obstacles_prev": lambda: obstacles(*sensing.perceived_prev_obstacles(state)),
         "path": lambda: capsule_runs(state.path[:-1], state.path[1:], half_width, row_y),
         "goal": lambda: disk_runs(state.goal[None], jnp.reshape(params.goal_radius, (1,)), row_y),
         "outside": outside,
@@ -150,8 +153,9 @@ def egocentric_image(state: EnvState, params: EnvParams) -> jax.Array:
     """
     size = params.image_size
     offsets = (jnp.arange(size, dtype=jnp.float32) - (size - 1) / 2) * params.pixel_size
-    row_y = state.robot_pos[1] - offsets
-    first_col_x = state.robot_pos[0] + offsets[0]
+    centre = sensing.perceived_robot_pos(state)
+    row_y = centre[1] - offsets
+    first_col_x = centre[0] + offsets[0]
     layers = _layers(state, params, row_y)
     bits: dict[str, jax.Array] = {}
     for name in sorted({layer for spec in params.channels for layer in spec.split("+")}):

@@ -10,6 +10,36 @@ from jaxplan.params import EnvParams
 
 
 @struct.dataclass
+class SensingLevels:
+    """One episode's sensing noise (`jaxplan.sensing`): the params' values, or draws below them."""
+
+    position_noise: jax.Array  # () float32, m, standard deviation of a reported obstacle position, per axis
+    miss_probability: jax.Array  # () float32, chance that an obstacle is not reported in a step
+    false_positive_rate: jax.Array  # () float32, chance that an empty slot reports a phantom in a step
+    latency: jax.Array  # () int32, steps between a position and its report
+    pose_noise: jax.Array  # () float32, m, standard deviation of the robot's own position estimate, per axis
+
+
+@struct.dataclass
+class SensingState:
+    """How the robot's perception of this step differs from the truth (`jaxplan.sensing`).
+
+    Kept as errors, not as perceived values: all zero (the default of `new_state`) means perfect
+    perception, and a state edited with `replace` is still perceived as it is.
+    """
+
+    obstacle_offset: jax.Array  # (N, 2) float32, m: reported minus true position (noise and latency)
+    missed: jax.Array  # (N,) bool: an active obstacle the detector did not report
+    phantom: jax.Array  # (N,) bool: an empty slot the detector reported (at obstacle_pos + obstacle_offset)
+    prev_obstacle_offset: jax.Array  # (N, 2) float32: the same one step earlier, against obstacle_prev_pos
+    prev_missed: jax.Array  # (N,) bool
+    prev_phantom: jax.Array  # (N,) bool
+    robot_offset: jax.Array  # (2,) float32, m: the robot's position estimate minus its true position
+    history: jax.Array  # (L, N, 2) float32: true obstacle positions of the L previous steps, newest first
+    levels: SensingLevels
+
+
+@struct.dataclass
 class EnvState:
     """One world; positions in metres in the arena frame, velocities in m/s."""
 
@@ -25,6 +55,7 @@ class EnvState:
     time: jax.Array  # () int32, steps since reset
     collided: jax.Array  # () bool, the last step touched an obstacle or the arena's edge
     reached_goal: jax.Array  # () bool, the last step reached the goal
+    sensing: SensingState  # what the robot perceives, as errors against the above
 
 
 def new_state(
@@ -65,4 +96,23 @@ def new_state(
         time=jnp.zeros((), jnp.int32),
         collided=jnp.zeros((), bool),
         reached_goal=jnp.zeros((), bool),
+        sensing=exact_sensing(params, obstacle_pos),
     )
+
+
+def exact_sensing(params: EnvParams, obstacle_pos: jax.Array) -> SensingState:
+    """Perfect perception of obstacles at `obstacle_pos` (N, 2), with the params' nominal levels;
+    `Environment.reset_env` replaces it with a draw of the episode's sensing."""
+    count = obstacle_pos.shape[0]
+    no_offset, no_flag = jnp.zeros((count, 2), jnp.float32), jnp.zeros(count, bool)
+    levels = SensingLevels(
+        position_noise=jnp.asarray(params.sensing_position_noise, jnp.float32),
+        miss_probability=jnp.asarray(params.sensing_miss_probability, jnp.float32),
+        false_positive_rate=jnp.asarray(params.sensing_false_positive_rate, jnp.float32),
+        latency=jnp.asarray(params.sensing_latency, jnp.int32),
+        pose_noise=jnp.asarray(params.sensing_pose_noise, jnp.float32))
+    return SensingState(
+        obstacle_offset=no_offset, missed=no_flag, phantom=no_flag, prev_obstacle_offset=no_offset,
+        prev_missed=no_flag, prev_phantom=no_flag, robot_offset=jnp.zeros(2, jnp.float32),
+        history=jnp.broadcast_to(obstacle_pos, (params.max_sensing_latency, count, 2)).astype(jnp.float32),
+        levels=levels)

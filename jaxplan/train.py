@@ -214,9 +214,9 @@ def _read_metrics(run_dir: str) -> list[dict]:
 
 def evaluation_scenarios(trainer: Trainer) -> dict[str, tuple[Any, Any]]:
     """What the end-of-run check evaluates, by name: the env trained on, or every suite scenario
-    (with its registered params) for the mixture."""
+    (with its registered params and the run's env_overrides, its sensing noise among them) for the mixture."""
     if trainer.config.env == "mixture":
-        return {name: make(name) for name in evaluation_suite()}
+        return {name: make(name, **dict(trainer.config.env_overrides)) for name in evaluation_suite()}
     return {trainer.config.env: (trainer.env, trainer.env_params)}
 
 
