@@ -1,0 +1,97 @@
+"""`python -m jaxplan.tune_trackers`: choose each planner's tracker gains per sensing level, on validation.
+
+Each planner keeps the parameters tuned on perfect perception (`jaxplan.planners.TUNED`); what is
+chosen here is the alpha-beta tracker it reads (`jaxplan.tracking`): gains, gate and confirmation,
+separately for every noisy level of `jaxplan.sensing.LEVELS`, as a robotics engineer who knows
+their sensor would. Every grid point and level runs the same validation episodes of every suite
+scenario (never the test split), all in one vmapped program per planner and scenario. The score
+is the mean success over scenarios, ties to the smaller mean deviation, as in
+`jaxplan.tune_planners`. Writes docs/tracker_tuning.json; `jaxplan.tracking.TUNED` holds the choice
+(a test checks the two agree).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import evaluation, planners, provenance, sensing, splits, tracking
+from jaxplan.cli import OneLineParser
+from jaxplan.registry import evaluation_suite, make
+from jaxplan.tune_planners import grid_points
+
+GRID: dict[str, tuple[float, ...]] = dict(alpha=(0.4, 0.7, 1.0), beta=(0.1, 0.3, 1.0), gate=(0.5, 1.5),
+                                          confirm_hits=(1.0, 2.0))
+"""alpha = beta = 1 is no filtering at all (the report as the position, the difference of the last two
+as the velocity); the rest are the usual choices for a constant-velocity target."""
+NOISY_LEVELS = tuple(level for level in sensing.LEVELS if level != "none")
+SCENARIOS = evaluation_suite()
+TUNABLE = tuple(planners.TUNED)
+
+
+def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int) -> dict:
+    """Success and mean deviation, each (levels, points), of planner `name` at every level and grid point."""
+    env, _ = make(scenario)
+    level_params = [make(scenario, **sensing.level_overrides(level))[1] for level in NOISY_LEVELS]
+    stacked_params = jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(v) for v in leaves]), *level_params)
+    stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
+    planner = planners.PLANNERS[name]
+    key = splits.scenario_key("validation", scenario)
+
+    def one(params, gains):
+        tracker = tracking.make_alpha_beta(**gains)
+        return evaluation.rollout(env, params, planners.tracked_planner_policy(planner, params, tracker), key,
+                                  episodes)
+
+    stats = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(stacked_params, stacked)
+    return {"success": np.asarray(jnp.mean(stats.success, -1)),
+            "deviation": np.asarray(jnp.mean(stats.deviation_mean, -1))}
+
+
+def tune(name: str, episodes: int) -> dict:
+    points = grid_points(GRID)
+    per_scenario = {scenario: evaluate_grid(name, points, scenario, episodes) for scenario in SCENARIOS}
+    chosen = {}
+    for index, level in enumerate(NOISY_LEVELS):
+        success = np.mean([r["success"][index] for r in per_scenario.values()], 0)
+        deviation = np.mean([r["deviation"][index] for r in per_scenario.values()], 0)
+        best = int(np.lexsort((deviation, -success))[0])
+        chosen[level] = {
+            "chosen": points[best], "chosen_mean_success": round(float(success[best]), 4),
+            "grid": [{**point, "mean_success": round(float(s), 4), "mean_deviation_m": round(float(d), 4),
+                      **{f"success_{k}": round(float(v["success"][index][i]), 4) for k, v in per_scenario.items()}}
+                     for i, (point, s, d) in enumerate(zip(points, success, deviation))]}
+    return chosen
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineParser(prog="python -m jaxplan.tune_trackers", description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=100, help="validation episodes per scenario and grid point")
+    parser.add_argument("--out", default="docs/tracker_tuning.json")
+    parser.add_argument("--planners", default=",".join(TUNABLE), help="comma-separated names")
+    args = parser.parse_args(argv)
+    names = args.planners.split(",")
+    unknown = [n for n in names if n not in TUNABLE]
+    if unknown or args.episodes < 1:
+        sys.stderr.write(f"error: --planners must be among {', '.join(TUNABLE)} and --episodes >= 1\n")
+        return 2
+    results = {"split": "validation", "validation_seed": splits.VALIDATION_SEED, "episodes_per_scenario":
+               args.episodes, "scenarios": list(SCENARIOS), "levels": {k: sensing.LEVELS[k] for k in NOISY_LEVELS},
+               "grid": GRID, "planners": {}, "provenance": provenance.provenance()}
+    for name in names:
+        started = time.perf_counter()
+        results["planners"][name] = tune(name, args.episodes)
+        summary = {level: (r["chosen"], r["chosen_mean_success"]) for level, r in results["planners"][name].items()}
+        print(f"{name}: {summary} ({time.perf_counter() - started:.0f} s)", flush=True)
+    with open(args.out, "w") as f:
+        json.dump(results, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
