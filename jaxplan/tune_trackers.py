@@ -36,19 +36,21 @@ TUNABLE = tuple(planners.TUNED)
 
 def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int) -> dict:
     """Success and mean deviation, each (levels, points), of planner `name` at every level and grid point."""
-    env, _ = make(scenario)
-    level_params = [make(scenario, **sensing.level_overrides(level))[1] for level in NOISY_LEVELS]
-    stacked_params = jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(v) for v in leaves]), *level_params)
+    env, base = make(scenario, **sensing.level_overrides(NOISY_LEVELS[0]))
+    overrides = [sensing.level_overrides(level) for level in NOISY_LEVELS]
+    traced = sorted({k for o in overrides for k in o} - {"max_sensing_latency"})
+    levels = {k: jnp.asarray([o.get(k, 0) for o in overrides]) for k in traced}  # the levels' traced fields
     stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
     planner = planners.PLANNERS[name]
     key = splits.scenario_key("validation", scenario)
 
-    def one(params, gains):
+    def one(level, gains):
+        params = base.replace(**level)
         tracker = tracking.make_alpha_beta(**gains)
         return evaluation.rollout(env, params, planners.tracked_planner_policy(planner, params, tracker), key,
                                   episodes)
 
-    stats = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(stacked_params, stacked)
+    stats = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(levels, stacked)
     return {"success": np.asarray(jnp.mean(stats.success, -1)),
             "deviation": np.asarray(jnp.mean(stats.deviation_mean, -1))}
 
