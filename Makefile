@@ -5,6 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
+	tune-trackers train-sensing noise-study noise-study-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-suite clean
 
 install: $(STAMP)
@@ -40,6 +41,23 @@ train-mixture: $(STAMP)
 
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
+
+# Sensing noise (README, "Sensing noise"): tracker gains on validation, one policy trained under noise, and every
+# method at every level; the test-split study is logged like `make evaluate` and copied to docs/sensing/.
+tune-trackers: $(STAMP)
+	$(PY) -m jaxplan.tune_trackers
+
+train-sensing: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn-sensing --run-dir runs/mixture-pqn-sensing
+	$(call record,mixture-pqn-sensing)
+
+noise-study-validation: $(STAMP)
+	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --out results/noise-validation
+
+noise-study: $(STAMP)
+	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --out results/noise-test
+	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
+		results/noise-test/success_vs_noise.png docs/sensing/
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): both DQNs and
 # every planner on 500 episodes per suite scenario; the tables go to docs/, the videos stay in results/test.

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import evaluation, planners, policy, provenance, scenarios, splits, tracking, video
+from jaxplan import evaluation, planners, policy, provenance, scenarios, splits, video
 from jaxplan.cli import OneLineParser
 from jaxplan.params import EnvParams
 from jaxplan.registry import evaluation_suite, make
@@ -53,16 +53,6 @@ def planner_method(name: str) -> Method:
     planner = planners.PLANNERS[name]
     return Method(name, "true state", lambda _, params: planners.planner_policy(planner, params), None,
                   {"planner": name, "parameters": planners.TUNED.get(name, {})})
-
-
-def tracked_planner_method(name: str, level: str) -> Method:
-    """Planner `name` on the tracks of an alpha-beta tracker with the gains chosen for sensing `level`
-    (`jaxplan.tracking.TUNED`; the module's defaults for a planner without tuned gains)."""
-    planner, gains = planners.PLANNERS[name], tracking.TUNED.get(name, {}).get(level, {})
-    tracker = tracking.make_alpha_beta(**gains)
-    return Method(name, "tracked detections",
-                  lambda _, params: planners.tracked_planner_policy(planner, params, tracker), None,
-                  {"planner": name, "parameters": planners.TUNED.get(name, {}), "tracker": gains})
 
 
 def dqn_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
@@ -113,12 +103,14 @@ def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 50
 
 
 def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str,
-                      overrides: dict[str, Any] | None = None) -> dict:
-    """`method` on `episodes` episodes of `scenario` from `split`, with EnvParams `overrides` (sensing noise)."""
+                      overrides: dict[str, Any] | None = None, speed: bool = True) -> dict:
+    """`method` on `episodes` episodes of `scenario` from `split`, with EnvParams `overrides` (sensing noise);
+    `speed` adds its decisions per second (a second compile)."""
     env, params = make(scenario, **(overrides or {}))
     stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
     summary = evaluation.summarise(stats, dt=float(params.dt))
-    summary["decisions_per_s"] = round(decisions_per_second(method, env, params), 1)
+    if speed:
+        summary["decisions_per_s"] = round(decisions_per_second(method, env, params), 1)
     return summary
 
 

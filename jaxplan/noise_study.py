@@ -20,22 +20,71 @@ import os
 import sys
 import time
 
-from jaxplan import evaluate, planners, provenance, sensing, splits
+import jax
+import jax.numpy as jnp
+
+from jaxplan import evaluate, evaluation, planners, provenance, sensing, splits, tracking
 from jaxplan.cli import OneLineParser
+from jaxplan.registry import make
 
 PLANNER_NAMES = ("potential_field", "vortex_field", "velocity_obstacle", "dynamic_window")
 """The planners that avoid obstacles (the reference follower does not look at them)."""
+GAIN_NAMES = ("alpha", "beta", "gate", "confirm_hits")
 
 
-def methods_at(level: str, specs: list[str], learned: dict[str, evaluate.Method]) -> list[evaluate.Method]:
-    out = []
-    for spec in specs:
-        if spec in planners.PLANNERS:
-            out.append(evaluate.planner_method(spec) if level == "none" else evaluate.tracked_planner_method(spec,
-                                                                                                          level))
-        else:
-            out.append(learned[spec])
-    return out
+def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
+    """Planner `name`'s tuned tracker gains at each level, stacked (the tracker's defaults where untuned)."""
+    defaults = tracking.DEFAULT_GAINS
+    chosen = [{**defaults, **tracking.TUNED.get(name, {}).get(level, {})} for level in levels]
+    return {k: jnp.asarray([c[k] for c in chosen], jnp.float32) for k in GAIN_NAMES}
+
+
+def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str, levels: list[str], episodes: int,
+                   split: str) -> tuple[dict[str, dict], dict[str, str]]:
+    """({level: summary}, {level: what the method reads}) of one method on one scenario, every noisy level
+    in one vmapped program (and, for a planner, its true-state run at "none" apart)."""
+    env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY)
+    key = splits.scenario_key(split, scenario)
+    results, reads = {}, {}
+    if spec in planners.PLANNERS:
+        if "none" in levels:
+            results["none"] = evaluate.evaluate_scenario(evaluate.planner_method(spec), scenario, episodes, split,
+                                                         speed=False)
+            reads["none"] = "true state"
+        noisy = [level for level in levels if level != "none"]
+        planner = planners.PLANNERS[spec]
+
+        def run(level_values, gains):
+            params = base.replace(**level_values)
+            policy = planners.tracked_planner_policy(planner, params, tracking.make_alpha_beta(**gains))
+            return evaluation.rollout(env, params, policy, key, episodes)
+
+        if noisy:
+            stats = jax.jit(jax.vmap(run))(sensing.stacked_levels(noisy), _gains(spec, noisy))
+            for index, level in enumerate(noisy):
+                results[level] = evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), float(base.dt))
+                reads[level] = "tracked detections"
+    else:
+        method = learned[spec]
+
+        def run(policy_params, level_values):
+            params = base.replace(**level_values)
+            return evaluation.rollout(env, params, method.make_policy(policy_params, params), key, episodes)
+
+        stats = jax.jit(jax.vmap(run, in_axes=(None, 0)))(method.policy_params, sensing.stacked_levels(levels))
+        for index, level in enumerate(levels):
+            results[level] = evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), float(base.dt))
+            reads[level] = method.reads + " of the reports"
+    return {level: results[level] for level in levels}, reads
+
+
+def _source(spec: str, level: str, learned: dict[str, evaluate.Method]) -> dict:
+    if spec not in planners.PLANNERS:
+        return learned[spec].source
+    source = {"planner": spec, "parameters": planners.TUNED.get(spec, {})}
+    if level != "none":
+        source["tracker"] = {**tracking.DEFAULT_GAINS, **tracking.TUNED.get(spec, {}).get(level, {})}
+    return source
 
 
 def markdown(results: dict) -> str:
@@ -123,8 +172,9 @@ def main(argv: list[str] | None = None) -> int:
         learned = {spec: evaluate.parse_policy(spec, args.seed_index) for spec in runs}
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
-            evaluate.log_test_look(args.test_log, methods_at(levels[-1], specs, learned), suite, args.episodes,
-                                   args.out)
+            looked = [evaluate.Method(learned[spec].label if spec in learned else spec, "", None, None,
+                                      _source(spec, levels[-1], learned)) for spec in specs]
+            evaluate.log_test_look(args.test_log, looked, suite, args.episodes, args.out)
     except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2
@@ -133,18 +183,21 @@ def main(argv: list[str] | None = None) -> int:
                "results": {}, "provenance": provenance.provenance()}
     if args.split == "test":
         results["test_seed"] = splits.TEST_SEED
-    for level in levels:
-        overrides = sensing.level_overrides(level)
-        results["results"][level] = {}
-        for method in methods_at(level, specs, learned):
-            entry = {"reads": method.reads, "source": method.source, "scenarios": {}}
-            for scenario in suite:
-                started = time.perf_counter()
-                r = evaluate.evaluate_scenario(method, scenario, args.episodes, args.split, overrides)
-                entry["scenarios"][scenario] = r
-                print(f"{level} {method.label} {scenario}: success {r['success_rate']:.3f} "
-                      f"({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
-            results["results"][level][method.label] = entry
+    results["results"] = {level: {} for level in levels}
+    for spec in specs:
+        label = learned[spec].label if spec in learned else spec
+        for level in levels:
+            results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned),
+                                                "scenarios": {}}
+        for scenario in suite:
+            started = time.perf_counter()
+            by_level, reads = study_scenario(spec, learned, scenario, levels, args.episodes, args.split)
+            for level, summary in by_level.items():
+                results["results"][level][label]["scenarios"][scenario] = summary
+                results["results"][level][label]["reads"] = reads[level]
+            print(f"{label} {scenario}: success " + ", ".join(f"{level} {r['success_rate']:.3f}"
+                                                             for level, r in by_level.items())
+                  + f" ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
         with open(os.path.join(args.out, "results.json"), "w") as f:
             json.dump(results, f, indent=1)
     with open(os.path.join(args.out, "results.md"), "w") as f:

@@ -32,6 +32,8 @@ SOURCES = {
     "scaling": "benchmarks/results/scaling.json",
     "compat": "benchmarks/results/compat.json",
     "test_log": "docs/test_split_log.jsonl",
+    "trackers": "docs/tracker_tuning.json",
+    "sensing": "docs/sensing/results.json",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
@@ -480,6 +482,73 @@ def test_log(entries: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def trackers_table(record: dict | None) -> str:
+    """The tracker gains chosen per planner and sensing level, with their mean validation success."""
+    if record is None:
+        return "Not yet tuned (`python -m jaxplan.tune_trackers` writes the record)."
+    levels = list(record["levels"])
+    points = 1
+    for values in record["grid"].values():
+        points *= len(values)
+    rows = []
+    for name, by_level in record["planners"].items():
+        rows.append([name] + [", ".join(f"{k} {v:g}" for k, v in by_level[level]["chosen"].items())
+                              + f" ({_pct(by_level[level]['chosen_mean_success'])}%)" for level in levels])
+    return "\n".join([f"From `{SOURCES['trackers']}` ({where(record)}): the {record['split']} split, "
+                      f"{record['episodes_per_scenario']} episodes per scenario and grid point "
+                      f"({points} points). Chosen gains (mean success over the suite):",
+                      "", _table(["planner", *levels], rows)])
+
+
+def _learned(methods: dict) -> list[str]:
+    return [label for label, m in methods.items() if "planner" not in m["source"]]
+
+
+def sensing_table(record: dict | None) -> str:
+    """Success % [95% interval] per sensing level, method and scenario."""
+    if record is None:
+        return "Not yet run (`python -m jaxplan.noise_study --split test` writes the record)."
+    suite = record["scenarios"]
+    names = {"sensing_position_noise": "position noise {} m", "sensing_miss_probability": "miss {}",
+             "sensing_false_positive_rate": "phantom {} per empty slot", "sensing_latency": "latency {} steps",
+             "sensing_pose_noise": "pose noise {} m"}
+    levels = "; ".join(f"**{level}**: " + (", ".join(names[k].format(v) for k, v in values.items()) or "perfect")
+                       for level, values in record["levels"].items())
+    rows = []
+    for level, methods in record["results"].items():
+        for label, m in methods.items():
+            rows.append([level, label, m["reads"]] + [
+                f"{_pct(m['scenarios'][s]['success_rate'])} [{_pct(m['scenarios'][s]['success_ci95'][0])}, "
+                f"{_pct(m['scenarios'][s]['success_ci95'][1])}]" for s in suite])
+    return "\n".join([f"From `{SOURCES['sensing']}` ({where(record)}): the {record['split']} split (root seed "
+                      f"{record['seed']}), {record['episodes']} episodes per scenario, the same episodes at every "
+                      f"level. Levels (per step): {levels}. Success % [95% Wilson interval]:", "",
+                      _table(["sensing", "method", "reads", *suite], rows)])
+
+
+def sensing_verdict(record: dict | None) -> str:
+    """Per level and scenario: whether each learned policy's interval reaches every tracked planner's rate."""
+    if record is None:
+        return "Not yet run."
+    lines = []
+    for level, methods in record["results"].items():
+        planners = [label for label, m in methods.items() if "planner" in m["source"]]
+        for learned in _learned(methods):
+            reached, missed = [], []
+            for s in record["scenarios"]:
+                mine = methods[learned]["scenarios"][s]
+                best = max(planners, key=lambda p: methods[p]["scenarios"][s]["success_rate"])
+                rate = methods[best]["scenarios"][s]["success_rate"]
+                if mine["success_ci95"][1] >= rate:
+                    reached.append(s)
+                else:
+                    missed.append(f"{s} ({_pct(mine['success_rate'])} against {best}'s {_pct(rate)})")
+            lines.append(f"- {level}, {learned}: reaches every planner on {len(reached)} of "
+                         f"{len(record['scenarios'])} scenarios" + (f" ({', '.join(reached)})" if reached else "")
+                         + (f"; behind on {'; '.join(missed)}" if missed else "") + ".")
+    return "\n".join(lines)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "comparison": lambda: comparison(load("results")),
     "deterministic": lambda: deterministic(load("results")),
@@ -500,6 +569,9 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "torso-choice": lambda: torso_choice(load_if_made("threshold")),
     "scaling": lambda: scaling(load_if_made("scaling")),
     "compat": lambda: compat(load_if_made("compat")),
+    "trackers": lambda: trackers_table(load_if_made("trackers")),
+    "sensing": lambda: sensing_table(load_if_made("sensing")),
+    "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing")),
 }
 
 

@@ -128,6 +128,20 @@ poor one in clutter (high). Each level is used with max_sensing_latency=MAX_LATE
 MAX_LATENCY = 2
 
 
+TRACED_FIELDS = ("sensing_position_noise", "sensing_miss_probability", "sensing_false_positive_rate",
+                 "sensing_latency", "sensing_pose_noise")
+"""The EnvParams fields a level sets, all traced: one program runs every level (`stacked_levels`)."""
+
+
+def stacked_levels(levels: list[str]) -> dict[str, jax.Array]:
+    """The named levels' fields, each stacked to (len(levels),), for `params.replace(**one)` under vmap;
+    the params must have max_sensing_latency=MAX_LATENCY."""
+    for level in levels:
+        level_overrides(level)
+    return {name: jnp.asarray([LEVELS[level].get(name, 0) for level in levels],
+                              jnp.int32 if name == "sensing_latency" else jnp.float32) for name in TRACED_FIELDS}
+
+
 def level_overrides(level: str, randomise: bool = False) -> dict[str, float | int]:
     """EnvParams overrides for a named level; `randomise` draws each episode's levels below it."""
     if level not in LEVELS:

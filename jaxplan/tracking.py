@@ -50,6 +50,10 @@ class Tracker(NamedTuple):
     confirm_hits: int | jax.Array
 
 
+DEFAULT_GAINS = dict(alpha=0.5, beta=0.1, gate=1.0, confirm_hits=2)
+"""`make_alpha_beta`'s defaults: a first guess, used where no gains were tuned."""
+
+
 def make_alpha_beta(alpha: float = 0.5, beta: float = 0.1, gate: float = 1.0, max_misses: int = 5,
                     confirm_hits: int = 2) -> Tracker:
     """The tracker of the module docstring. Arguments may be traced (a tuning grid vmaps over them)."""
@@ -92,7 +96,7 @@ def believed_state(state: EnvState, tracks: Tracks, confirm_hits: int | jax.Arra
     obstacles (predicted over the sensor's latency), the true radii of their slots."""
     lag = state.sensing.levels.latency.astype(jnp.float32) * params.dt
     return state.replace(robot_pos=sensing.perceived_robot_pos(state), obstacle_pos=tracks.pos + tracks.vel * lag,
-                         obstacle_vel=tracks.vel, obstacle_active=tracks.hits >= confirm_hits)
+                         obstacle_vel=tracks.vel, obstacle_active=tracks.hits.astype(jnp.float32) >= confirm_hits)
 
 
 TUNED: dict[str, dict[str, float]] = {}

@@ -36,10 +36,8 @@ TUNABLE = tuple(planners.TUNED)
 
 def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, episodes: int) -> dict:
     """Success and mean deviation, each (levels, points), of planner `name` at every level and grid point."""
-    env, base = make(scenario, **sensing.level_overrides(NOISY_LEVELS[0]))
-    overrides = [sensing.level_overrides(level) for level in NOISY_LEVELS]
-    traced = sorted({k for o in overrides for k in o} - {"max_sensing_latency"})
-    levels = {k: jnp.asarray([o.get(k, 0) for o in overrides]) for k in traced}  # the levels' traced fields
+    env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY)
+    levels = sensing.stacked_levels(list(NOISY_LEVELS))
     stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
     planner = planners.PLANNERS[name]
     key = splits.scenario_key("validation", scenario)

@@ -1,0 +1,44 @@
+"""python -m jaxplan.noise_study: the levels side by side, planners on tracks wherever noise is on."""
+
+import json
+import os
+
+import jax
+import numpy as np
+
+from jaxplan import noise_study, sensing, splits
+from jaxplan.registry import make
+
+
+def test_the_study_writes_every_level_and_logs_a_test_look(tmp_path, capsys):
+    out, log = tmp_path / "study", tmp_path / "log.jsonl"
+    code = noise_study.main(["--policy", "velocity_obstacle", "--scenarios", "crossing", "--levels", "none,high",
+                             "--episodes", "12", "--split", "test", "--test-log", str(log), "--out", str(out)])
+    assert code == 0
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["results"]) == ["none", "high"] and results["test_seed"] == splits.TEST_SEED
+    none, high = (results["results"][level]["velocity_obstacle"] for level in ("none", "high"))
+    assert none["reads"] == "true state" and high["reads"] == "tracked detections"
+    assert none["scenarios"]["crossing"]["episodes"] == 12
+    assert "### sensing: high" in (out / "results.md").read_text()
+    assert os.path.getsize(out / "success_vs_noise.png") > 1000
+    entry = json.loads(log.read_text().splitlines()[0])
+    assert entry["scenarios"] == ["crossing"] and entry["policies"][0]["planner"] == "velocity_obstacle"
+
+
+def test_every_level_sees_the_same_episodes():
+    starts = {}
+    for level in ("none", "high"):  # high has every field on
+        env, params = make("random", **sensing.level_overrides(level))
+        states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(9), 64), params)
+        starts[level] = [np.asarray(getattr(states, name)) for name in ("robot_pos", "goal", "obstacle_pos",
+                                                                         "obstacle_vel", "obstacle_active")]
+    for a, b in zip(starts["none"], starts["high"]):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_bad_levels_and_scenarios_are_one_line_exit_2(tmp_path, capsys):
+    assert noise_study.main(["--levels", "none,loud", "--out", str(tmp_path)]) == 2
+    assert "unknown sensing level 'loud'" in capsys.readouterr().err
+    assert noise_study.main(["--scenarios", "moon", "--out", str(tmp_path)]) == 2
+    assert "--scenarios: unknown ['moon']" in capsys.readouterr().err
