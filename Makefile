@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation \
-	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-suite clean
+	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
 
@@ -100,6 +100,9 @@ bench-scaling: $(STAMP)
 	$(PY) benchmarks/scaling.py
 
 # Short runs through each adapter: jaxplan's trainer on gymnax's CartPole, rejax's PPO and SB3's PPO on jaxplan.
+bench-sensing: $(STAMP)
+	$(PY) benchmarks/sensing_cost.py
+
 bench-compat: $(STAMP)
 	$(PY) -m pip install --quiet rejax==0.1.3 stable-baselines3==2.9.2 torch==2.13.0
 	$(PY) benchmarks/compat_runs.py

@@ -4,6 +4,7 @@ The world (imported with the package):
   make, register, registered     named scenarios -> (Environment, EnvParams)
   Environment, EnvParams, EnvState, new_state, egocentric_image, bouncing_motion, ObstacleMotion
   dynamics, geometry, render, rewards, scenarios, spaces   the world's parts, one idea a module
+  sensing                        the detector: noisy, missed, phantom and late obstacle reports
 
 The learners and what surrounds them (imported on first use, so `import jaxplan` stays light):
   TrainConfig, PRESETS           every knob of a run, and the named starting points
@@ -11,11 +12,13 @@ The learners and what surrounds them (imported on first use, so `import jaxplan`
   make_replay_buffer             the on-device circular replay (init / add / sample)
   QNetwork                       the Q-network (conv torso or MLP)
   planners                       classical baselines: velocity obstacle, dynamic window, fields
+  tracking                       the alpha-beta tracker planners read when sensing is noisy
   rollout                        held-out episodes of any policy, to their end
   compat                         Gymnasium and gymnax adapters
   export, policy                 a run's policy as a jax.export program; loading a run's policy
 
-Command-line programs: python -m jaxplan.train | .sweep | .evaluate | .export | .tune_planners | .report
+Command-line programs: python -m jaxplan.train | .sweep | .evaluate | .noise_study | .export |
+  .tune_planners | .tune_trackers | .report
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from jaxplan import dynamics, geometry, render, rewards, scenarios, spaces
+from jaxplan import dynamics, geometry, render, rewards, scenarios, sensing, spaces
 from jaxplan.dynamics import ObstacleMotion, bouncing_motion
 from jaxplan.environment import Environment
 from jaxplan.params import EnvParams
@@ -39,6 +42,7 @@ _LAZY = {
     "QNetwork": ("jaxplan.networks", "QNetwork"),
     "rollout": ("jaxplan.evaluation", "rollout"),
     "planners": ("jaxplan.planners", None),
+    "tracking": ("jaxplan.tracking", None),
     "compat": ("jaxplan.compat", None),
     "export": ("jaxplan.export", None),
     "policy": ("jaxplan.policy", None),
@@ -65,6 +69,6 @@ __all__ = [
     "EnvParams", "EnvState", "Environment", "ObstacleMotion", "PRESETS", "QNetwork", "TrainConfig", "agents",
     "bouncing_motion", "compat", "dynamics", "egocentric_image", "evaluation", "export", "geometry", "make",
     "make_replay_buffer", "make_train", "new_state", "planners", "policy", "register", "registered", "render",
-    "rewards", "rollout", "scenarios", "spaces",
+    "rewards", "rollout", "scenarios", "sensing", "spaces", "tracking",
 ]
 __version__ = "0.1.0"

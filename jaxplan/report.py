@@ -34,6 +34,7 @@ SOURCES = {
     "test_log": "docs/test_split_log.jsonl",
     "trackers": "docs/tracker_tuning.json",
     "sensing": "docs/sensing/results.json",
+    "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
@@ -494,9 +495,13 @@ def trackers_table(record: dict | None) -> str:
     for name, by_level in record["planners"].items():
         rows.append([name] + [", ".join(f"{k} {v:g}" for k, v in by_level[level]["chosen"].items())
                               + f" ({_pct(by_level[level]['chosen_mean_success'])}%)" for level in levels])
+        raw = [max(p["mean_success"] for p in by_level[level]["grid"] if p["alpha"] == 1 and p["beta"] == 1)
+               for level in levels]
+        rows.append([f"{name}, unfiltered"] + [f"alpha 1, beta 1 ({_pct(r)}%)" for r in raw])
     return "\n".join([f"From `{SOURCES['trackers']}` ({where(record)}): the {record['split']} split, "
                       f"{record['episodes_per_scenario']} episodes per scenario and grid point "
-                      f"({points} points). Chosen gains (mean success over the suite):",
+                      f"({points} points). Chosen gains (mean success over the suite), and the best unfiltered "
+                      "point (raw reports, velocity from the last two):",
                       "", _table(["planner", *levels], rows)])
 
 
@@ -526,11 +531,25 @@ def sensing_table(record: dict | None) -> str:
                       _table(["sensing", "method", "reads", *suite], rows)])
 
 
-def sensing_verdict(record: dict | None) -> str:
-    """Per level and scenario: whether each learned policy's interval reaches every tracked planner's rate."""
+def sensing_verdict(record: dict | None, comparison: dict) -> str:
+    """The zero-noise planners against the comparison's table; then, per level and scenario, whether each
+    learned policy's interval reaches every tracked planner's rate."""
     if record is None:
         return "Not yet run."
     lines = []
+    none = record["results"].get("none", {})
+    same_split = comparison["split"] == record["split"] and comparison["seed"] == record["seed"]
+    checked = [(label, s) for label, m in none.items() if "planner" in m["source"] and label in comparison["methods"]
+               for s in record["scenarios"] if s in comparison["methods"][label]["scenarios"]]
+    if checked and same_split:
+        outside = [f"{label} on {s}" for label, s in checked
+                   if not (comparison["methods"][label]["scenarios"][s]["success_ci95"][0]
+                           <= none[label]["scenarios"][s]["success_rate"]
+                           <= comparison["methods"][label]["scenarios"][s]["success_ci95"][1])]
+        lines.append(f"- none: of {len(checked)} planner-scenario pairs, the study's rate on its "
+                     f"{record['episodes']} episodes lies inside the comparison table's 95% interval "
+                     f"({comparison['episodes']} episodes of the same split) for {len(checked) - len(outside)}"
+                     + (f"; outside for {', '.join(outside)}" if outside else "") + ".")
     for level, methods in record["results"].items():
         planners = [label for label, m in methods.items() if "planner" in m["source"]]
         for learned in _learned(methods):
@@ -547,6 +566,19 @@ def sensing_verdict(record: dict | None) -> str:
                          f"{len(record['scenarios'])} scenarios" + (f" ({', '.join(reached)})" if reached else "")
                          + (f"; behind on {'; '.join(missed)}" if missed else "") + ".")
     return "\n".join(lines)
+
+
+def sensing_cost(record: dict | None) -> str:
+    """Env steps/s with and without the detector (benchmarks/sensing_cost.py)."""
+    if record is None:
+        return "Not yet measured (`make bench-sensing` writes the record)."
+    base = record["rows"][0]["steps_per_s"]
+    table = [[r["world"], _num(r["steps_per_s"]), f"{r['steps_per_s'] / base:.2f}x"] for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['sensing_cost']}` ({where(record)}); `{record['command']}`: "
+                      f"`{record['scenario']}` with {record['obstacles']} obstacles, "
+                      f"{record['rows'][0]['num_envs']} envs, the median of "
+                      f"{record['repeats']} runs each, side by side in one run.", "",
+                      _table(["world", "env steps/s", "vs truth"], table)])
 
 
 BLOCKS: dict[str, Callable[[], str]] = {
@@ -571,7 +603,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "compat": lambda: compat(load_if_made("compat")),
     "trackers": lambda: trackers_table(load_if_made("trackers")),
     "sensing": lambda: sensing_table(load_if_made("sensing")),
-    "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing")),
+    "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing"), load("results")),
+    "sensing-cost": lambda: sensing_cost(load_if_made("sensing_cost")),
 }
 
 

@@ -99,5 +99,27 @@ def believed_state(state: EnvState, tracks: Tracks, confirm_hits: int | jax.Arra
                          obstacle_vel=tracks.vel, obstacle_active=tracks.hits.astype(jnp.float32) >= confirm_hits)
 
 
-TUNED: dict[str, dict[str, float]] = {}
-"""Gains per planner chosen on the validation split (`python -m jaxplan.tune_trackers`)."""
+TUNED: dict[str, dict[str, dict[str, float]]] = {
+    "potential_field": {
+        "low": dict(alpha=1.0, beta=0.3, gate=0.5, confirm_hits=1.0),
+        "medium": dict(alpha=0.7, beta=0.3, gate=1.5, confirm_hits=2.0),
+        "high": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=1.0),
+    },
+    "vortex_field": {
+        "low": dict(alpha=0.4, beta=0.1, gate=0.5, confirm_hits=2.0),
+        "medium": dict(alpha=1.0, beta=1.0, gate=0.5, confirm_hits=1.0),
+        "high": dict(alpha=0.7, beta=0.1, gate=1.5, confirm_hits=2.0),
+    },
+    "velocity_obstacle": {
+        "low": dict(alpha=0.4, beta=0.3, gate=0.5, confirm_hits=2.0),
+        "medium": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=1.0),
+        "high": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=1.0),
+    },
+    "dynamic_window": {
+        "low": dict(alpha=0.7, beta=0.3, gate=0.5, confirm_hits=1.0),
+        "medium": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=2.0),
+        "high": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=1.0),
+    },
+}
+"""Tracker gains per planner and sensing level, as chosen by `python -m jaxplan.tune_trackers` on the validation
+split (docs/tracker_tuning.json)."""

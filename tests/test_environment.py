@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import jaxplan
+from jaxplan import registry
 
 
 def test_reset_and_step_shapes(crossing, jitted):
@@ -98,7 +99,11 @@ def test_final_observation_option(crossing):
     np.testing.assert_array_equal(info["final_observation"], env.observe(info["final_state"], params))
 
 
-@pytest.mark.parametrize("name", jaxplan.registered())
+# The mixture's step resets into each of its components with that component's registered params
+# (test_scenario_mixture.py checks the draws), so its one program steps them all; each component's
+# own reset is compiled standalone by test_placements_never_start_in_collision. Compiling each
+# component's stepping program again cost about two minutes of worker time.
+@pytest.mark.parametrize("name", [name for name in jaxplan.registered() if name not in registry.MIXTURE])
 def test_every_scenario_runs_under_jit(name):
     env, params = jaxplan.make(name)
 

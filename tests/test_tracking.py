@@ -89,3 +89,20 @@ def test_a_tracked_planner_is_a_recurrent_policy_with_batch_independent_episodes
     np.testing.assert_array_equal(eight.length[:3], three.length)
     np.testing.assert_array_equal(eight.success[:3], three.success)
     assert int(jnp.sum(eight.length)) > 8
+
+
+def test_tuned_gains_are_the_recorded_choice():
+    import json
+    import os
+
+    from jaxplan import registry, tune_trackers
+
+    with open(os.path.join(os.path.dirname(__file__), "..", "docs", "tracker_tuning.json")) as f:
+        record = json.load(f)
+    assert record["split"] == "validation" and record["validation_seed"] == splits.VALIDATION_SEED
+    assert record["scenarios"] == list(registry.evaluation_suite()) and record["levels"] == {
+        level: sensing.LEVELS[level] for level in tune_trackers.NOISY_LEVELS}
+    assert set(tracking.TUNED) == set(record["planners"]) == set(planners.TUNED)
+    for name, by_level in tracking.TUNED.items():
+        for level, gains in by_level.items():
+            assert record["planners"][name][level]["chosen"] == gains, (name, level)
