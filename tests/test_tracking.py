@@ -81,7 +81,7 @@ def test_bad_gains_name_the_argument():
 
 def test_a_tracked_planner_is_a_recurrent_policy_with_batch_independent_episodes():
     env, params = make("circle_crossing", **sensing.level_overrides("medium"))
-    tracker = tracking.make_alpha_beta(**tracking.TUNED.get("velocity_obstacle", {}))
+    tracker = tracking.make_alpha_beta(**tracking.TUNED["velocity_obstacle"]["medium"])
     policy = planners.tracked_planner_policy(planners.PLANNERS["velocity_obstacle"], params, tracker)
     key = splits.scenario_key("validation", "circle_crossing")
     run = jax.jit(lambda key, n: evaluation.rollout(env, params, policy, key, n), static_argnums=1)
