@@ -206,12 +206,25 @@ def tuning_edges(tuning: dict) -> str:
 
 
 def _config_line(config: dict, updates: int) -> str:
-    return (f"{config['num_envs']} environments, {_num(config['total_env_steps'])} env steps, {_num(updates)} updates "
-            f"(one per {config['env_steps_per_update']} env steps after the first "
-            f"{_num(config['learning_starts'])}), batch {config['batch_size']}, replay "
-            f"{_num(config['buffer_size'])}, gamma {config['gamma']:g}, {config['n_step']}-step "
-            f"{'double ' if config['double_dqn'] else ''}DQN targets, {config['loss']} loss, {config['optimizer']} "
-            f"at {config['learning_rate']:g}")
+    torso = (f"torso {tuple(config['conv_features'])} / {config['hidden']}"
+             + (", LayerNorm" if config.get("layer_norm") else ""))
+    if config.get("algorithm") == "pqn":
+        line = (f"PQN, {config['num_envs']} environments x {config['rollout_steps']}-step rollouts, "
+                f"{_num(config['total_env_steps'])} env steps, {_num(updates)} updates ({config['num_epochs']} "
+                f"epoch(s) of {config['num_minibatches']} minibatches a rollout), Q(lambda {config['q_lambda']:g}) "
+                f"targets, gamma {config['gamma']:g}, {config['loss']} loss, {config['optimizer']} at "
+                f"{config['learning_rate']:g}, {torso}")
+    else:
+        line = (f"{config['num_envs']} environments, {_num(config['total_env_steps'])} env steps, {_num(updates)} "
+                f"updates (one per {config['env_steps_per_update']} env steps after the first "
+                f"{_num(config['learning_starts'])}), batch {config['batch_size']}, replay "
+                f"{_num(config['buffer_size'])}, gamma {config['gamma']:g}, {config['n_step']}-step "
+                f"{'double ' if config['double_dqn'] else ''}DQN targets, {config['loss']} loss, {config['optimizer']} "
+                f"at {config['learning_rate']:g}")
+    overrides = config.get("env_overrides") or []
+    if overrides:
+        line += "; env params " + ", ".join(f"{name} {value:g}" for name, value in overrides)
+    return line
 
 
 def runs(records: dict) -> str:
@@ -223,7 +236,8 @@ def runs(records: dict) -> str:
         header = (f"- `{name}` (`{config['env']}`): {_config_line(config, updates)}; "
                   f"**{_num(evaluation['train_wall_s'])} s** "
                   f"of training on {where(evaluation)}. Its greedy policy on the validation split "
-                  f"({evaluation['split']} root {evaluation['seed']}):")
+                  f"({evaluation['split']} root {evaluation['seed']}"
+                  + (", with the run's env params" if config.get("env_overrides") else "") + "):")
         rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
                  f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
         table = _table(["scenario", "episodes", "success [95% CI]", "collision %", "timeout %", "mean deviation m"],

@@ -44,15 +44,19 @@ def test_zero_noise_gives_the_frames_and_states_of_a_perfect_sensor_bit_for_bit(
     assert int(np.sum(noisy_off[0] > 0)) > 0
 
 
+_ENV, _ = make("circle_crossing")
+_RESETS = jax.jit(jax.vmap(_ENV.reset_env, in_axes=(0, None)))
+
+
 def _reset_sensing(params: EnvParams, episodes: int = 4000):
-    env, _ = make("circle_crossing")
-    return jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(5), episodes),
-                                                               params)
+    """Reset states of circle_crossing under `params` (one compile for every test: the params are traced and
+    all of these tests keep max_sensing_latency at 2)."""
+    return _RESETS(jax.random.split(jax.random.key(5), episodes), params)
 
 
 def test_reported_positions_misses_phantoms_and_pose_follow_the_params():
     _, params = make("circle_crossing", sensing_position_noise=0.1, sensing_miss_probability=0.2,
-                     sensing_false_positive_rate=0.3, sensing_pose_noise=0.05)
+                     sensing_false_positive_rate=0.3, sensing_pose_noise=0.05, max_sensing_latency=2)
     states = _reset_sensing(params)
     active, s = np.asarray(states.obstacle_active), states.sensing
     offsets = np.asarray(s.obstacle_offset)[active & ~np.asarray(s.phantom)]
@@ -90,7 +94,7 @@ def test_latency_reports_where_the_obstacles_were():
 def test_randomised_levels_are_drawn_per_episode_below_the_params():
     _, params = make("circle_crossing", sensing_position_noise=0.1, sensing_miss_probability=0.2, sensing_latency=2,
                      max_sensing_latency=2, sensing_randomise=1.0)
-    levels = _reset_sensing(params, 500).sensing.levels
+    levels = _reset_sensing(params).sensing.levels
     noise, latency = np.asarray(levels.position_noise), np.asarray(levels.latency)
     assert noise.min() >= 0 and noise.max() <= 0.1 and noise.std() > 0.02
     assert np.asarray(levels.miss_probability).max() <= 0.2

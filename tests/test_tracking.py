@@ -21,7 +21,7 @@ def _states(pos: np.ndarray, seen: np.ndarray, params):
 
 
 def _run(tracker, states, params):
-    update = jax.jit(tracker.update, static_argnums=())
+    update = jax.jit(tracker.update)
     tracks, out = tracker.init(1), []
     for state in states:
         tracks = update(tracks, state, params)
