@@ -557,12 +557,12 @@ def sensing_verdict(record: dict | None, comparison: dict) -> str:
                for s in record["scenarios"] if s in comparison["methods"][label]["scenarios"]]
     if checked and same_split:
         outside = [f"{label} on {s}" for label, s in checked
-                   if not (comparison["methods"][label]["scenarios"][s]["success_ci95"][0]
-                           <= none[label]["scenarios"][s]["success_rate"]
-                           <= comparison["methods"][label]["scenarios"][s]["success_ci95"][1])]
-        lines.append(f"- none: of {len(checked)} planner-scenario pairs, the study's rate on its "
-                     f"{record['episodes']} episodes lies inside the comparison table's 95% interval "
-                     f"({comparison['episodes']} episodes of the same split) for {len(checked) - len(outside)}"
+                   if not (none[label]["scenarios"][s]["success_ci95"][0]
+                           <= comparison["methods"][label]["scenarios"][s]["success_rate"]
+                           <= none[label]["scenarios"][s]["success_ci95"][1])]
+        lines.append(f"- none: of {len(checked)} planner-scenario pairs, the comparison table's rate "
+                     f"({comparison['episodes']} episodes of the same split, of which these {record['episodes']} are "
+                     f"the first) lies inside the study's 95% interval for {len(checked) - len(outside)}"
                      + (f"; outside for {', '.join(outside)}" if outside else "") + ".")
     for level, methods in record["results"].items():
         planners = [label for label, m in methods.items() if "planner" in m["source"]]
