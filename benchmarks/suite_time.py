@@ -24,6 +24,8 @@ from jaxplan import provenance  # noqa: E402
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=os.path.join(provenance.REPO, "benchmarks/results/test_suite.json"))
+    parser.add_argument("--output", help="also write pytest's whole output here (with PYTEST_ADDOPTS=--durations=N "
+                                         "it lists the slowest tests)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as folder:
         clone = os.path.join(folder, "jaxplan")
@@ -37,6 +39,9 @@ def main() -> int:
         asked = subprocess.run([os.path.join(clone, ".venv", "bin", "python"), "-c", ask], cwd=clone,
                                capture_output=True, text=True)
         record = json.loads(asked.stdout) if asked.returncode == 0 else provenance.provenance(clone)
+    if args.output:
+        with open(args.output, "w") as f:
+            f.write(done.stdout + done.stderr)
     tail = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
     match = re.search(r"(\d+) passed.* in ([\d.]+)s", tail)
     if done.returncode or not match or "failed" in tail:
