@@ -75,17 +75,25 @@ def tune(name: str, episodes: int) -> dict:
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m jaxplan.tune_planners", description=__doc__.splitlines()[0])
+def parse_tuning_args(prog: str, doc: str, out: str, tunable, argv: list[str] | None):
+    """(args, planner names) of a tuning command's flags, or None after a one-line error."""
+    parser = OneLineParser(prog=prog, description=doc.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=100, help="validation episodes per scenario and grid point")
-    parser.add_argument("--out", default="docs/planner_tuning.json")
-    parser.add_argument("--planners", default=",".join(GRIDS), help="comma-separated names")
+    parser.add_argument("--out", default=out)
+    parser.add_argument("--planners", default=",".join(tunable), help="comma-separated names")
     args = parser.parse_args(argv)
     names = args.planners.split(",")
-    unknown = [n for n in names if n not in GRIDS]
-    if unknown or args.episodes < 1:
-        sys.stderr.write(f"error: --planners must be among {', '.join(GRIDS)} and --episodes >= 1\n")
+    if any(n not in tunable for n in names) or args.episodes < 1:
+        sys.stderr.write(f"error: --planners must be among {', '.join(tunable)} and --episodes >= 1\n")
+        return None
+    return args, names
+
+
+def main(argv: list[str] | None = None) -> int:
+    parsed = parse_tuning_args("python -m jaxplan.tune_planners", __doc__, "docs/planner_tuning.json", GRIDS, argv)
+    if parsed is None:
         return 2
+    args, names = parsed
     results = {"split": "validation", "validation_seed": splits.VALIDATION_SEED,
                "episodes_per_scenario": args.episodes, "scenarios": list(SCENARIOS), "planners": {},
                "provenance": provenance.provenance()}

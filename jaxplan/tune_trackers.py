@@ -21,9 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxplan import evaluation, planners, provenance, sensing, splits, tracking
-from jaxplan.cli import OneLineParser
 from jaxplan.registry import evaluation_suite, make
-from jaxplan.tune_planners import grid_points
+from jaxplan.tune_planners import grid_points, parse_tuning_args
 
 GRID: dict[str, tuple[float, ...]] = dict(alpha=(0.4, 0.7, 1.0), beta=(0.1, 0.3, 1.0), gate=(0.5, 1.5),
                                           confirm_hits=(1.0, 2.0))
@@ -70,16 +69,10 @@ def tune(name: str, episodes: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m jaxplan.tune_trackers", description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=100, help="validation episodes per scenario and grid point")
-    parser.add_argument("--out", default="docs/tracker_tuning.json")
-    parser.add_argument("--planners", default=",".join(TUNABLE), help="comma-separated names")
-    args = parser.parse_args(argv)
-    names = args.planners.split(",")
-    unknown = [n for n in names if n not in TUNABLE]
-    if unknown or args.episodes < 1:
-        sys.stderr.write(f"error: --planners must be among {', '.join(TUNABLE)} and --episodes >= 1\n")
+    parsed = parse_tuning_args("python -m jaxplan.tune_trackers", __doc__, "docs/tracker_tuning.json", TUNABLE, argv)
+    if parsed is None:
         return 2
+    args, names = parsed
     results = {"split": "validation", "validation_seed": splits.VALIDATION_SEED, "episodes_per_scenario":
                args.episodes, "scenarios": list(SCENARIOS), "levels": {k: sensing.LEVELS[k] for k in NOISY_LEVELS},
                "grid": GRID, "planners": {}, "provenance": provenance.provenance()}

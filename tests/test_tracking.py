@@ -106,3 +106,11 @@ def test_tuned_gains_are_the_recorded_choice():
     for name, by_level in tracking.TUNED.items():
         for level, gains in by_level.items():
             assert record["planners"][name][level]["chosen"] == gains, (name, level)
+
+
+def test_tuning_commands_refuse_unknown_planners_in_one_line(capsys):
+    from jaxplan import tune_planners, tune_trackers
+
+    for command in (tune_planners, tune_trackers):
+        assert command.main(["--planners", "velocity_obstacle,teleport"]) == 2
+        assert "--planners must be among" in capsys.readouterr().err
