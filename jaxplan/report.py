@@ -582,6 +582,18 @@ def sensing_verdict(record: dict | None, comparison: dict) -> str:
     return "\n".join(lines)
 
 
+def sensing_drops(record: dict | None) -> str:
+    """Each method's success at none, medium and high, per scenario, in one line of points."""
+    if record is None:
+        return "Not yet run."
+    levels = [level for level in ("none", "medium", "high") if level in record["results"]]
+    methods = list(record["results"][levels[0]])
+    rows = [[label] + [" / ".join(_pct(record["results"][level][label]["scenarios"][s]["success_rate"])
+                                  for level in levels) for s in record["scenarios"]] for label in methods]
+    return "\n".join([f"Success % at {' / '.join(levels)}, from `{SOURCES['sensing']}` (the table above):", "",
+                      _table(["method", *record["scenarios"]], rows)])
+
+
 def sensing_cost(record: dict | None) -> str:
     """Env steps/s with and without the detector (benchmarks/sensing_cost.py)."""
     if record is None:
@@ -619,6 +631,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing": lambda: sensing_table(load_if_made("sensing")),
     "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing"), load("results")),
     "sensing-cost": lambda: sensing_cost(load_if_made("sensing_cost")),
+    "sensing-drops": lambda: sensing_drops(load_if_made("sensing")),
 }
 
 

@@ -35,7 +35,8 @@ class SensingState:
     prev_missed: jax.Array  # (N,) bool
     prev_phantom: jax.Array  # (N,) bool
     robot_offset: jax.Array  # (2,) float32, m: the robot's position estimate minus its true position
-    history: jax.Array  # (L, N, 2) float32: true obstacle positions of the L previous steps, newest first
+    history: jax.Array  # (L, N, 2) float32: true obstacle positions of the L previous steps, newest first;
+    # L = max(max_sensing_latency, 1)
     levels: SensingLevels
 
 
@@ -114,5 +115,6 @@ def exact_sensing(params: EnvParams, obstacle_pos: jax.Array) -> SensingState:
     return SensingState(
         obstacle_offset=no_offset, missed=no_flag, phantom=no_flag, prev_obstacle_offset=no_offset,
         prev_missed=no_flag, prev_phantom=no_flag, robot_offset=jnp.zeros(2, jnp.float32),
-        history=jnp.broadcast_to(obstacle_pos, (params.max_sensing_latency, count, 2)).astype(jnp.float32),
+        # At least one entry: orbax refuses to checkpoint a zero-size array (with latency 0 it is never read).
+        history=jnp.broadcast_to(obstacle_pos, (max(params.max_sensing_latency, 1), count, 2)).astype(jnp.float32),
         levels=levels)

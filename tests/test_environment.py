@@ -83,7 +83,8 @@ def test_auto_reset_on_truncation_and_collision(crossing, jitted):
     assert after.time == 0 and info["final_state"].time == params.max_steps
     np.testing.assert_allclose(obs, env.observe(after, params))
     # Park the obstacle on the robot's way: terminated, not truncated, and reset.
-    blocked = state.replace(obstacle_pos=state.robot_pos[None] + jnp.array([[0.3, 0.0]]))
+    blocked = state.replace(obstacle_pos=jnp.broadcast_to(state.robot_pos + jnp.array([0.3, 0.0]),
+                                                          state.obstacle_pos.shape))
     obs, after, reward, terminated, truncated, info = step(jax.random.key(6), blocked, jnp.int32(1), params)
     assert terminated and not truncated and info["collision"] and reward <= -5.0
     assert after.time == 0 and not after.collided

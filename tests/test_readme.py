@@ -47,7 +47,7 @@ def test_generated_blocks_equal_their_files():
 
 # Tables that define things (terms, names, files) rather than report measurements.
 DESCRIPTIVE_TABLES = {"| term | value | why |", "| name | what |", "| file | what |", "| file | what | made by |",
-                      "| guarantee | how | tested in |"}
+                      "| guarantee | how | tested in |", "| field | what, per step |"}
 
 
 def test_no_measured_figure_stands_outside_a_generated_block():
