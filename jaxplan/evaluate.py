@@ -102,11 +102,10 @@ def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 50
     return batch / float(np.median(seconds))
 
 
-def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str,
-                      overrides: dict[str, Any] | None = None, speed: bool = True) -> dict:
-    """`method` on `episodes` episodes of `scenario` from `split`, with EnvParams `overrides` (sensing noise);
-    `speed` adds its decisions per second (a second compile)."""
-    env, params = make(scenario, **(overrides or {}))
+def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str, speed: bool = True) -> dict:
+    """`method` on `episodes` episodes of `scenario` from `split`; `speed` adds its decisions per second
+    (a second compile)."""
+    env, params = make(scenario)
     stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
     summary = evaluation.summarise(stats, dt=float(params.dt))
     if speed:

@@ -34,9 +34,14 @@ GAIN_NAMES = ("alpha", "beta", "gate", "confirm_hits")
 
 def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
     """Planner `name`'s tuned tracker gains at each level, stacked (the tracker's defaults where untuned)."""
-    defaults = tracking.DEFAULT_GAINS
-    chosen = [{**defaults, **tracking.TUNED.get(name, {}).get(level, {})} for level in levels]
+    chosen = [tracking.gains_for(name, level) for level in levels]
     return {k: jnp.asarray([c[k] for c in chosen], jnp.float32) for k in GAIN_NAMES}
+
+
+def _per_level(stats: evaluation.EpisodeStats, levels: list[str], dt: float) -> dict[str, dict]:
+    """The summary of each level's slice of stats stacked over `levels`."""
+    return {level: evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), dt)
+            for index, level in enumerate(levels)}
 
 
 def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str, levels: list[str], episodes: int,
@@ -61,9 +66,8 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
 
         if noisy:
             stats = jax.jit(jax.vmap(run))(sensing.stacked_levels(noisy), _gains(spec, noisy))
-            for index, level in enumerate(noisy):
-                results[level] = evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), float(base.dt))
-                reads[level] = "tracked detections"
+            results.update(_per_level(stats, noisy, float(base.dt)))
+            reads.update(dict.fromkeys(noisy, "tracked detections"))
     else:
         method = learned[spec]
 
@@ -72,9 +76,8 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
             return evaluation.rollout(env, params, method.make_policy(policy_params, params), key, episodes)
 
         stats = jax.jit(jax.vmap(run, in_axes=(None, 0)))(method.policy_params, sensing.stacked_levels(levels))
-        for index, level in enumerate(levels):
-            results[level] = evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), float(base.dt))
-            reads[level] = method.reads + " of the reports"
+        results.update(_per_level(stats, levels, float(base.dt)))
+        reads.update(dict.fromkeys(levels, method.reads + " of the reports"))
     return {level: results[level] for level in levels}, reads
 
 
@@ -83,7 +86,7 @@ def _source(spec: str, level: str, learned: dict[str, evaluate.Method]) -> dict:
         return learned[spec].source
     source = {"planner": spec, "parameters": planners.TUNED.get(spec, {})}
     if level != "none":
-        source["tracker"] = {**tracking.DEFAULT_GAINS, **tracking.TUNED.get(spec, {}).get(level, {})}
+        source["tracker"] = tracking.gains_for(spec, level)
     return source
 
 

@@ -123,3 +123,8 @@ TUNED: dict[str, dict[str, dict[str, float]]] = {
 }
 """Tracker gains per planner and sensing level, as chosen by `python -m jaxplan.tune_trackers` on the validation
 split (docs/tracker_tuning.json)."""
+
+
+def gains_for(planner: str, level: str) -> dict[str, float]:
+    """The gains `planner` uses at sensing `level`: TUNED's, or DEFAULT_GAINS where none were tuned."""
+    return {**DEFAULT_GAINS, **TUNED.get(planner, {}).get(level, {})}
