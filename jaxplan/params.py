@@ -186,9 +186,13 @@ def _validate(params: EnvParams) -> None:
             raise ValueError(f"EnvParams.robot_radius must be < half the arena's shorter side, got {radius}")
     if radius is not None and all(a is not None for a in arena):
         for name in ("start", "goal"):
-            point = _concrete(getattr(params, name))
-            if point is not None and (point.shape[-1:] != (2,) or np.any(point < radius) or
-                                      np.any(point > np.stack(arena, -1) - radius)):
+            point = getattr(params, name)
+            if isinstance(point, tuple | list) and point and all(np.ndim(_concrete(v)) >= 1 for v in point):
+                point = np.stack([_concrete(v) for v in point], -1)  # a batch of params (a sweep's): x's and y's
+            point = _concrete(point)
+            edge = np.asarray(radius)[..., None]  # against both coordinates, per member of a batch
+            if point is not None and (point.shape[-1:] != (2,) or np.any(point < edge) or
+                                      np.any(point > np.stack(np.broadcast_arrays(*arena), -1) - edge)):
                 raise ValueError(f"EnvParams.{name} must be an (x, y) inside the arena, at least robot_radius "
                                  f"({radius}) from its edges, got {getattr(params, name)!r}")
     pixel = _concrete(params.pixel_size)

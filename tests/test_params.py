@@ -62,3 +62,16 @@ def test_scenario_needing_more_slots_says_so():
 def test_action_counts():
     assert EnvParams().num_actions == 9
     assert EnvParams(action_speed_fractions=(0.5, 1.0)).num_actions == 17
+
+
+def test_a_batch_of_params_validates_member_by_member():
+    # What `python -m jaxplan.sweep --set env.FIELD=...` builds: every leaf stacked over the members.
+    import jax
+    import jax.numpy as jnp
+
+    stack = lambda *members: jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(x) for x in leaves]), *members)  # noqa: E731
+    _, params = jaxplan.make("circle_crossing")
+    batch = stack(params, params.replace(pixel_size=0.2, robot_radius=0.4))
+    assert batch.pixel_size.shape == (2,) and batch.start[0].shape == (2,)
+    with pytest.raises(ValueError, match="EnvParams.start must be"):  # the second member's x lies outside its 10 m
+        params.replace(arena_width=jnp.array([20.0, 10.0]), start=(jnp.array([15.0, 15.0]), jnp.array([1.0, 1.0])))
