@@ -47,6 +47,11 @@ class TrainConfig:
     num_epochs: int = knob(2, "pqn: passes over each rollout")
     num_minibatches: int = knob(8, "pqn: gradient steps per pass; the minibatch is num_envs * rollout_steps / this")
     q_lambda: float = knob(0.65, "pqn: lambda of the Q(lambda) targets; 0 is one-step Q-learning")
+    teacher: str = knob("", "pqn: a planner of jaxplan.planners.PLANNERS labels every collected step from the true "
+                            "state, and a large-margin loss teaches its action (training only; the policy never "
+                            "reads the truth); empty: none")
+    teacher_weight: float = knob(1.0, "pqn: the teacher's loss relative to the TD loss; 0 keeps the labels unused")
+    teacher_margin: float = knob(0.5, "pqn: the lead, in Q units, the taught action's value is pushed to")
     epsilon_start: float = knob(1.0, "exploration rate at the first step")
     epsilon_end: float = knob(0.02, "exploration rate once the decay is over")
     epsilon_fraction: float = knob(0.25, "share of total_env_steps over which epsilon decays linearly")
@@ -189,7 +194,7 @@ def _validate(config: TrainConfig) -> None:
     need(config.eval_episodes >= 0, "eval_episodes", ">= 0")
     need(0.0 < config.gamma <= 1.0, "gamma", "in (0, 1]")
     for field in ("gamma", "learning_rate", "max_grad_norm", "target_tau", "epsilon_start", "epsilon_end",
-                  "epsilon_fraction", "q_lambda"):
+                  "epsilon_fraction", "q_lambda", "teacher_weight", "teacher_margin"):
         need(math.isfinite(getattr(config, field)), field, "finite")
     need(config.learning_rate > 0, "learning_rate", "> 0")
     need(config.max_grad_norm >= 0, "max_grad_norm", ">= 0")
@@ -200,6 +205,8 @@ def _validate(config: TrainConfig) -> None:
     need(config.algorithm in ("dqn", "pqn"), "algorithm", "'dqn' or 'pqn'")
     need(config.optimizer in ("adam", "radam", "sgd"), "optimizer", "'adam', 'radam' or 'sgd'")
     need(0.0 <= config.q_lambda <= 1.0, "q_lambda", "in [0, 1]")
+    need(config.teacher_weight >= 0, "teacher_weight", ">= 0")
+    need(config.teacher_margin >= 0, "teacher_margin", ">= 0")
     need(config.loss in ("huber", "squared"), "loss", "'huber' or 'squared'")
     need(config.conv_impl in ("auto", "patches", "xla"), "conv_impl", "'auto', 'patches' or 'xla'")
     need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")
@@ -235,6 +242,12 @@ def _validate(config: TrainConfig) -> None:
     from jaxplan import splits  # late: the registry imports the world
     from jaxplan.registry import registered
 
+    if config.teacher:
+        from jaxplan.planners import PLANNERS  # late, as the registry below
+
+        need(config.teacher in PLANNERS, "teacher", f"empty or one of {', '.join(PLANNERS)}")
+        need(config.algorithm == "pqn", "teacher", "empty unless algorithm is 'pqn' (DQN's replay keeps no labels)")
+        need(not config.env.startswith("gymnax:"), "teacher", "empty for a gymnax env (planners read the ball world)")
     held_out = sorted({*splits.SPLITS.values(), *splits.RETIRED_TEST_SEEDS})
     need(config.seed not in held_out, "seed", f"none of the held-out split roots {held_out}")
     need(config.env in registered() or config.env.startswith("gymnax:"), "env",

@@ -87,3 +87,12 @@ def lambda_returns(r_t: jax.Array, discount_t: jax.Array, v_t: jax.Array, lambda
     lambda_t = lambda_t.at[-1].set(0.0)
     _, returns = jax.lax.scan(backward, jnp.zeros_like(r_t[-1]), (r_t, discount_t, v_t, lambda_t), reverse=True)
     return jax.lax.stop_gradient(returns)
+
+
+def large_margin_loss(q_t: jax.Array, a_star: jax.Array, margin: jax.Array) -> jax.Array:
+    """max_a (q_t[a] + margin [a != a_star]) - q_t[a_star]: zero once the taught action's value leads
+    every other by `margin` (DQfD's supervised loss, Hester et al. 2018). It teaches the argmax and
+    leaves the values' scale to the TD loss."""
+    chex.assert_rank([q_t, a_star], [1, 0])
+    penalty = margin * (jnp.arange(q_t.shape[0]) != a_star).astype(q_t.dtype)
+    return jnp.max(q_t + penalty) - q_t[a_star]

@@ -31,7 +31,8 @@ from jaxplan.environment import Environment
 from jaxplan.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
-                 "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates")
+                 "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates",
+                 "teacher_agreement")
 
 
 def _env_param(text: str) -> tuple[str, Any]:
@@ -138,6 +139,8 @@ class Progress:
         # Before the first update (the replay still filling) the metrics hold no loss and no Q: say so instead.
         learning = row["loss"] is not None
         loss = f"loss {row['loss']:.4f} | Q {row['mean_q']:.2f}" if learning else "filling replay, no update yet"
+        if row.get("teacher_agreement") is not None:
+            loss += f" | teacher {row['teacher_agreement']:.2f}"
         episodes = ("no episode ended yet" if row["episode_return"] is None else
                     f"return {row['episode_return']:.2f} | success {row['success_rate']:.2f}")
         text = (f"[{bar}] {100 * fraction:5.1f}% {steps}/{self.total} | {rate:6.0f} env steps/s | "
@@ -168,6 +171,9 @@ def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float,
             "episode_length": per_episode("length_sum"), "success_rate": per_episode("successes"),
             "collision_rate": per_episode("collisions"), "timeout_rate": per_episode("timeouts"),
             "updates": int(updates[seed]),
+            # The share of a minibatch's greedy actions that are the teacher's (PQN with a teacher only).
+            "teacher_agreement": (float(m["teacher_agreement"][updated].mean())
+                                  if "teacher_agreement" in m and updated.any() else None),
         })
     return rows
 

@@ -81,3 +81,17 @@ def test_lambda_returns_by_hand_with_a_termination_and_a_truncation(jit):
 def test_lambda_returns_hold_no_gradient():
     grad = jax.grad(lambda v: losses.lambda_returns(jnp.ones(3), jnp.full(3, 0.9), v, jnp.full(3, 0.5)).sum())
     np.testing.assert_array_equal(grad(jnp.ones(3)), np.zeros(3))
+
+
+@pytest.mark.parametrize("jit", [False, True])
+def test_large_margin_loss_by_hand(jit):
+    loss = jax.jit(losses.large_margin_loss) if jit else losses.large_margin_loss
+    q_t = jnp.array([1.0, 3.0, 2.5])
+    # Taught action 2: max(1 + 0.8, 3 + 0.8, 2.5 + 0) - 2.5 = 1.3.
+    assert np.isclose(loss(q_t, jnp.int32(2), jnp.float32(0.8)), 1.3)
+    # Taught action 1 leads the others by 0.5 < margin 0.8: max(1.8, 3, 3.3) - 3 = 0.3.
+    assert np.isclose(loss(q_t, jnp.int32(1), jnp.float32(0.8)), 0.3)
+    # A lead of at least the margin costs nothing, and its gradient is zero.
+    assert np.isclose(loss(q_t, jnp.int32(1), jnp.float32(0.5)), 0.0)
+    grad = jax.grad(losses.large_margin_loss)(q_t, jnp.int32(2), jnp.float32(0.8))
+    np.testing.assert_allclose(grad, [0.0, 1.0, -1.0])  # raise the taught action, lower the leading rival

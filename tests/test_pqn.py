@@ -110,3 +110,75 @@ def test_env_params_are_traced_inputs_too():
     q = jax.vmap(trainer.network.apply, in_axes=(0, None))(together.params, jnp.array([[-1.0], [1.0]]))
     for index, scale in enumerate(scales):
         np.testing.assert_allclose(q[index], scale * np.array([[-1.0, -1.0], [1.0, 1.0]]), atol=0.1 * scale)
+
+
+# A ball world small enough to compile in seconds: the teacher's labels and its loss.
+TEACHER_CONFIG = TrainConfig(algorithm="pqn", env="circle_crossing", num_envs=8, rollout_steps=4, num_epochs=1,
+                             num_minibatches=2, conv_features=(4, 4, 4), hidden=16, layer_norm=True,
+                             total_env_steps=64, log_every=32, checkpoint_every=64, eval_episodes=0,
+                             teacher="velocity_obstacle", epsilon_end=1.0)
+
+
+def test_teacher_labels_are_the_planners_action_on_the_true_state():
+    from jaxplan.planners import PLANNERS
+
+    trainer = make_train(TEACHER_CONFIG)
+    hyper = common.hyperparams(TEACHER_CONFIG)
+    state = trainer.init(jax.random.key(0))
+    collect = jax.jit(lambda s, i: pqn.collect_step(trainer, hyper, s, i))
+    labels, expected = [], []
+    for iteration in range(6):
+        before = state.env_state
+        state, (transition, _) = collect(state, jnp.int32(iteration))
+        labels.append(transition["teacher_action"])
+        expected.append(jax.vmap(PLANNERS["velocity_obstacle"], in_axes=(0, 0, None))(
+            jax.random.split(jax.random.key(0), 8), before, trainer.env_params))
+    labels, expected = np.stack(labels), np.stack(expected)
+    np.testing.assert_array_equal(labels, expected)  # the VO ignores its key
+    assert len(np.unique(labels)) > 1  # the states differ, and so do the actions taught
+
+
+def test_teacher_loss_adds_the_margin_term_and_zero_weight_leaves_td_alone():
+    trainer = make_train(TEACHER_CONFIG)
+    params = trainer.init(jax.random.key(0)).params
+    rng = np.random.default_rng(0)
+    batch = {"obs": jnp.asarray(rng.random((8, 80, 80, 3)), jnp.float32),
+             "action": jnp.asarray(rng.integers(0, 9, 8), jnp.int32),
+             "target": jnp.asarray(rng.normal(size=8), jnp.float32),
+             "teacher_action": jnp.asarray(rng.integers(0, 9, 8), jnp.int32)}
+    q = trainer.network.apply(params, batch["obs"])
+    td = np.asarray(batch["target"] - q[jnp.arange(8), batch["action"]])
+    huber = np.where(np.abs(td) < 1, 0.5 * td**2, np.abs(td) - 0.5).mean()
+    margin = np.mean([np.max(np.asarray(q[i]) + 0.5 * (np.arange(9) != int(batch["teacher_action"][i])))
+                      - float(q[i, batch["teacher_action"][i]]) for i in range(8)])
+    agreement = np.mean(np.argmax(np.asarray(q), -1) == np.asarray(batch["teacher_action"]))
+    for weight in (0.0, 2.0):
+        hyper = common.hyperparams(dataclasses.replace(TEACHER_CONFIG, teacher_weight=weight))
+        loss, (_, agree) = pqn.q_loss(trainer, hyper, params, batch)
+        np.testing.assert_allclose(loss, huber + weight * margin, rtol=1e-5)
+        np.testing.assert_allclose(agree, agreement)
+
+
+def test_teaching_raises_agreement_with_the_teacher():
+    # Epsilon 1 makes the behaviour uniform, so the taught run and the untaught one (weight 0, the
+    # same compiled program) see the same states; only the taught one learns the VO's choices.
+    config = dataclasses.replace(TEACHER_CONFIG, total_env_steps=1_024, log_every=1_024, checkpoint_every=1_024,
+                                 num_epochs=4, learning_rate=3e-3, teacher_weight=5.0)
+    trainer = make_train(config)
+    train = jax.jit(trainer.train)
+    final = {}
+    for weight in (0.0, 5.0):
+        _, metrics = train(jax.random.key(0), common.hyperparams(dataclasses.replace(config, teacher_weight=weight)))
+        final[weight] = float(np.asarray(metrics["teacher_agreement"])[np.asarray(metrics["updated"])][-4:].mean())
+    assert final[5.0] > final[0.0] + 0.1, final
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (dict(teacher="oracle"), "TrainConfig.teacher must be empty or one of"),
+    (dict(algorithm="dqn", teacher="velocity_obstacle", learning_starts=0), "TrainConfig.teacher must be empty unless"),
+    (dict(teacher_weight=-1.0), "TrainConfig.teacher_weight must be >= 0"),
+    (dict(teacher_margin=float("nan")), "TrainConfig.teacher_margin must be finite"),
+])
+def test_bad_teacher_config_names_the_field(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(TEACHER_CONFIG, **overrides)

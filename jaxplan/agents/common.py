@@ -30,6 +30,8 @@ class Hyperparams:
     epsilon_end: jax.Array
     epsilon_fraction: jax.Array
     target_tau: jax.Array
+    teacher_weight: jax.Array
+    teacher_margin: jax.Array
     env_params: Any = None
 
 

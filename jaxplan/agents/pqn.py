@@ -56,6 +56,7 @@ class Trainer:
     network: QNetwork
     optimizer: optax.GradientTransformation
     final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
+    teacher: Callable | None = None  # a planner (key, state, params) -> action on the true state, or None
     shards: Shards = ONE_BLOCK  # how the envs are split over devices (jaxplan.distributed); one block by default
 
     @property
@@ -119,7 +120,13 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
 
     network = common.make_network(config, env.action_space(env_params).n)
     common.check_shards(config, shards)
-    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, shards)
+    teacher = None
+    if config.teacher:
+        from jaxplan.planners import PLANNERS  # late: the planners import the evaluation, which imports the world
+
+        teacher = PLANNERS[config.teacher]
+    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, teacher,
+                   shards)
 
 
 def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
@@ -134,6 +141,10 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
         trainer.shards.block(jax.random.split(key_step, trainer.config.num_envs)), state.env_state, actions, env_params)
     transition = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
                   "truncated": truncated, "final_obs": trainer.final_observation(info, env_params)}
+    if trainer.teacher is not None:  # labelled from the state the observation was drawn from: DAgger's states
+        teacher_keys = trainer.shards.block(jax.random.split(jax.random.fold_in(key_act, 1), trainer.config.num_envs))
+        transition["teacher_action"] = jax.vmap(trainer.teacher, in_axes=(0, 0, None))(
+            teacher_keys, state.env_state, env_params)
     metrics, episode_return, episode_length = common.episode_tallies(
         state.episode_return, state.episode_length, reward, terminated, truncated, info, trainer.shards)
     metrics["epsilon"] = epsilon
@@ -152,13 +163,21 @@ def targets(trainer: Trainer, hyper: common.Hyperparams, params: Any, rollout: d
     return returns(rollout["reward"], discount_t, v_t, lambda_t)
 
 
-def q_loss(trainer: Trainer, params: Any, obs_tm1: jax.Array, a_tm1: jax.Array, g_t: jax.Array):
-    """Mean loss of Q(obs_tm1, a_tm1) against the fixed targets g_t, and the batch's mean max-Q."""
-    q_tm1 = trainer.network.apply(params, obs_tm1)
-    td = g_t - jnp.take_along_axis(q_tm1, a_tm1[:, None], -1)[:, 0]
-    loss = losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td)
+def q_loss(trainer: Trainer, hyper: common.Hyperparams, params: Any, batch: dict):
+    """Mean loss of Q(obs, action) against the fixed targets, plus the teacher's large-margin loss
+    where there is a teacher; the batch's mean max-Q and the share of greedy actions that are the
+    teacher's (0 without one)."""
+    q_tm1 = trainer.network.apply(params, batch["obs"])
+    td = batch["target"] - jnp.take_along_axis(q_tm1, batch["action"][:, None], -1)[:, 0]
+    loss = jnp.mean(losses.huber_loss(td) if trainer.config.loss == "huber" else losses.squared_loss(td))
+    agreement = jnp.zeros(())
+    if "teacher_action" in batch:
+        margin = jax.vmap(losses.large_margin_loss, in_axes=(0, 0, None))(q_tm1, batch["teacher_action"],
+                                                                         hyper.teacher_margin)
+        loss = loss + hyper.teacher_weight * jnp.mean(margin)
+        agreement = jnp.mean((jnp.argmax(q_tm1, -1) == batch["teacher_action"]).astype(jnp.float32))
     # Over every device's block of the minibatch: the gradient is then the whole minibatch's (as in DQN's td_loss).
-    return trainer.shards.mean((jnp.mean(loss), jnp.mean(jnp.max(q_tm1, -1))))
+    return trainer.shards.mean((loss, (jnp.mean(jnp.max(q_tm1, -1)), agreement)))
 
 
 def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollout: dict) -> tuple[TrainState, dict]:
@@ -168,6 +187,8 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
     config, shards = trainer.config, trainer.shards
     g_t = targets(trainer, hyper, state.params, rollout)
     columns = {"obs": rollout["obs"], "action": rollout["action"], "target": g_t}  # (rollout_steps, envs, ...)
+    if "teacher_action" in rollout:
+        columns["teacher_action"] = rollout["teacher_action"]
     size = config.rollout_steps * config.num_envs
     key, key_shuffle = jax.random.split(jax.random.wrap_key_data(state.key))
 
@@ -176,10 +197,10 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
         step, env = indices // config.num_envs, indices % config.num_envs  # flat index = step * num_envs + env
         batch = shards.gather(lambda local: jax.tree.map(lambda x: x[step, local], columns), env, trainer.local_envs)
         batch = jax.tree.map(shards.block, batch)
-        (loss, mean_q), grads = jax.value_and_grad(functools.partial(q_loss, trainer), has_aux=True)(
-            params, batch["obs"], batch["action"], batch["target"])
+        (loss, (mean_q, agreement)), grads = jax.value_and_grad(functools.partial(q_loss, trainer, hyper),
+                                                                has_aux=True)(params, batch)
         params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, hyper.learning_rate)
-        return (params, opt_state), {"loss": loss, "mean_q": mean_q}
+        return (params, opt_state), {"loss": loss, "mean_q": mean_q, "teacher_agreement": agreement}
 
     orders = jax.vmap(lambda k: jax.random.permutation(k, size))(jax.random.split(key_shuffle, config.num_epochs))
     (params, opt_state), metrics = jax.lax.scan(gradient_step, (state.params, state.opt_state),
@@ -196,6 +217,6 @@ def rollout_and_learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainS
     state, (rollout, metrics) = jax.lax.scan(functools.partial(collect_step, trainer, hyper), state, iterations)
     state, learned = learn(trainer, hyper, state, rollout)
     last = jnp.arange(iterations.shape[0]) == iterations.shape[0] - 1
-    metrics.update(loss=jnp.where(last, learned["loss"], 0.0), mean_q=jnp.where(last, learned["mean_q"], 0.0),
-                   updated=last)
+    logged = ("loss", "mean_q", "teacher_agreement") if trainer.teacher is not None else ("loss", "mean_q")
+    metrics.update({name: jnp.where(last, learned[name], 0.0) for name in logged}, updated=last)
     return state, metrics
