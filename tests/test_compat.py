@@ -36,13 +36,17 @@ def test_gymnax_wrappers_run_on_the_ball_world(crossing):
     env = dataclasses.replace(env, final_observation=True)  # what Flatten needs for its final observation
     flat = FlattenObservationWrapper(StickyActionWrapper(env, sticky_action_prob=0.5))
     assert flat.observation_space(params).shape == (80 * 80 * 3,)
-    obs, state = flat.reset(jax.random.key(0), params)
+    obs, state = jax.jit(flat.reset)(jax.random.key(0), params)  # eagerly, op by op, it takes tens of seconds
     assert obs.shape == (80 * 80 * 3,)
-    obs, state, reward, terminated, truncated, info = flat.step(jax.random.key(1), state, jnp.int32(3), params)
+    obs, state, reward, terminated, truncated, info = jax.jit(flat.step)(jax.random.key(1), state, jnp.int32(3),
+                                                                         params)
     assert obs.shape == info["final_observation"].shape == (80 * 80 * 3,)
-    # Its spaces are what failed (gymnax could not convert foreign ones); its reset and step run the env
-    # eagerly, op by op (seconds each), which the vector wrapper below covers jitted.
-    gym_env = GymnaxToGymWrapper(env, params, seed=0)
+    # Its spaces are what failed (gymnax could not convert foreign ones); its step runs the env eagerly,
+    # op by op (seconds), which the vector wrapper below covers jitted.
+    # It resets its env in __init__, eagerly unless the reset is jitted (17 s against 3 here); Mutable takes one.
+    jitted_reset = gymnax_compat.Mutable(env)
+    jitted_reset.reset = jax.jit(env.reset)
+    gym_env = GymnaxToGymWrapper(jitted_reset, params, seed=0)
     assert gym_env.action_space == gymnasium.spaces.Discrete(9)
     assert gym_env.observation_space.shape == (80, 80, 3) and gym_env.observation_space.dtype == np.uint8
     vec = GymnaxToVectorGymWrapper(gymnax_compat.Mutable(env), num_envs=2, params=params, seed=0)

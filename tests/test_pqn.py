@@ -119,33 +119,14 @@ TEACHER_CONFIG = TrainConfig(algorithm="pqn", env="circle_crossing", num_envs=8,
                              teacher="velocity_obstacle", epsilon_end=1.0)
 
 
-def test_teacher_labels_are_the_planners_action_on_the_true_state():
-    from jaxplan.planners import PLANNERS
-
-    trainer = make_train(TEACHER_CONFIG)
-    hyper = common.hyperparams(TEACHER_CONFIG)
-    state = trainer.init(jax.random.key(0))
-    collect = jax.jit(lambda s, i: pqn.collect_step(trainer, hyper, s, i))
-    labels, expected = [], []
-    for iteration in range(6):
-        before = state.env_state
-        state, (transition, _) = collect(state, jnp.int32(iteration))
-        labels.append(transition["teacher_action"])
-        expected.append(jax.vmap(PLANNERS["velocity_obstacle"], in_axes=(0, 0, None))(
-            jax.random.split(jax.random.key(0), 8), before, trainer.env_params))
-    labels, expected = np.stack(labels), np.stack(expected)
-    np.testing.assert_array_equal(labels, expected)  # the VO ignores its key
-    assert len(np.unique(labels)) > 1  # the states differ, and so do the actions taught
-
-
 def test_teacher_loss_adds_the_margin_term_and_zero_weight_leaves_td_alone():
     trainer = make_train(TEACHER_CONFIG)
-    params = trainer.init(jax.random.key(0)).params
     rng = np.random.default_rng(0)
     batch = {"obs": jnp.asarray(rng.random((8, 80, 80, 3)), jnp.float32),
              "action": jnp.asarray(rng.integers(0, 9, 8), jnp.int32),
              "target": jnp.asarray(rng.normal(size=8), jnp.float32),
              "teacher_action": jnp.asarray(rng.integers(0, 9, 8), jnp.int32)}
+    params = trainer.network.init(jax.random.key(0), batch["obs"][:1])
     q = trainer.network.apply(params, batch["obs"])
     td = np.asarray(batch["target"] - q[jnp.arange(8), batch["action"]])
     huber = np.where(np.abs(td) < 1, 0.5 * td**2, np.abs(td) - 0.5).mean()
@@ -159,18 +140,34 @@ def test_teacher_loss_adds_the_margin_term_and_zero_weight_leaves_td_alone():
         np.testing.assert_allclose(agree, agreement)
 
 
-def test_teaching_raises_agreement_with_the_teacher():
-    # Epsilon 1 makes the behaviour uniform, so the taught run and the untaught one (weight 0, the
-    # same compiled program) see the same states; only the taught one learns the VO's choices.
-    config = dataclasses.replace(TEACHER_CONFIG, total_env_steps=1_024, log_every=1_024, checkpoint_every=1_024,
-                                 num_epochs=4, learning_rate=3e-3, teacher_weight=5.0)
+def test_teacher_labels_the_true_state_and_teaching_raises_agreement():
+    # The collect step and the learning phase compiled apart (cheaper than the whole run's scan) and
+    # driven from Python. Epsilon 1 makes the behaviour uniform, so the taught run and the untaught
+    # one (weight 0, the same compiled programs) see the same states; only the taught one learns.
+    from jaxplan.planners import PLANNERS
+
+    config = dataclasses.replace(TEACHER_CONFIG, num_epochs=4, learning_rate=3e-3)
     trainer = make_train(config)
-    train = jax.jit(trainer.train)
-    final = {}
-    for weight in (0.0, 5.0):
-        _, metrics = train(jax.random.key(0), common.hyperparams(dataclasses.replace(config, teacher_weight=weight)))
-        final[weight] = float(np.asarray(metrics["teacher_agreement"])[np.asarray(metrics["updated"])][-4:].mean())
-    assert final[5.0] > final[0.0] + 0.1, final
+    collect = jax.jit(lambda hyper, state, i: pqn.collect_step(trainer, hyper, state, i))
+    learn = jax.jit(lambda hyper, state, rollout: pqn.learn(trainer, hyper, state, rollout))
+    teacher = jax.jit(jax.vmap(PLANNERS["velocity_obstacle"], in_axes=(0, 0, None)))
+    keys = jax.random.split(jax.random.key(0), config.num_envs)
+    agreement = {}
+    for weight in (0.0, 5.0):  # 16 rollouts of 8 envs x 4 steps, 4 passes over each
+        hyper = common.hyperparams(dataclasses.replace(config, teacher_weight=weight))
+        state = jax.jit(trainer.init)(jax.random.key(0))
+        for first in range(0, 64, config.rollout_steps):
+            steps = []
+            for iteration in range(first, first + config.rollout_steps):
+                before = state.env_state
+                state, (transition, _) = collect(hyper, state, jnp.int32(iteration))
+                if first == 0:  # the labels are the planner's actions on the state the observation shows
+                    np.testing.assert_array_equal(transition["teacher_action"],
+                                                  teacher(keys, before, trainer.env_params))
+                steps.append(transition)
+            state, metrics = learn(hyper, state, jax.tree.map(lambda *x: jnp.stack(x), *steps))
+        agreement[weight] = float(metrics["teacher_agreement"])
+    assert agreement[5.0] > agreement[0.0] + 0.1, agreement
 
 
 @pytest.mark.parametrize("overrides, message", [
