@@ -85,7 +85,8 @@ def _rollout_fn(method: Method, env, params: EnvParams, episodes: int):
 def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 500, repeats: int = 5) -> float:
     """Policy decisions per second on `batch` reset states, observation included (median of `repeats`,
     the same for every method)."""
-    states = jax.vmap(env.reset_env, in_axes=(0, None))(jax.random.split(jax.random.key(0), batch), params)
+    # Jitted: run eagerly, op by op, the reset of 500 worlds takes longer than compiling it.
+    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(0), batch), params)
     keys = jax.random.split(jax.random.key(1), batch)
     def decide(policy_params, keys, states):
         chosen = evaluation.as_recurrent(method.make_policy(policy_params, params))

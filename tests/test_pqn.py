@@ -133,9 +133,10 @@ def test_teacher_loss_adds_the_margin_term_and_zero_weight_leaves_td_alone():
     margin = np.mean([np.max(np.asarray(q[i]) + 0.5 * (np.arange(9) != int(batch["teacher_action"][i])))
                       - float(q[i, batch["teacher_action"][i]]) for i in range(8)])
     agreement = np.mean(np.argmax(np.asarray(q), -1) == np.asarray(batch["teacher_action"]))
+    q_loss = jax.jit(lambda hyper, params, batch: pqn.q_loss(trainer, hyper, params, batch))
     for weight in (0.0, 2.0):
         hyper = common.hyperparams(dataclasses.replace(TEACHER_CONFIG, teacher_weight=weight))
-        loss, (_, agree) = pqn.q_loss(trainer, hyper, params, batch)
+        loss, (_, agree) = q_loss(hyper, params, batch)
         np.testing.assert_allclose(loss, huber + weight * margin, rtol=1e-5)
         np.testing.assert_allclose(agree, agreement)
 
