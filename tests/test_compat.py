@@ -43,7 +43,7 @@ def test_gymnax_wrappers_run_on_the_ball_world(crossing):
     assert obs.shape == info["final_observation"].shape == (80 * 80 * 3,)
     # Its spaces are what failed (gymnax could not convert foreign ones); its step runs the env eagerly,
     # op by op (seconds), which the vector wrapper below covers jitted.
-    # It resets its env in __init__, eagerly unless the reset is jitted (17 s against 3 here); Mutable takes one.
+    # It resets its env in __init__, eagerly unless the reset is jitted (14 s against 4 here); Mutable takes one.
     jitted_reset = gymnax_compat.Mutable(env)
     jitted_reset.reset = jax.jit(env.reset)
     gym_env = GymnaxToGymWrapper(jitted_reset, params, seed=0)
