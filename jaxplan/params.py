@@ -9,7 +9,7 @@ import jax
 import numpy as np
 from flax import struct
 
-LAYERS = ("obstacles", "obstacles_prev", "path", "goal", "outside")
+LAYERS = ("obstacles", "obstacles_prev", "obstacles_motion", "path", "goal", "outside")
 """What a sensor channel can draw; a channel spec joins layers with '+'."""
 
 
@@ -71,6 +71,8 @@ class EnvParams:
     image_size: int = static(80, "pixels per side")
     pixel_size: float = traced(0.1, "m per pixel")
     path_width_px: float = traced(1.5, "drawn width of the reference, pixels")
+    motion_steps: float = traced(5.0, "steps ahead the obstacles_motion layer sweeps each report along its "
+                                      "last displacement")
     channels: tuple[str, ...] = static(("obstacles+outside", "obstacles_prev+outside", "path+goal"),
                                        "one image channel per entry, each a '+'-joined union of LAYERS")
 
@@ -141,6 +143,7 @@ def _validate(params: EnvParams) -> None:
     _check(params, "robot_speed", lambda v: v >= 0, ">= 0 (m/s)")
     _check(params, "position_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "obstacle_speed_min", lambda v: v >= 0, ">= 0 (m/s)")
+    _check(params, "motion_steps", lambda v: v >= 0, ">= 0 (steps)")
     _check(params, "sensing_position_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "sensing_pose_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")

@@ -62,7 +62,7 @@ def disk_runs(centre: jax.Array, radius: jax.Array, row_y: jax.Array,
 
 def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array,
                  row_y: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """x-interval of thick segments (M, 2) -> (M, 2) on each row line: two (M, R) arrays.
+    """x-interval of thick segments (M, 2) -> (M, 2), half widths () or (M,), on each row line: two (M, R) arrays.
 
     A capsule is two end disks and a rectangle; its intersection with a line is convex,
     so the hull of the three pieces' intervals is exact.
@@ -74,10 +74,10 @@ def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array
     dy = row_y[None, :] - seg_start[:, 1:2]
     # Rectangle: 0 <= (p - a).u <= length and |(p - a).n| <= w, n = (-uy, ux), p = (x, y).
     lo_along, hi_along = _slab(ux, -dy * uy, length - dy * uy)
-    lo_across, hi_across = _slab(-uy, -half_width - dy * ux, half_width - dy * ux)
+    width = jnp.broadcast_to(half_width, seg_start.shape[:1])
+    lo_across, hi_across = _slab(-uy, -width[:, None] - dy * ux, width[:, None] - dy * ux)
     rect = _normalise_empty(jnp.maximum(lo_along, lo_across) + seg_start[:, 0:1],
                             jnp.minimum(hi_along, hi_across) + seg_start[:, 0:1])
-    width = jnp.broadcast_to(half_width, seg_start.shape[:1])
     start = disk_runs(seg_start, width, row_y)
     end = disk_runs(seg_end, width, row_y)
     return (jnp.minimum(jnp.minimum(start[0], end[0]), rect[0]),
@@ -131,6 +131,16 @@ def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, C
     def obstacles(pos: jax.Array, visible: jax.Array) -> tuple[jax.Array, jax.Array]:
         return disk_runs(pos, state.obstacle_radius, row_y, visible)
 
+    def obstacles_motion() -> tuple[jax.Array, jax.Array]:
+        # Each report swept along its last displacement, motion_steps steps ahead: the image's two frames
+        # differ by one or two pixels at the world's speeds, this shows the same velocity at several times
+        # that scale (and, as the frames do, amplifies a noisy report's error by as much).
+        pos, visible = sensing.perceived_obstacles(state)
+        prev_pos, prev_visible = sensing.perceived_prev_obstacles(state)
+        ahead = pos + params.motion_steps * jnp.where((visible & prev_visible)[:, None], pos - prev_pos, 0.0)
+        lo, hi = capsule_runs(pos, ahead, state.obstacle_radius, row_y)
+        return jnp.where(visible[:, None], lo, _BIG), jnp.where(visible[:, None], hi, -_BIG)
+
     def outside() -> tuple[jax.Array, jax.Array]:
         # Drawn as the complement of the arena: the arena's run, inverted later.
         in_rows = (row_y >= 0) & (row_y <= params.arena_height)
@@ -140,6 +150,7 @@ def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, C
     return {
         "obstacles": lambda: obstacles(*sensing.perceived_obstacles(state)),
         "obstacles_prev": lambda: obstacles(*sensing.perceived_prev_obstacles(state)),
+        "obstacles_motion": obstacles_motion,
         "path": lambda: capsule_runs(state.path[:-1], state.path[1:], half_width, row_y),
         "goal": lambda: disk_runs(state.goal[None], jnp.reshape(params.goal_radius, (1,)), row_y),
         "outside": outside,

@@ -27,18 +27,26 @@ def brute_force(state, params):
             hit |= on & (np.linalg.norm(points - centre, axis=-1) <= radius)
         return hit
 
+    def capsule(a, b, half_width):
+        ab = b - a
+        t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
+        return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1) <= half_width
+
     def path():
-        hit = np.zeros((size, size), bool)
         poly = np.asarray(state.path, np.float64)
-        for a, b in zip(poly[:-1], poly[1:]):
-            ab = b - a
-            t = np.clip(((points - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
-            hit |= np.linalg.norm(points - (a + t[..., None] * ab), axis=-1) <= params.path_width_px * pixel / 2
-        return hit
+        return np.any([capsule(a, b, params.path_width_px * pixel / 2) for a, b in zip(poly[:-1], poly[1:])], 0)
+
+    def motion():
+        # Each active obstacle swept from where it is to motion_steps of its last displacement ahead.
+        pos, prev = np.asarray(state.obstacle_pos, np.float64), np.asarray(state.obstacle_prev_pos, np.float64)
+        sweeps = [on & capsule(p, p + params.motion_steps * (p - q), r) for p, q, r, on in
+                  zip(pos, prev, np.asarray(state.obstacle_radius), np.asarray(state.obstacle_active))]
+        return np.any(sweeps, 0)
 
     layers = {
         "obstacles": disks(state.obstacle_pos, state.obstacle_radius, state.obstacle_active),
         "obstacles_prev": disks(state.obstacle_prev_pos, state.obstacle_radius, state.obstacle_active),
+        "obstacles_motion": motion(),
         "goal": disks(np.asarray(state.goal)[None], [params.goal_radius], [True]),
         "path": path(),
         "outside": (x < 0) | (x > params.arena_width) | (y < 0) | (y > params.arena_height),
@@ -61,8 +69,10 @@ def random_state(key, params):
 @pytest.mark.parametrize("seed", range(12))
 def test_matches_brute_force(seed):
     params = PARAMS if seed % 2 else PARAMS.replace(image_size=45, pixel_size=0.23, path_width_px=3.0,
+                                                     motion_steps=float(seed % 3) * 2.5,
                                                      channels=("obstacles", "obstacles_prev", "path", "goal",
-                                                               "outside", "obstacles+path+goal"))
+                                                               "outside", "obstacles+path+goal",
+                                                               "obstacles_motion"))
     state = random_state(jax.random.key(seed), params)
     image = np.asarray(render(state, params))
     expected = brute_force(state, params)
