@@ -19,9 +19,11 @@ jax.config.update("jax_numpy_dtype_promotion", "strict")
 # (pytest itself, or xdist's controller) makes the folder; its workers and subprocesses inherit it
 # through the environment; the maker removes it at the end.
 # Compiling dominates this suite, and its programs are tiny: XLA's cheapest code generation halves the
-# compile time of the heaviest tests and costs their runs little. Set before any backend starts; workers and
-# subprocesses inherit it.
-os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0"]).strip()
+# compile time of the heaviest tests and costs their runs little, and the CPU backend's older (non-MLIR)
+# fusion emitters halve it again (a tiny DQN's train program: 34 s to 16 s). Set before any backend starts;
+# workers and subprocesses inherit it.
+os.environ["XLA_FLAGS"] = " ".join([os.environ.get("XLA_FLAGS", ""), "--xla_backend_optimization_level=0",
+                                    "--xla_cpu_use_fusion_emitters=false"]).strip()
 _OWNS_CACHE = "JAXPLAN_TEST_XLA_CACHE" not in os.environ
 if _OWNS_CACHE:
     os.environ["JAXPLAN_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="jaxplan-test-xla-")
