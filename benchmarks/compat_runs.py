@@ -7,8 +7,8 @@ Run: `make bench-compat` (installs rejax and stable-baselines3 first) or
 - **gymnax CartPole-v1 with jaxplan's trainer** (`--preset cartpole-pqn`), then with the same
   preset and the 256x256 MLP: greedy returns on 100 validation episodes each.
 - **rejax's PPO on a jaxplan env** through `jaxplan.compat.gymnax.LegacyStep` (gymnax 0.x's step,
-  which rejax expects), with the flat sensor `jaxplan.features.relative_state`: greedy success on
-  200 validation episodes of `crossing` (`jaxplan.splits`).
+  which rejax expects), with the flat sensor `jaxplan.world.features.relative_state`: greedy success on
+  200 validation episodes of `crossing` (`jaxplan.evaluation.splits`).
 - **Stable-Baselines3's PPO on the Gymnasium adapter** (`gymnasium.make("jaxplan/crossing-v0")`
   with the same flat sensor, 8 envs in SB3's DummyVecEnv): deterministic success on 100 episodes
   of Gymnasium seeds 10,000 to 10,099 (not the validation split: SB3 evaluates through Gymnasium).
@@ -34,9 +34,11 @@ sys.path.insert(0, os.path.dirname(__file__))
 from timing import write_record  # noqa: E402
 
 import jaxplan  # noqa: E402
-from jaxplan import evaluation, features, report, splits, train  # noqa: E402
+from jaxplan import report, train  # noqa: E402
 from jaxplan.compat.gymnax import LegacyStep  # noqa: E402
 from jaxplan.config import read_config  # noqa: E402
+from jaxplan.evaluation import rollouts, splits
+from jaxplan.world import features
 
 
 def cartpole(mlp: str, quick: bool) -> dict:
@@ -75,9 +77,9 @@ def rejax_ppo(quick: bool) -> dict:
     seconds = time.perf_counter() - start
     act = algo.make_act(state)
     policy = lambda keys, obs, states: jax.vmap(act)(obs, keys).astype(jnp.int32)  # noqa: E731
-    stats = jax.jit(lambda key: evaluation.rollout(env, params, policy, key, 200))(
+    stats = jax.jit(lambda key: rollouts.rollout(env, params, policy, key, 200))(
         splits.scenario_key("validation", "crossing"))
-    summary = evaluation.summarise(stats, dt=float(params.dt))
+    summary = rollouts.summarise(stats, dt=float(params.dt))
     return {"path": "rejax on a jaxplan env", "env": "crossing (flat sensor)", "learner": "rejax PPO",
             "env_steps": steps, "wall_s": round(seconds, 1), "episodes": summary["episodes"],
             "metric": "greedy success rate (validation)", "value": summary["success_rate"],
@@ -110,7 +112,7 @@ def sb3_ppo(quick: bool) -> dict:
             if terminated or truncated:
                 successes += bool(info["success"])
                 break
-    low, high = evaluation.wilson_interval(successes, 100)
+    low, high = rollouts.wilson_interval(successes, 100)
     return {"path": "SB3 on the Gymnasium adapter", "env": "crossing (flat sensor)", "learner": "SB3 PPO",
             "env_steps": steps, "wall_s": round(seconds, 1), "episodes": 100,
             "metric": "deterministic success rate (Gymnasium seeds)", "value": successes / 100,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from jaxplan.config import TrainConfig
 
-KERNELS, STRIDES = (8, 4, 3), (4, 2, 1)  # the torso's, as jaxplan.networks.QNetwork builds it
+KERNELS, STRIDES = (8, 4, 3), (4, 2, 1)  # the torso's, as jaxplan.agents.networks.QNetwork builds it
 
 
 def layers(conv_features=(32, 64, 64), hidden: int = 512, image: int = 80, channels: int = 3,

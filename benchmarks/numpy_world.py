@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxplan.dynamics import action_directions
-from jaxplan.params import EnvParams
+from jaxplan.world.dynamics import action_directions
+from jaxplan.world.params import EnvParams
 
 
 class NumpyWorld:

@@ -2,7 +2,7 @@
 
 Run: `make bench-sensing` (or `python benchmarks/sensing_cost.py --quick`). Times `env.step` over a
 vmapped batch in one scan, as benchmarks/env_throughput.py does, for three worlds side by side in one
-run: the detector replaced by the truth (the world before jaxplan.sensing existed), the detector at
+run: the detector replaced by the truth (the world before jaxplan.world.sensing existed), the detector at
 zero noise (the default), and the detector at the `high` level. Same steps, repeats and median for
 each. Writes benchmarks/results/sensing_cost.json.
 """
@@ -19,7 +19,7 @@ from env_throughput import jax_steps  # noqa: E402
 from timing import REPEATS, write_record  # noqa: E402
 
 import jaxplan  # noqa: E402
-from jaxplan import sensing  # noqa: E402
+from jaxplan.world import sensing  # noqa: E402
 
 TRUTH = sensing.Detector(reset=lambda key, state, params: state, step=lambda key, before, after, params: after)
 

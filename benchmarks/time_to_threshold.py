@@ -4,7 +4,7 @@ Run: `make bench-threshold` (or `python benchmarks/time_to_threshold.py --quick`
 (the DQN default preset and the PQN preset, each with the Nature torso and a cheaper one) trains
 `--seeds` seeds, one after another, in chunks of about 4,000-5,000 env steps (`LEARNERS`), as
 `python -m jaxplan.train` runs its chunks; after every chunk the greedy policy plays
-`--episodes` validation episodes of `crossing` (`jaxplan.splits`), outside the timed part. A
+`--episodes` validation episodes of `crossing` (`jaxplan.evaluation.splits`), outside the timed part. A
 seed's time to threshold is its training wall time, compile excluded (reported apart), up to
 the first chunk whose greedy success rate reaches `--threshold`; a learner's is the median over
 its seeds. The PyTorch baseline (`benchmarks/torch_dqn.py`) times the loop but does not learn
@@ -31,8 +31,12 @@ sys.path.insert(0, os.path.dirname(__file__))
 import flops  # noqa: E402
 from timing import REPEATS, write_record  # noqa: E402
 
-from jaxplan import distributed, evaluation, report, splits  # noqa: E402
+from jaxplan import distributed, report  # noqa: E402
 from jaxplan.config import PRESETS, TrainConfig  # noqa: E402
+from jaxplan.evaluation import (
+    rollouts,
+    splits,  # noqa: E402
+)
 
 # Each learner's preset, checked about as often: every 4,000 env steps for DQN (its default logs every
 # 10,000), every 5,120 (10 rollouts) for PQN. Checkpoints are not written here. Each algorithm runs with the
@@ -61,8 +65,8 @@ def time_to_threshold(config: TrainConfig, threshold: float, episodes: int, max_
     run = distributed.sharded_run(trainer, mesh, state, config.chunk_iterations, False).lower(
         state, np.int32(0), None).compile()
     compile_s = time.perf_counter() - start
-    rollout = jax.jit(lambda p: evaluation.rollout(trainer.env, trainer.env_params,
-                                                   evaluation.greedy_q_policy(trainer.network, p),
+    rollout = jax.jit(lambda p: rollouts.rollout(trainer.env, trainer.env_params,
+                                                   rollouts.greedy_q_policy(trainer.network, p),
                                                    splits.scenario_key("validation", config.env), episodes))
     per_seed = []
     for seed in range(seeds):

@@ -23,7 +23,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import flops  # noqa: E402
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
-from jaxplan.networks import QNetwork  # noqa: E402
+from jaxplan.agents.networks import QNetwork  # noqa: E402
 
 ACTIONS = 9
 TRAIN_BATCHES = (32, 128, 512)

@@ -1,5 +1,10 @@
 """jaxplan: local trajectory planning among moving obstacles with deep Q-learning, in JAX.
 
+The package has rooms: `world` (the ball world), `agents` (DQN and PQN with their networks, losses
+and replay), `evaluation` (held-out rollouts, splits, classical planners, tracker, videos) and
+`compat` (gymnax and Gymnasium); the command-line programs and a run's infrastructure (config,
+checkpoints, loggers, distribution, export) sit on top.
+
 The world (imported with the package):
   make, register, registered     named scenarios -> (Environment, EnvParams)
   Environment, EnvParams, EnvState, new_state, egocentric_image, bouncing_motion, ObstacleMotion
@@ -26,28 +31,29 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from jaxplan import dynamics, geometry, render, rewards, scenarios, sensing, spaces
-from jaxplan.dynamics import ObstacleMotion, bouncing_motion
-from jaxplan.environment import Environment
-from jaxplan.params import EnvParams
-from jaxplan.registry import make, register, registered
-from jaxplan.render import egocentric_image
-from jaxplan.state import EnvState, new_state
+from jaxplan.world import dynamics, geometry, render, rewards, scenarios, sensing, spaces
+from jaxplan.world.dynamics import ObstacleMotion, bouncing_motion
+from jaxplan.world.environment import Environment
+from jaxplan.world.params import EnvParams
+from jaxplan.world.registry import make, register, registered
+from jaxplan.world.render import egocentric_image
+from jaxplan.world.state import EnvState, new_state
 
 _LAZY = {
     "TrainConfig": ("jaxplan.config", "TrainConfig"),
     "PRESETS": ("jaxplan.config", "PRESETS"),
     "make_train": ("jaxplan.agents", "make_train"),
-    "make_replay_buffer": ("jaxplan.replay", "make_replay_buffer"),
-    "QNetwork": ("jaxplan.networks", "QNetwork"),
-    "rollout": ("jaxplan.evaluation", "rollout"),
-    "planners": ("jaxplan.planners", None),
-    "tracking": ("jaxplan.tracking", None),
+    "make_replay_buffer": ("jaxplan.agents.replay", "make_replay_buffer"),
+    "QNetwork": ("jaxplan.agents.networks", "QNetwork"),
+    "rollout": ("jaxplan.evaluation.rollouts", "rollout"),
+    "planners": ("jaxplan.evaluation.planners", None),
+    "tracking": ("jaxplan.evaluation.tracking", None),
     "compat": ("jaxplan.compat", None),
     "export": ("jaxplan.export", None),
     "policy": ("jaxplan.policy", None),
     "agents": ("jaxplan.agents", None),
     "evaluation": ("jaxplan.evaluation", None),
+    "world": ("jaxplan.world", None),
 }
 
 
@@ -69,6 +75,6 @@ __all__ = [
     "EnvParams", "EnvState", "Environment", "ObstacleMotion", "PRESETS", "QNetwork", "TrainConfig", "agents",
     "bouncing_motion", "compat", "dynamics", "egocentric_image", "evaluation", "export", "geometry", "make",
     "make_replay_buffer", "make_train", "new_state", "planners", "policy", "register", "registered", "render",
-    "rewards", "rollout", "scenarios", "sensing", "spaces", "tracking",
+    "rewards", "rollout", "scenarios", "sensing", "spaces", "tracking", "world",
 ]
 __version__ = "0.1.0"

@@ -47,9 +47,9 @@ class TrainConfig:
     num_epochs: int = knob(2, "pqn: passes over each rollout")
     num_minibatches: int = knob(8, "pqn: gradient steps per pass; the minibatch is num_envs * rollout_steps / this")
     q_lambda: float = knob(0.65, "pqn: lambda of the Q(lambda) targets; 0 is one-step Q-learning")
-    teacher: str = knob("", "pqn: a planner of jaxplan.planners.PLANNERS labels every collected step from the true "
-                            "state, and a large-margin loss teaches its action (training only; the policy never "
-                            "reads the truth); empty: none")
+    teacher: str = knob("", "pqn: a planner of jaxplan.evaluation.planners.PLANNERS labels every collected step "
+                            "from the true state, and a large-margin loss teaches its action (training only; the "
+                            "policy never reads the truth); empty: none")
     teacher_weight: float = knob(1.0, "pqn: the teacher's loss relative to the TD loss; 0 keeps the labels unused")
     teacher_margin: float = knob(0.5, "pqn: the lead, in Q units, the taught action's value is pushed to")
     epsilon_start: float = knob(1.0, "exploration rate at the first step")
@@ -64,7 +64,7 @@ class TrainConfig:
     num_seeds: int = knob(1, "seeds trained side by side in one program (vmap)")
     log_every: int = knob(10_000, "env steps per compiled chunk: logging, progress and checkpoints happen between")
     checkpoint_every: int = knob(50_000, "env steps; a multiple of log_every")
-    eval_episodes: int = knob(1_000, "greedy validation episodes per scenario at the end (jaxplan.splits)")
+    eval_episodes: int = knob(1_000, "greedy validation episodes per scenario at the end (jaxplan.evaluation.splits)")
     run_dir: str = knob("", "empty: runs/<env>-<time>")
 
     def __post_init__(self) -> None:
@@ -123,7 +123,7 @@ PRESETS: dict[str, dict] = {
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
                         total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
                         eval_episodes=500),
-    # The mixture under noisy sensing (jaxplan.sensing): each episode draws its sensing levels uniformly below
+    # The mixture under noisy sensing (jaxplan.world.sensing): each episode draws its sensing levels uniformly below
     # the comparison's "high" level, so one policy covers none to high. The mixture-pqn learner with the small
     # torso and time_weight 1.0 (the better of the two on validation, docs/ablations/mixture_pqn_time_weight/).
     "mixture-pqn-sensing": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
@@ -239,11 +239,11 @@ def _validate(config: TrainConfig) -> None:
     need(isinstance(config.seed, int) and 0 <= config.seed < 2**31, "seed", "an integer in [0, 2**31)")
     need(config.total_env_steps // config.num_envs < 2**31, "total_env_steps",
          f"below 2**31 * num_envs ({2**31 * config.num_envs:.3g}): the step counter is int32")
-    from jaxplan import splits  # late: the registry imports the world
-    from jaxplan.registry import registered
+    from jaxplan.evaluation import splits  # late: the registry imports the world
+    from jaxplan.world.registry import registered
 
     if config.teacher:
-        from jaxplan.planners import PLANNERS  # late, as the registry below
+        from jaxplan.evaluation.planners import PLANNERS  # late, as the registry below
 
         need(config.teacher in PLANNERS, "teacher", f"empty or one of {', '.join(PLANNERS)}")
         need(config.algorithm == "pqn", "teacher", "empty unless algorithm is 'pqn' (DQN's replay keeps no labels)")

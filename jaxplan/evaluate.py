@@ -5,8 +5,8 @@
     python -m jaxplan.evaluate --compare results/a/results.json results/b/results.json --out results/both
 
 A policy is a run folder of `python -m jaxplan.train` (its latest checkpoint, greedy) or a
-planner name from `jaxplan.planners.PLANNERS`. Every method sees the same episodes of each
-scenario: the validation split unless `--split test` is given (`jaxplan.splits`). A test-split
+planner name from `jaxplan.evaluation.planners.PLANNERS`. Every method sees the same episodes of each
+scenario: the validation split unless `--split test` is given (`jaxplan.evaluation.splits`). A test-split
 run appends a line to the test log (`--test-log`, docs/test_split_log.jsonl by default) before
 it starts, so every look at the test split is on record. Writes results.json and results.md to
 --out; the deterministic head-on cases are reported apart, one episode each, pass or fail.
@@ -27,10 +27,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import evaluation, planners, policy, provenance, scenarios, splits, video
+from jaxplan import policy, provenance
 from jaxplan.cli import OneLineParser
-from jaxplan.params import EnvParams
-from jaxplan.registry import evaluation_suite, make
+from jaxplan.evaluation import planners, rollouts, splits, video
+from jaxplan.world import scenarios
+from jaxplan.world.params import EnvParams
+from jaxplan.world.registry import evaluation_suite, make
 
 SUITE = evaluation_suite()
 HEAD_ON_SPEEDS = (0.4, 0.7, 1.0)  # m/s of the ball in the head-on grid
@@ -44,7 +46,7 @@ class Method(NamedTuple):
 
     label: str
     reads: str  # what it observes
-    make_policy: Callable[[Any, EnvParams], evaluation.Policy]
+    make_policy: Callable[[Any, EnvParams], rollouts.Policy]
     policy_params: Any
     source: dict
 
@@ -63,7 +65,7 @@ def dqn_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
     label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"
     height, width, channels = trainer.env.observation_space(trainer.env_params).shape
     return Method(label, f"{height}x{width}x{channels} image",
-                  lambda network_params, _: evaluation.greedy_q_policy(trainer.network, network_params), run.params,
+                  lambda network_params, _: rollouts.greedy_q_policy(trainer.network, network_params), run.params,
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "seed_index": seed_index, "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
 
@@ -78,7 +80,7 @@ def parse_policy(spec: str, seed_index: int, **network: str) -> Method:
 
 
 def _rollout_fn(method: Method, env, params: EnvParams, episodes: int):
-    return jax.jit(lambda policy_params, key: evaluation.rollout(
+    return jax.jit(lambda policy_params, key: rollouts.rollout(
         env, params, method.make_policy(policy_params, params), key, episodes))
 
 
@@ -89,7 +91,7 @@ def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 50
     states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(0), batch), params)
     keys = jax.random.split(jax.random.key(1), batch)
     def decide(policy_params, keys, states):
-        chosen = evaluation.as_recurrent(method.make_policy(policy_params, params))
+        chosen = rollouts.as_recurrent(method.make_policy(policy_params, params))
         obs = jax.vmap(env.observe, in_axes=(0, None))(states, params)
         return chosen.step(keys, obs, states, chosen.init(states))[0]
 
@@ -108,7 +110,7 @@ def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str, 
     (a second compile)."""
     env, params = make(scenario)
     stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
-    summary = evaluation.summarise(stats, dt=float(params.dt))
+    summary = rollouts.summarise(stats, dt=float(params.dt))
     if speed:
         summary["decisions_per_s"] = round(decisions_per_second(method, env, params), 1)
     return summary
@@ -125,7 +127,7 @@ def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -
 
     def cell(policy_params, speed, delay):
         placed = dataclasses.replace(env, scenario=lambda key, p: scenarios.head_on_delayed(p, speed, delay))
-        return evaluation.rollout(placed, params, method.make_policy(policy_params, params), jax.random.key(0), 1)
+        return rollouts.rollout(placed, params, method.make_policy(policy_params, params), jax.random.key(0), 1)
 
     speed, delay = (jnp.asarray(v, jnp.float32) for v in zip(*cells))
     stats = jax.jit(jax.vmap(cell, in_axes=(None, 0, 0)))(method.policy_params, speed, delay)
@@ -141,7 +143,7 @@ def write_videos(method: Method, scenario: str, split: str, count: int, candidat
     where there are both, and a filmstrip PNG of the first; re-run step by step from the same keys
     the table counted."""
     env, params = make(scenario)
-    trajectory = jax.jit(lambda pp: evaluation.record(env, params, method.make_policy(pp, params),
+    trajectory = jax.jit(lambda pp: rollouts.record(env, params, method.make_policy(pp, params),
                                                       splits.scenario_key(split, scenario), candidates,
                                                       int(params.max_steps)))(method.policy_params)
     success, collision = np.asarray(trajectory.success), np.asarray(trajectory.collision)

@@ -25,10 +25,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import checkpoint, dynamics, policy, provenance, splits
+from jaxplan import checkpoint, policy, provenance
 from jaxplan.cli import OneLineParser
-from jaxplan.environment import Environment
-from jaxplan.state import EnvState, exact_sensing
+from jaxplan.evaluation import splits
+from jaxplan.world import dynamics
+from jaxplan.world.environment import Environment
+from jaxplan.world.state import EnvState, exact_sensing
 
 STATE_INPUTS = ("robot_pos", "robot_vel", "goal", "path", "obstacle_pos", "obstacle_vel", "obstacle_radius",
                 "obstacle_active", "obstacle_prev_pos")

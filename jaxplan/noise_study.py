@@ -4,12 +4,12 @@
     python -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --out results/noise-test
 
 At level "none" the planners read the true state (the README's comparison); at every noisy
-level of `jaxplan.sensing.LEVELS` they read the tracks of their tuned alpha-beta tracker
-(`jaxplan.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
+level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alpha-beta tracker
+(`jaxplan.evaluation.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
 image, drawn from the detector's reports. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A test-split run is logged before it starts, as `jaxplan.evaluate` does. Writes
-results.json (per level, method and scenario `jaxplan.evaluation.summarise`'s figures),
+results.json (per level, method and scenario `jaxplan.evaluation.rollouts.summarise`'s figures),
 results.md and success_vs_noise.png to --out.
 """
 
@@ -23,9 +23,11 @@ import time
 import jax
 import jax.numpy as jnp
 
-from jaxplan import evaluate, evaluation, planners, provenance, sensing, splits, tracking
+from jaxplan import evaluate, provenance
 from jaxplan.cli import OneLineParser
-from jaxplan.registry import make
+from jaxplan.evaluation import planners, rollouts, splits, tracking
+from jaxplan.world import sensing
+from jaxplan.world.registry import make
 
 PLANNER_NAMES = ("potential_field", "vortex_field", "velocity_obstacle", "dynamic_window")
 """The planners that avoid obstacles (the reference follower does not look at them)."""
@@ -38,9 +40,9 @@ def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
     return {k: jnp.asarray([c[k] for c in chosen], jnp.float32) for k in GAIN_NAMES}
 
 
-def _per_level(stats: evaluation.EpisodeStats, levels: list[str], dt: float) -> dict[str, dict]:
+def _per_level(stats: rollouts.EpisodeStats, levels: list[str], dt: float) -> dict[str, dict]:
     """The summary of each level's slice of stats stacked over `levels`."""
-    return {level: evaluation.summarise(jax.tree.map(lambda x, i=index: x[i], stats), dt)
+    return {level: rollouts.summarise(jax.tree.map(lambda x, i=index: x[i], stats), dt)
             for index, level in enumerate(levels)}
 
 
@@ -62,7 +64,7 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
         def run(level_values, gains):
             params = base.replace(**level_values)
             policy = planners.tracked_planner_policy(planner, params, tracking.make_alpha_beta(**gains))
-            return evaluation.rollout(env, params, policy, key, episodes)
+            return rollouts.rollout(env, params, policy, key, episodes)
 
         if noisy:
             stats = jax.jit(jax.vmap(run))(sensing.stacked_levels(noisy), _gains(spec, noisy))
@@ -73,7 +75,7 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
 
         def run(policy_params, level_values):
             params = base.replace(**level_values)
-            return evaluation.rollout(env, params, method.make_policy(policy_params, params), key, episodes)
+            return rollouts.rollout(env, params, method.make_policy(policy_params, params), key, episodes)
 
         stats = jax.jit(jax.vmap(run, in_axes=(None, 0)))(method.policy_params, sensing.stacked_levels(levels))
         results.update(_per_level(stats, levels, float(base.dt)))

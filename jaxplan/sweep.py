@@ -32,7 +32,7 @@ from jaxplan import distributed, train
 from jaxplan.agents import seed_keys
 from jaxplan.agents.common import TRACED_FIELDS, Hyperparams, hyperparams
 from jaxplan.config import TrainConfig, read_config
-from jaxplan.params import STATIC_FIELDS, EnvParams
+from jaxplan.world.params import STATIC_FIELDS, EnvParams
 
 ENV_PREFIX = "env."
 

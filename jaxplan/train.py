@@ -22,13 +22,14 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh
 
-from jaxplan import checkpoint, distributed, evaluation, loggers, provenance, splits
+from jaxplan import checkpoint, distributed, loggers, provenance
 from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
 from jaxplan.cli import OneLineParser
 from jaxplan.config import PRESETS, TrainConfig, config_from_dict, json_tuples, read_config
-from jaxplan.environment import Environment
-from jaxplan.registry import evaluation_suite, make, registered
+from jaxplan.evaluation import rollouts, splits
+from jaxplan.world.environment import Environment
+from jaxplan.world.registry import evaluation_suite, make, registered
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates",
@@ -230,7 +231,7 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     """Greedy rates with intervals and the comparison's means on validation episodes, per seed
     (`params` stacked over seeds) and scenario: {"seed_0": {scenario: summary}, ...}.
 
-    The validation split (`jaxplan.splits`): what a run is judged by while it is designed.
+    The validation split (`jaxplan.evaluation.splits`): what a run is judged by while it is designed.
     Final figures come from `python -m jaxplan.evaluate --split test`.
     """
     seeds = jax.tree.leaves(params)[0].shape[0]
@@ -240,11 +241,11 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     if not isinstance(trainer.env, Environment):  # not the ball world: greedy returns, no success flags
         return _evaluate_returns(trainer, params, episodes, results)
     for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
-        rollout = jax.jit(lambda p, key, env=env, env_params=env_params: evaluation.rollout(
-            env, env_params, evaluation.greedy_q_policy(trainer.network, p), key, episodes))
+        rollout = jax.jit(lambda p, key, env=env, env_params=env_params: rollouts.rollout(
+            env, env_params, rollouts.greedy_q_policy(trainer.network, p), key, episodes))
         for seed in range(seeds):
             stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), splits.scenario_key("validation", scenario))
-            results[f"seed_{seed}"][scenario] = evaluation.summarise(stats, dt=float(env_params.dt))
+            results[f"seed_{seed}"][scenario] = rollouts.summarise(stats, dt=float(env_params.dt))
     return results
 
 
@@ -273,12 +274,12 @@ def _check_finite(state: Any, rows: list[dict], env_steps: int, ckpt_dir: str) -
 def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dict) -> dict:
     env, env_params, name = trainer.env, trainer.env_params, trainer.config.env
     max_steps = int(getattr(env_params, "max_steps_in_episode", 0) or getattr(env_params, "max_steps", 0) or 10_000)
-    rollout = jax.jit(lambda p, key: evaluation.episode_returns(
+    rollout = jax.jit(lambda p, key: rollouts.episode_returns(
         env, env_params, lambda obs: jax.numpy.argmax(trainer.network.apply(p, obs), -1), key, episodes, max_steps))
     for seed in range(len(results)):
         seed_params = jax.tree.map(lambda x, s=seed: x[s], params)
         returns, lengths = rollout(seed_params, splits.scenario_key("validation", name))
-        results[f"seed_{seed}"][name] = evaluation.summarise_returns(returns, lengths)
+        results[f"seed_{seed}"][name] = rollouts.summarise_returns(returns, lengths)
     return results
 
 

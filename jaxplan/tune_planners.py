@@ -1,10 +1,10 @@
 """`python -m jaxplan.tune_planners`: choose each classical planner's parameters on the validation split.
 
-Every grid point runs the same validation episodes of every suite scenario (`jaxplan.splits`;
+Every grid point runs the same validation episodes of every suite scenario (`jaxplan.evaluation.splits`;
 never the test split). The score is the success rate averaged over scenarios;
 ties go to the smaller mean deviation. The grid is vmapped, so each planner compiles once
 per scenario. Writes the whole table and the choice to docs/planner_tuning.json; the
-choice is what `jaxplan.planners.TUNED` holds (a test checks the two agree).
+choice is what `jaxplan.evaluation.planners.TUNED` holds (a test checks the two agree).
 """
 
 from __future__ import annotations
@@ -19,9 +19,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import evaluation, planners, provenance, splits
+from jaxplan import provenance
 from jaxplan.cli import OneLineParser
-from jaxplan.registry import evaluation_suite, make
+from jaxplan.evaluation import planners, rollouts, splits
+from jaxplan.world.registry import evaluation_suite, make
 
 GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
     "potential_field": dict(repulsion=(0.03, 0.1, 0.25, 0.5), influence=(1.0, 1.5, 2.5, 3.5),
@@ -52,7 +53,7 @@ def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, epis
 
     def one(values):
         planner = planners.FACTORIES[name](**values)
-        return evaluation.rollout(env, params, planners.planner_policy(planner, params), key, episodes)
+        return rollouts.rollout(env, params, planners.planner_policy(planner, params), key, episodes)
 
     key = splits.scenario_key("validation", scenario)
     stats = jax.jit(jax.vmap(one))(stacked)

@@ -1,12 +1,12 @@
 """`python -m jaxplan.tune_trackers`: choose each planner's tracker gains per sensing level, on validation.
 
-Each planner keeps the parameters tuned on perfect perception (`jaxplan.planners.TUNED`); what is
-chosen here is the alpha-beta tracker it reads (`jaxplan.tracking`): gains, gate and confirmation,
-separately for every noisy level of `jaxplan.sensing.LEVELS`, as a robotics engineer who knows
+Each planner keeps the parameters tuned on perfect perception (`jaxplan.evaluation.planners.TUNED`); what is
+chosen here is the alpha-beta tracker it reads (`jaxplan.evaluation.tracking`): gains, gate and confirmation,
+separately for every noisy level of `jaxplan.world.sensing.LEVELS`, as a robotics engineer who knows
 their sensor would. Every grid point and level runs the same validation episodes of every suite
 scenario (never the test split), all in one vmapped program per planner and scenario. The score
 is the mean success over scenarios, ties to the smaller mean deviation, as in
-`jaxplan.tune_planners`. Writes docs/tracker_tuning.json; `jaxplan.tracking.TUNED` holds the choice
+`jaxplan.tune_planners`. Writes docs/tracker_tuning.json; `jaxplan.evaluation.tracking.TUNED` holds the choice
 (a test checks the two agree).
 """
 
@@ -20,9 +20,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import evaluation, planners, provenance, sensing, splits, tracking
-from jaxplan.registry import evaluation_suite, make
+from jaxplan import provenance
+from jaxplan.evaluation import planners, rollouts, splits, tracking
 from jaxplan.tune_planners import grid_points, parse_tuning_args
+from jaxplan.world import sensing
+from jaxplan.world.registry import evaluation_suite, make
 
 GRID: dict[str, tuple[float, ...]] = dict(alpha=(0.4, 0.7, 1.0), beta=(0.1, 0.3, 1.0), gate=(0.5, 1.5),
                                           confirm_hits=(1.0, 2.0))
@@ -44,7 +46,7 @@ def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, epis
     def one(level, gains):
         params = base.replace(**level)
         tracker = tracking.make_alpha_beta(**gains)
-        return evaluation.rollout(env, params, planners.tracked_planner_policy(planner, params, tracker), key,
+        return rollouts.rollout(env, params, planners.tracked_planner_policy(planner, params, tracker), key,
                                   episodes)
 
     stats = jax.jit(jax.vmap(jax.vmap(one, in_axes=(None, 0)), in_axes=(0, None)))(levels, stacked)

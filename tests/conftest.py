@@ -43,13 +43,13 @@ import functools  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jaxplan  # noqa: E402
-from jaxplan import evaluation, splits  # noqa: E402
+from jaxplan.evaluation import rollouts, splits  # noqa: E402
 
 
 @functools.cache
 def _reset_fn(name: str, episodes: int):
     env, params = jaxplan.make(name)
-    return jax.jit(lambda key: evaluation._reset(env, params, key, episodes)[0])
+    return jax.jit(lambda key: rollouts._reset(env, params, key, episodes)[0])
 
 
 @functools.cache

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxplan import spaces
+from jaxplan.world import spaces
 
 
 @struct.dataclass

@@ -13,9 +13,9 @@ from gymnax.wrappers.gym import GymnaxToGymWrapper, GymnaxToVectorGymWrapper
 from gymnax.wrappers.purerl import FlattenObservationWrapper, StickyActionWrapper
 
 import jaxplan
-from jaxplan import spaces
 from jaxplan.compat import gymnax as gymnax_compat
 from jaxplan.compat.gymnasium import GymnasiumVectorEnv, register_envs
+from jaxplan.world import spaces
 
 
 def test_spaces_are_gymnax_classes_once_gymnax_is_imported_and_ours_behave_alike(crossing):
@@ -126,7 +126,7 @@ def test_trainer_takes_gymnax_envs_by_name():
 
 
 def test_flat_sensor_is_the_state_relative_to_the_robot(crossing, reset_episodes):
-    from jaxplan import features
+    from jaxplan.world import features
 
     env, params = crossing
     flat = dataclasses.replace(env, sensor=features.relative_state)

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxplan import EnvParams, dynamics, new_state, rewards
+from jaxplan import EnvParams, new_state
+from jaxplan.world import dynamics, rewards
 
 PARAMS = EnvParams(max_obstacles=1, dt=1.0, robot_speed=1.0, obstacle_speed_max=1.0)
 RIGHT = jnp.int32(1)  # heading 0: +x
@@ -153,7 +154,7 @@ def _hits_jit(state, action, params):
     hit = dynamics.obstacle_hits(state.robot_pos, robot_vel, motion, state, params)
     robot_at = state.robot_pos + robot_vel * motion.knot_time[..., None]
     relative = motion.knot_pos - robot_at
-    from jaxplan.geometry import min_distance_linear
+    from jaxplan.world.geometry import min_distance_linear
 
     return hit[0], min_distance_linear(relative[:-1], relative[1:]).min()
 

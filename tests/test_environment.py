@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import registry
+from jaxplan.world import registry
 
 
 def test_reset_and_step_shapes(crossing, jitted):
@@ -151,8 +151,8 @@ def test_clutter_keeps_its_band(reset_episodes):
     states = reset_episodes("clutter")
     start, goal = states.path[:, 0], states.path[:, -1]
     static = np.asarray(jnp.all(states.obstacle_vel == 0, -1) & states.obstacle_active)
-    offsets = jaxplan.geometry.point_segment_distance(states.obstacle_pos, start[:, None], goal[:, None])
-    assert np.all(np.asarray(offsets)[static] <= jaxplan.scenarios.CLUTTER_BAND + 1e-4)
+    offsets = jaxplan.world.geometry.point_segment_distance(states.obstacle_pos, start[:, None], goal[:, None])
+    assert np.all(np.asarray(offsets)[static] <= jaxplan.world.scenarios.CLUTTER_BAND + 1e-4)
     assert static.sum(-1).min() == params.num_obstacles - 1
 
 

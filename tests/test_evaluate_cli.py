@@ -12,7 +12,8 @@ import pytest
 from PIL import Image
 
 import jaxplan
-from jaxplan import evaluate, evaluation, planners, policy, splits
+from jaxplan import evaluate, policy
+from jaxplan.evaluation import planners, rollouts, splits
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -71,7 +72,7 @@ def test_videos_open_back(results_dir):
 def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
     # The crossing episodes differ from one another (start, goal, ball), so equal tables are not trivially equal.
     env, params = jaxplan.make("crossing")
-    stats = jax.jit(lambda key: evaluation.rollout(env, params, planners.planner_policy(
+    stats = jax.jit(lambda key: rollouts.rollout(env, params, planners.planner_policy(
         planners.reference_follower, params), key, 8))(splits.scenario_key("validation", "crossing"))
     assert len(set(np.round(np.asarray(stats.deviation_max), 6))) == 8
     again = str(tmp_path / "again")

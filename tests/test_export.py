@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from jaxplan import checkpoint, export, policy
-from jaxplan.registry import make
+from jaxplan.world.registry import make
 
 pytestmark = pytest.mark.xdist_group("finished_run")
 

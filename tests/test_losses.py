@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import losses
+from jaxplan.agents import losses
 
 
 @pytest.mark.parametrize("jit", [False, True])

@@ -9,8 +9,8 @@ import numpy as np
 
 import jaxplan
 from jaxplan.agents import dqn
+from jaxplan.agents.networks import CONV_IMPLS, Conv, QNetwork
 from jaxplan.config import PRESETS, TrainConfig
-from jaxplan.networks import CONV_IMPLS, Conv, QNetwork
 
 
 def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():
@@ -81,7 +81,7 @@ def test_paper_replay_takes_the_readmes_119_2_megabytes():
     replay_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state.replay.items))
     assert config.buffer_size == 200_000
     # 596 bytes a step with 8 obstacle slots, as the README says: 344 for the world, 252 for what the robot
-    # perceives of it (jaxplan.sensing), which the image is redrawn from at sample time.
+    # perceives of it (jaxplan.world.sensing), which the image is redrawn from at sample time.
     assert replay_bytes == 200_000 * 596 == 119.2e6
     assert 200_000 * 80 * 80 * 3 == 3.84e9  # what frames (and no next frames) would take
 

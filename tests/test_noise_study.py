@@ -6,8 +6,10 @@ import os
 import jax
 import numpy as np
 
-from jaxplan import noise_study, sensing, splits
-from jaxplan.registry import make
+from jaxplan import noise_study
+from jaxplan.evaluation import splits
+from jaxplan.world import sensing
+from jaxplan.world.registry import make
 
 
 def test_the_study_writes_every_level_and_logs_a_test_look(tmp_path, capsys):

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import evaluation, planners, splits
+from jaxplan.evaluation import planners, rollouts, splits
 
 
 def _outcomes(planner, scenario, episodes=8, **overrides):
     """Validation episodes of `scenario` (never the test split)."""
     env, params = jaxplan.make(scenario, **overrides)
-    rollout = jax.jit(lambda key: evaluation.rollout(env, params, planners.planner_policy(planner, params), key,
+    rollout = jax.jit(lambda key: rollouts.rollout(env, params, planners.planner_policy(planner, params), key,
                                                      episodes))
     return rollout(splits.scenario_key("validation", scenario))
 
@@ -64,7 +64,7 @@ def test_tuned_values_are_the_recorded_choice():
     for name, values in planners.TUNED.items():
         assert record["planners"][name]["chosen"] == values, name
     assert record["split"] == "validation" and record["validation_seed"] == splits.VALIDATION_SEED
-    assert record["scenarios"] == list(jaxplan.registry.evaluation_suite())
+    assert record["scenarios"] == list(jaxplan.world.registry.evaluation_suite())
 
 
 def test_inactive_slots_never_block():

@@ -145,7 +145,7 @@ def test_teacher_labels_the_true_state_and_teaching_raises_agreement():
     # The collect step and the learning phase compiled apart (cheaper than the whole run's scan) and
     # driven from Python. Epsilon 1 makes the behaviour uniform, so the taught run and the untaught
     # one (weight 0, the same compiled programs) see the same states; only the taught one learns.
-    from jaxplan.planners import PLANNERS
+    from jaxplan.evaluation.planners import PLANNERS
 
     config = dataclasses.replace(TEACHER_CONFIG, num_epochs=4, learning_rate=3e-3)
     trainer = make_train(config)

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan.replay import make_replay_buffer
+from jaxplan.agents.replay import make_replay_buffer
 
 NUM_ENVS, SLOTS, SEQUENCE = 3, 5, 2
 

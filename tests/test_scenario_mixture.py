@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import scenarios
+from jaxplan.world import scenarios
 
 
 def test_mixture_draws_every_component_with_its_own_params():

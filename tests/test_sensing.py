@@ -1,4 +1,4 @@
-"""The detector of jaxplan.sensing: off by default to the bit, and its draws as its params say."""
+"""The detector of jaxplan.world.sensing: off by default to the bit, and its draws as its params say."""
 
 import dataclasses
 import re
@@ -8,9 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import sensing
-from jaxplan.params import EnvParams
-from jaxplan.registry import make
+from jaxplan.world import sensing
+from jaxplan.world.params import EnvParams
+from jaxplan.world.registry import make
 
 TRUTH = sensing.Detector(reset=lambda key, state, params: state, step=lambda key, before, after, params: after)
 """A detector that leaves every state perfectly perceived: the world as it was before sensing existed."""

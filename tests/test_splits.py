@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import registry, scenarios, splits
 from jaxplan.agents import common, dqn, seed_keys
 from jaxplan.config import TrainConfig
+from jaxplan.evaluation import splits
+from jaxplan.world import registry, scenarios
 
 EPISODES = 2000  # as conftest.reset_episodes draws them
 

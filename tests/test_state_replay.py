@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import jaxplan
-from jaxplan import losses, scenarios
-from jaxplan.agents import dqn
+from jaxplan.agents import dqn, losses
 from jaxplan.config import TrainConfig
+from jaxplan.world import scenarios
 
 NUM_ENVS, SLOTS, N_STEP, GAMMA = 4, 10, 3, 0.9
 ITERATIONS = 33  # 3.3 times the slots per env: the write head has wrapped twice
@@ -37,7 +37,7 @@ def _vector_sensor(state, params):
     return jnp.concatenate([state.robot_pos, state.obstacle_pos[0], state.time[None].astype(jnp.float32)])
 
 
-SENSORS = {"vector": _vector_sensor, "image": jaxplan.render.egocentric_image}
+SENSORS = {"vector": _vector_sensor, "image": jaxplan.world.render.egocentric_image}
 
 
 @functools.cache

@@ -5,8 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import evaluation, planners, sensing, splits, tracking
-from jaxplan.registry import make
+from jaxplan.evaluation import planners, rollouts, splits, tracking
+from jaxplan.world import sensing
+from jaxplan.world.registry import make
 
 
 def _states(pos: np.ndarray, seen: np.ndarray, params):
@@ -84,7 +85,7 @@ def test_a_tracked_planner_is_a_recurrent_policy_with_batch_independent_episodes
     tracker = tracking.make_alpha_beta(**tracking.TUNED["velocity_obstacle"]["medium"])
     policy = planners.tracked_planner_policy(planners.PLANNERS["velocity_obstacle"], params, tracker)
     key = splits.scenario_key("validation", "circle_crossing")
-    run = jax.jit(lambda key, n: evaluation.rollout(env, params, policy, key, n), static_argnums=1)
+    run = jax.jit(lambda key, n: rollouts.rollout(env, params, policy, key, n), static_argnums=1)
     eight, three = run(key, 8), run(key, 3)
     np.testing.assert_array_equal(eight.length[:3], three.length)
     np.testing.assert_array_equal(eight.success[:3], three.success)
@@ -95,7 +96,8 @@ def test_tuned_gains_are_the_recorded_choice():
     import json
     import os
 
-    from jaxplan import registry, tune_trackers
+    from jaxplan import tune_trackers
+    from jaxplan.world import registry
 
     with open(os.path.join(os.path.dirname(__file__), "..", "docs", "tracker_tuning.json")) as f:
         record = json.load(f)

@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from conftest import TINY_RUN
 
-from jaxplan import checkpoint, policy, splits, train
+from jaxplan import checkpoint, policy, train
 from jaxplan.agents import make_train
 from jaxplan.config import read_config
+from jaxplan.evaluation import splits
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")

@@ -5,13 +5,13 @@ import numpy as np
 from PIL import Image
 
 import jaxplan
-from jaxplan import evaluation, planners, video
+from jaxplan.evaluation import planners, rollouts, video
 
 
 def test_gif_and_filmstrip_round_trip(tmp_path):
     env, params = jaxplan.make("crossing")
     policy = planners.planner_policy(planners.PLANNERS["velocity_obstacle"], params)
-    trajectory = jax.jit(lambda key: evaluation.record(env, params, policy, key, 2, 80))(jax.random.key(0))
+    trajectory = jax.jit(lambda key: rollouts.record(env, params, policy, key, 2, 80))(jax.random.key(0))
     frames = video.draw_frames(trajectory, 1, (10.0, 10.0), 0.3, pixels_per_m=10)
     live = int(np.asarray(trajectory.live)[:, 1].sum())
     assert frames.shape == (live, 100, 100, 3) and frames.dtype == np.uint8

@@ -18,15 +18,14 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxplan import losses
-from jaxplan.agents import common
+from jaxplan.agents import common, losses
+from jaxplan.agents.networks import QNetwork
+from jaxplan.agents.replay import ReplayBuffer, ReplayState, make_replay_buffer
 from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
-from jaxplan.environment import Environment
-from jaxplan.networks import QNetwork
-from jaxplan.registry import make
-from jaxplan.replay import ReplayBuffer, ReplayState, make_replay_buffer
 from jaxplan.tree import select
+from jaxplan.world.environment import Environment
+from jaxplan.world.registry import make
 
 
 @struct.dataclass

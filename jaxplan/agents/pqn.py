@@ -24,12 +24,11 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxplan import losses
-from jaxplan.agents import common
+from jaxplan.agents import common, losses
+from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.config import TrainConfig
-from jaxplan.networks import QNetwork
-from jaxplan.registry import make
+from jaxplan.world.registry import make
 
 
 @struct.dataclass
@@ -122,7 +121,9 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     common.check_shards(config, shards)
     teacher = None
     if config.teacher:
-        from jaxplan.planners import PLANNERS  # late: the planners import the evaluation, which imports the world
+        from jaxplan.evaluation.planners import (
+            PLANNERS,  # late: the planners import the evaluation, which imports the world
+        )
 
         teacher = PLANNERS[config.teacher]
     return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, teacher,

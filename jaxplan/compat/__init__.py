@@ -7,5 +7,5 @@
   (`pip install jaxplan[gymnax]`).
 
 The ball world needs no adapter for gymnax 1.x: its step is gymnax's, and its spaces are
-gymnax's classes once gymnax is imported (`jaxplan.spaces`).
+gymnax's classes once gymnax is imported (`jaxplan.world.spaces`).
 """

@@ -19,8 +19,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from jaxplan.environment import Environment
-from jaxplan.params import EnvParams
+from jaxplan.world.environment import Environment
+from jaxplan.world.params import EnvParams
 
 INFO_KEYS = ("success", "collision", "state_error", "distance_to_reference", "clearance")
 
@@ -141,7 +141,7 @@ class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
 def make_env(name: str = "crossing", render_mode: str | None = None, **overrides: Any) -> GymnasiumEnv:
     """`GymnasiumEnv` of a registered scenario with EnvParams `overrides` (the entry point of the
     Gymnasium ids that `register_envs` adds)."""
-    from jaxplan.registry import make
+    from jaxplan.world.registry import make
 
     env, params = make(name, **overrides)
     return GymnasiumEnv(env, params, render_mode=render_mode)
@@ -149,7 +149,7 @@ def make_env(name: str = "crossing", render_mode: str | None = None, **overrides
 
 def make_vector_env(name: str = "crossing", num_envs: int = 16, **overrides: Any) -> GymnasiumVectorEnv:
     """`GymnasiumVectorEnv` of a registered scenario (the vector entry point of the same ids)."""
-    from jaxplan.registry import make
+    from jaxplan.world.registry import make
 
     env, params = make(name, **overrides)
     return GymnasiumVectorEnv(env, num_envs, params)
@@ -159,7 +159,7 @@ def register_envs() -> tuple[str, ...]:
     """Register every jaxplan scenario with Gymnasium as `jaxplan/<name>-v0`, so that
     `gymnasium.make("jaxplan/crossing-v0")` and `gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`
     work; returns the ids. Calling it again changes nothing."""
-    from jaxplan.registry import registered
+    from jaxplan.world.registry import registered
 
     ids = []
     for name in registered():

@@ -5,10 +5,10 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from jaxplan import scenarios
 from jaxplan.compat import gymnax as gymnax_compat
-from jaxplan.environment import Environment
-from jaxplan.params import STATIC_FIELDS, EnvParams
+from jaxplan.world import scenarios
+from jaxplan.world.environment import Environment
+from jaxplan.world.params import STATIC_FIELDS, EnvParams
 
 _REGISTRY: dict[str, tuple[Environment, dict[str, Any]]] = {}
 

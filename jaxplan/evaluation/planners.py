@@ -1,9 +1,9 @@
 """Classical local planners on the DQN's action set, for comparison.
 
 Each planner is a pure `(key, state, params) -> action` over one world; `planner_policy`
-batches one for `jaxplan.evaluation.rollout` on the true world state (positions and
+batches one for `jaxplan.evaluation.rollouts.rollout` on the true world state (positions and
 velocities of everything, which the DQN never sees). Where sensing is noisy,
-`tracked_planner_policy` runs it on what a tracker (`jaxplan.tracking`) makes of the
+`tracked_planner_policy` runs it on what a tracker (`jaxplan.evaluation.tracking`) makes of the
 detector's reports instead, never on the truth. The factories' arguments
 may be traced arrays, so one compiled rollout serves a whole tuning grid
 (`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation split.
@@ -16,11 +16,12 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxplan import dynamics, tracking
-from jaxplan.evaluation import RecurrentPolicy
-from jaxplan.geometry import min_distance_linear, polyline_distance
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
+from jaxplan.evaluation import tracking
+from jaxplan.evaluation.rollouts import RecurrentPolicy
+from jaxplan.world import dynamics
+from jaxplan.world.geometry import min_distance_linear, polyline_distance
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 Planner = Callable[[jax.Array, EnvState, EnvParams], jax.Array]
 
@@ -179,7 +180,7 @@ PLANNERS: dict[str, Planner] = {
 """Planners by name, with their tuned parameters."""
 
 def planner_policy(planner: Planner, params: EnvParams):
-    """A batched `(keys, obs, states) -> actions` policy for `evaluation.rollout`."""
+    """A batched `(keys, obs, states) -> actions` policy for `rollouts.rollout`."""
 
     def policy(keys: jax.Array, obs: jax.Array, states: EnvState) -> jax.Array:
         return jax.vmap(planner, in_axes=(0, 0, None))(keys, states, params)

@@ -6,12 +6,12 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxplan.params import EnvParams
+from jaxplan.world.params import EnvParams
 
 
 @struct.dataclass
 class SensingLevels:
-    """One episode's sensing noise (`jaxplan.sensing`): the params' values, or draws below them."""
+    """One episode's sensing noise (`jaxplan.world.sensing`): the params' values, or draws below them."""
 
     position_noise: jax.Array  # () float32, m, standard deviation of a reported obstacle position, per axis
     miss_probability: jax.Array  # () float32, chance that an obstacle is not reported in a step
@@ -22,7 +22,7 @@ class SensingLevels:
 
 @struct.dataclass
 class SensingState:
-    """How the robot's perception of this step differs from the truth (`jaxplan.sensing`).
+    """How the robot's perception of this step differs from the truth (`jaxplan.world.sensing`).
 
     Kept as errors, not as perceived values: all zero (the default of `new_state`) means perfect
     perception, and a state edited with `replace` is still perceived as it is.

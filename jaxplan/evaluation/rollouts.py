@@ -15,12 +15,12 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxplan import dynamics
-from jaxplan.environment import Environment
-from jaxplan.geometry import polyline_distance
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
 from jaxplan.tree import select
+from jaxplan.world import dynamics
+from jaxplan.world.environment import Environment
+from jaxplan.world.geometry import polyline_distance
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 Policy = Callable[[jax.Array, jax.Array, EnvState], jax.Array]
 """(keys (B,), observations (B, ...), states (B)) -> actions (B,) int32, one key per episode."""

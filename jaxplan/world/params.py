@@ -58,7 +58,7 @@ class EnvParams:
     obstacle_speed_min: float = traced(0.4, "m/s, slowest obstacle speed drawn")
     obstacle_speed_max: float = traced(1.0, "m/s, fastest obstacle speed drawn")
 
-    # Reward weights (see jaxplan.rewards); the total is clipped to [reward_min, reward_max].
+    # Reward weights (see jaxplan.world.rewards); the total is clipped to [reward_min, reward_max].
     goal_reward: float = traced(10.0, "on reaching the goal")
     collision_reward: float = traced(-6.0, "on touching an obstacle or the arena's edge")
     progress_weight: float = traced(1.0, "per m of distance to the goal gained")
@@ -76,7 +76,7 @@ class EnvParams:
     channels: tuple[str, ...] = static(("obstacles+outside", "obstacles_prev+outside", "path+goal"),
                                        "one image channel per entry, each a '+'-joined union of LAYERS")
 
-    # Sensing (jaxplan.sensing): what the detector reports; the image is drawn from it, while collisions,
+    # Sensing (jaxplan.world.sensing): what the detector reports; the image is drawn from it, while collisions,
     # rewards and metrics read the truth. All zero: perfect perception, as before these fields existed.
     sensing_position_noise: float = traced(0.0, "m, standard deviation of a reported obstacle position, per axis")
     sensing_miss_probability: float = traced(0.0, "chance in [0, 1) that an obstacle goes unreported in a step")
@@ -206,7 +206,7 @@ def _validate(params: EnvParams) -> None:
             raise ValueError(
                 f"EnvParams.pixel_size gives a sensor window of {np.max(window):.3g} m (image_size * pixel_size), "
                 f"which must be at most twice the arena's longer side ({np.max(limit):.3g} m)")
-    # Obstacles bounce at most once per axis and step (jaxplan.dynamics); faster ones would tunnel.
+    # Obstacles bounce at most once per axis and step (jaxplan.world.dynamics); faster ones would tunnel.
     dt, speed, r_max = (_concrete(params.dt), _concrete(params.obstacle_speed_max),
                         _concrete(params.obstacle_radius_max))
     if all(v is not None for v in (dt, speed, r_max, *arena)):

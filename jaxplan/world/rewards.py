@@ -12,9 +12,9 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxplan.geometry import polyline_distance
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
+from jaxplan.world.geometry import polyline_distance
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 RewardFn = Callable[[EnvState, jax.Array, EnvState, EnvParams], jax.Array]
 

@@ -1,6 +1,6 @@
 """An alpha-beta tracker per obstacle slot: what a classical planner reads when sensing is noisy.
 
-The detector (`jaxplan.sensing`) reports positions only, noisy, sometimes late, sometimes
+The detector (`jaxplan.world.sensing`) reports positions only, noisy, sometimes late, sometimes
 missing, sometimes phantom. A robot's planner would not read those raw: it tracks each
 obstacle with a constant-velocity filter and plans on the estimates. Each slot is one track
 (association by slot, as a detector with identities gives it). Per report:
@@ -15,7 +15,7 @@ obstacle with a constant-velocity filter and plans on the estimates. Each slot i
 A track is believed (planned around) once it has `confirm_hits` reports, which keeps one-off
 phantoms out. Its position is predicted forward over the sensor's latency, which the robot
 knows. `believed_state` is the true state with the robot's own estimate of its position and
-the tracks in place of the obstacles: the planners of `jaxplan.planners` run on it unchanged.
+the tracks in place of the obstacles: the planners of `jaxplan.evaluation.planners` run on it unchanged.
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from jaxplan import sensing
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
+from jaxplan.world import sensing
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 
 @struct.dataclass

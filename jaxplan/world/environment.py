@@ -10,11 +10,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan import dynamics, render, rewards, sensing, spaces
-from jaxplan.geometry import polyline_distance
-from jaxplan.params import EnvParams
-from jaxplan.scenarios import ScenarioFn
-from jaxplan.state import EnvState
+from jaxplan.world import dynamics, render, rewards, sensing, spaces
+from jaxplan.world.geometry import polyline_distance
+from jaxplan.world.params import EnvParams
+from jaxplan.world.scenarios import ScenarioFn
+from jaxplan.world.state import EnvState
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -23,10 +23,10 @@ class Environment:
 
     Attributes:
       scenario: `(key, params) -> EnvState`, the initial-state generator.
-      reward: `(prev_state, action, state, params) -> f32[]`; see `jaxplan.rewards.compose`.
+      reward: `(prev_state, action, state, params) -> f32[]`; see `jaxplan.world.rewards.compose`.
       sensor: `(state, params) -> observation`; the default is the egocentric image.
       obstacle_motion: `(key, state, params) -> ObstacleMotion`, a piecewise-linear path per step.
-      detector: what the robot perceives (`jaxplan.sensing.Detector`); the sensor draws that, while
+      detector: what the robot perceives (`jaxplan.world.sensing.Detector`); the sensor draws that, while
         collisions, rewards and metrics read the true state. Noise-free unless the params' sensing_* ask.
       default_params: the params `reset` and `step` use when given none.
       final_observation: also render the pre-reset state into info["final_observation"].
@@ -124,7 +124,7 @@ class Environment:
         return self.sensor(next_state, params), next_state, reward, terminated, truncated, info
 
     def action_space(self, params: EnvParams | None = None) -> Any:
-        """The actions' space (gymnax's class once gymnax is imported: `jaxplan.spaces`)."""
+        """The actions' space (gymnax's class once gymnax is imported: `jaxplan.world.spaces`)."""
         params = self.default_params if params is None else params
         return spaces.discrete(params.num_actions)
 

@@ -2,7 +2,7 @@
 
 Collisions are swept over the whole step, never sampled at its ends: every motion
 in a step is piecewise linear, and for linear relative motion the closest approach
-has a closed form (jaxplan.geometry.min_distance_linear). No speed or dt lets the
+has a closed form (jaxplan.world.geometry.min_distance_linear). No speed or dt lets the
 robot pass through an obstacle between two frames.
 """
 
@@ -15,9 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan.geometry import fold_into, min_distance_linear, point_segment_distance
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
+from jaxplan.world.geometry import fold_into, min_distance_linear, point_segment_distance
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 
 class ObstacleMotion(NamedTuple):

@@ -21,8 +21,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState, SensingLevels, SensingState
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState, SensingLevels, SensingState
 
 SENSING_STREAM = 0x5E45  # folded into the world's keys for the detector's draws
 

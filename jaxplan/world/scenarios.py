@@ -15,8 +15,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxplan.params import STATIC_FIELDS, EnvParams
-from jaxplan.state import EnvState, new_state
+from jaxplan.world.params import STATIC_FIELDS, EnvParams
+from jaxplan.world.state import EnvState, new_state
 
 ScenarioFn = Callable[[jax.Array, EnvParams], EnvState]
 

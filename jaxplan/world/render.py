@@ -7,7 +7,7 @@ shapes in a layer, and expands the bits to uint8 pixels once per channel. Per-pi
 work is then a shift and a mask, whatever the number of obstacles.
 
 Pixel (row, col) shows the world point at its centre; row 0 is the top (largest y).
-The image shows what the robot perceives (`jaxplan.sensing`): reported obstacles, centred on
+The image shows what the robot perceives (`jaxplan.world.sensing`): reported obstacles, centred on
 where the robot believes it is; with sensing off that is the true state.
 """
 
@@ -19,9 +19,9 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxplan import sensing
-from jaxplan.params import EnvParams
-from jaxplan.state import EnvState
+from jaxplan.world import sensing
+from jaxplan.world.params import EnvParams
+from jaxplan.world.state import EnvState
 
 SensorFn = Callable[[EnvState, EnvParams], jax.Array]
 

@@ -1,4 +1,4 @@
-"""Episode pictures from a recorded `evaluation.Trajectory`: GIF videos and the paper's filmstrip.
+"""Episode pictures from a recorded `rollouts.Trajectory`: GIF videos and the paper's filmstrip.
 
 Green robot, blue obstacles, the reference in grey, the path so far in dark green, the goal
 as a ring. Frames are drawn with numpy in the arena frame (not the robot's egocentric view)
