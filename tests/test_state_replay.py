@@ -103,7 +103,7 @@ def test_windows_decode_to_what_happened(sensor):
             assert t0 >= oldest
             seen.add((t0, e))
             t = t0 + 1  # the transition starts at the state before step t
-            np.testing.assert_array_equal(obs_tm1[b], ledger["obs"][t, e])
+            _assert_same_observation(obs_tm1[b], ledger["obs"][t, e])
             for name in ("action", "reward", "terminated", "truncated"):
                 np.testing.assert_array_equal(steps[name][b], ledger[name][t:t + N_STEP, e], err_msg=name)
             # The n-step target by hand from the ledger: stop at the first episode end.
@@ -114,7 +114,7 @@ def test_windows_decode_to_what_happened(sensor):
             assert last[b] == m - 1
             expected_discount = 0.0 if ledger["terminated"][t + m - 1, e] else GAMMA**m
             np.testing.assert_allclose(discount[b], expected_discount, rtol=1e-6)
-            np.testing.assert_array_equal(bootstrap[b], ledger["final_obs"][t + m - 1, e])
+            _assert_same_observation(bootstrap[b], ledger["final_obs"][t + m - 1, e])
             cases["reset_before"] += bool(done[t0, e])
             cases["end_inside"] += bool(ends.size and ends[0] < N_STEP - 1)
             cases["wraps"] += (t0 % SLOTS) + N_STEP >= SLOTS
@@ -151,6 +151,15 @@ def _train(env, params, **overrides):
     assert trainer.codec.sequence_length == trainer.config.n_step + 1  # state replay, not frames
     state, _ = jax.jit(trainer.train)(jax.random.key(0))
     return lambda obs: np.asarray(trainer.network.apply(state.params, jnp.array(obs, jnp.float32)))
+
+
+def _assert_same_observation(decoded, recorded):
+    """Images to the bit; a float sensor re-run in another program may round its last bit differently
+    under the suite's code generation (conftest), so it matches to float32 precision."""
+    if decoded.dtype == np.uint8:
+        np.testing.assert_array_equal(decoded, recorded)
+    else:
+        np.testing.assert_allclose(decoded, recorded, rtol=1e-6, atol=1e-6)
 
 
 def test_probe_truncation_bootstraps_through_state_replay():
