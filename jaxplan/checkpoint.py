@@ -106,16 +106,16 @@ def restore_latest(directory: str, like: Any) -> tuple[int, Any, dict]:
     raise ValueError(f"no intact checkpoint in {directory}: {'; '.join(problems)}")
 
 
-def save_params(directory: str, step: int, params: Any, meta: dict) -> str:
+def save_params(directory: str, step: int, params: Any, meta: dict, keep: int = 3) -> str:
     """Write `params` (host arrays, any leading seed axis kept) and `meta` (JSON) as
-    `<directory>/<step>.msgpack`, atomically; older files beyond the checkpoints kept are removed."""
+    `<directory>/<step>.msgpack`, atomically; files older than the newest `keep` are removed (0 keeps all)."""
     os.makedirs(directory, exist_ok=True)
     path = os.path.join(directory, f"{step}.msgpack")
     payload = {"params": serialization.to_state_dict(jax.tree.map(np.asarray, params)), "meta": meta}
     data = serialization.msgpack_serialize(payload)
     write_atomic(path, data)
     write_atomic(path + ".sha256", hashlib.sha256(data).hexdigest().encode())
-    for old in params_steps(directory)[:-3]:  # as many as the checkpoint manager keeps
+    for old in params_steps(directory)[:-keep] if keep else []:
         for stale in (f"{old}.msgpack", f"{old}.msgpack.sha256"):
             if os.path.exists(os.path.join(directory, stale)):
                 os.remove(os.path.join(directory, stale))

@@ -64,6 +64,8 @@ class TrainConfig:
     num_seeds: int = knob(1, "seeds trained side by side in one program (vmap)")
     log_every: int = knob(10_000, "env steps per compiled chunk: logging, progress and checkpoints happen between")
     checkpoint_every: int = knob(50_000, "env steps; a multiple of log_every")
+    keep_params: int = knob(3, "params files kept (the newest) beside the 3 checkpoints; 0 keeps every save, "
+                               "so a save can be chosen on validation (python -m jaxplan.greedy_curve)")
     eval_episodes: int = knob(1_000, "greedy validation episodes per scenario at the end (jaxplan.evaluation.splits)")
     run_dir: str = knob("", "empty: runs/<env>-<time>")
 
@@ -221,6 +223,7 @@ def _validate(config: TrainConfig) -> None:
          f"a multiple of log_every ({config.log_every})")
     need(config.checkpoint_every % config.log_every == 0, "checkpoint_every",
          f"a multiple of log_every ({config.log_every})")
+    need(config.keep_params >= 0, "keep_params", ">= 0 (0 keeps every params file)")
     if config.algorithm == "pqn":
         rollout = config.num_envs * config.rollout_steps
         need(config.log_every % rollout == 0, "log_every",

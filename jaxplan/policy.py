@@ -33,9 +33,9 @@ class RunPolicy:
     run_dir: str
 
 
-def load(run_dir: str, seed_index: int = 0, **network: str) -> RunPolicy:
-    """The greedy policy of `run_dir`'s latest save, for seed `seed_index`; ValueError when the
-    folder holds no run, no checkpoint, or no such seed."""
+def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, **network: str) -> RunPolicy:
+    """The greedy policy of `run_dir`'s latest save (or of its params file at env step `at_step`), for seed
+    `seed_index`; ValueError when the folder holds no run, no checkpoint, no such seed or no such step."""
     if not os.path.isfile(os.path.join(run_dir, "config.json")):
         raise ValueError(f"{run_dir} is not a run folder (no config.json)")
     config = dataclasses.replace(read_config(run_dir), **network)
@@ -45,13 +45,18 @@ def load(run_dir: str, seed_index: int = 0, **network: str) -> RunPolicy:
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
     params_dir, ckpt_dir = os.path.join(run_dir, "params"), os.path.join(run_dir, "checkpoints")
     stacked, problems = None, []
-    for step in reversed(checkpoint.params_steps(params_dir)):  # the newest intact params file
+    saved = checkpoint.params_steps(params_dir)
+    if at_step is not None and at_step not in saved:
+        raise ValueError(f"{params_dir} has no params file of env step {at_step}; saved: {saved}")
+    for step in [at_step] if at_step is not None else reversed(saved):  # the newest intact params file
         try:
             raw, meta = checkpoint.load_params(params_dir, step)
             stacked = _into(like, raw, seeds=config.num_seeds, source=f"{params_dir}/{step}.msgpack")
             break
         except ValueError as error:
             problems.append(str(error))
+    if at_step is not None and stacked is None:
+        raise ValueError(f"the params file of env step {at_step} is unreadable: {problems[0]}")
     if problems:
         warnings.warn(f"skipped unreadable params file(s): {'; '.join(problems)}", stacklevel=2)
     if stacked is None:  # no params file (older runs) or none intact: the checkpoints themselves

@@ -349,7 +349,8 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
             if writer:
                 checkpoint.save_params(os.path.join(run_dir, "params"), env_steps, distributed.to_host(state.params),
-                                       {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds})
+                                       {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds},
+                                       keep=config.keep_params)
     if writer:
         progress.close()
         for metric_writer in writers:

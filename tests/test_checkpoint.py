@@ -133,3 +133,14 @@ def test_params_files_carry_a_digest_and_a_damaged_one_is_refused(tmp_path):
     _corrupt_bytes(path)
     with pytest.raises(ValueError, match="does not match its digest"):
         checkpoint.load_params(folder, 4)
+
+
+@pytest.mark.parametrize("keep, kept", [(2, [40, 50]), (0, [10, 20, 30, 40, 50])])
+def test_params_files_keep_the_newest_or_every_one(tmp_path, keep, kept):
+    for step in (10, 20, 30, 40, 50):
+        checkpoint.save_params(str(tmp_path), step, {"w": np.full(3, step, np.float32)}, {"env_steps": step},
+                               keep=keep)
+    assert checkpoint.params_steps(str(tmp_path)) == kept
+    assert sorted(os.listdir(tmp_path)) == sorted(f"{s}.msgpack{suffix}" for s in kept for suffix in ("", ".sha256"))
+    raw, meta = checkpoint.load_params(str(tmp_path), kept[0])
+    assert meta["env_steps"] == kept[0] and raw["w"].tolist() == [kept[0]] * 3

@@ -160,3 +160,24 @@ def test_a_bad_flag_value_is_one_line_exit_2(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert exit_.value.code == 2 and len(err) == 1 and "--episodes" in err[0]
     assert np.all([("Traceback" not in line) for line in err])
+
+
+def test_greedy_curve_plays_every_save_and_its_last_point_is_the_runs_own_check(finished_run, tmp_path, capsys):
+    from jaxplan import checkpoint, greedy_curve
+
+    out = str(tmp_path / "curve.json")
+    assert greedy_curve.main([finished_run, "--episodes", EPISODES, "--out", out]) == 0
+    curve = _read_json(out)["runs"][finished_run]
+    steps = checkpoint.params_steps(os.path.join(finished_run, "params"))
+    assert curve["steps"] == steps and len(steps) >= 2
+    rates = curve["seed_0"]["crossing"]
+    assert len(rates) == len(steps) and all(0.0 <= r <= 1.0 for r in rates)
+    # The last save, on the same validation episodes: the run's own end-of-run check, to the figure.
+    assert rates[-1] == _read_json(os.path.join(finished_run, "eval.json"))["seed_0"]["crossing"]["success_rate"]
+    assert greedy_curve.main([str(tmp_path), "--out", out]) == 2
+    assert "not a run folder" in capsys.readouterr().err
+
+
+def _read_json(path):
+    with open(path) as f:
+        return json.load(f)

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 
+import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -97,3 +98,11 @@ def test_a_damaged_params_file_falls_back_to_the_previous_one(finished_run, tmp_
     with pytest.warns(UserWarning, match=f"{newest}.msgpack does not match its digest"):
         run = policy.load(run_dir)
     assert run.step == previous
+    # Asked for by its step, an older save loads as itself; the damaged one is refused, not replaced.
+    older = policy.load(run_dir, at_step=previous)
+    assert older.step == previous
+    chex.assert_trees_all_equal(older.params, run.params)
+    with pytest.raises(ValueError, match=f"env step {newest} is unreadable"):
+        policy.load(run_dir, at_step=newest)
+    with pytest.raises(ValueError, match="no params file of env step 7"):
+        policy.load(run_dir, at_step=7)

@@ -1,0 +1,68 @@
+"""`python -m jaxplan.greedy_curve RUN_DIR...`: the greedy policy of every saved step of every seed, on validation.
+
+A run's end-of-run check judges its last iterate only. This asks how much the greedy policy moves from one
+save to the next (a run saves its parameters every `checkpoint_every` env steps): each params file of each
+seed plays the same validation episodes of each scenario the run's own check plays. One compiled rollout per
+scenario serves every step and seed. Validation only: the curve is for design choices (how long to train,
+which save to keep), never a final figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+import jax
+
+from jaxplan import checkpoint, policy, provenance
+from jaxplan.cli import OneLineParser
+from jaxplan.evaluation import rollouts, splits
+from jaxplan.train import evaluation_scenarios
+
+
+def curve(run_dir: str, episodes: int) -> dict:
+    """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder."""
+    first = policy.load(run_dir)
+    steps = checkpoint.params_steps(os.path.join(run_dir, "params"))
+    seeds = first.config.num_seeds
+    result: dict = {"steps": steps, "episodes": episodes, **{f"seed_{s}": {} for s in range(seeds)}}
+    for scenario, (env, env_params) in evaluation_scenarios(first.trainer).items():
+        play = jax.jit(lambda p, key, env=env, env_params=env_params: rollouts.rollout(
+            env, env_params, rollouts.greedy_q_policy(first.trainer.network, p), key, episodes))
+        key = splits.scenario_key("validation", scenario)
+        for seed in range(seeds):
+            rates = []
+            for step in steps:
+                params = policy.load(run_dir, seed_index=seed, at_step=step).params
+                rates.append(rollouts.summarise(play(params, key), dt=float(env_params.dt))["success_rate"])
+            result[f"seed_{seed}"][scenario] = rates
+            print(f"{run_dir} seed {seed} {scenario}: " + " ".join(f"{r:.2f}" for r in rates), flush=True)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineParser(prog="python -m jaxplan.greedy_curve", description=__doc__.splitlines()[0],
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders with params files")
+    parser.add_argument("--episodes", type=int, default=200, help="validation episodes per scenario and save")
+    parser.add_argument("--out", required=True, help="JSON file of the curves")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    try:
+        runs = {run: curve(run, args.episodes) for run in args.runs}
+    except ValueError as error:
+        print(f"python -m jaxplan.greedy_curve: {error}", file=sys.stderr)
+        return 2
+    record = {"split": "validation", "seed": splits.VALIDATION_SEED, "provenance": provenance.provenance(),
+              "runs": runs}
+    with open(args.out, "w") as f:
+        json.dump(record, f, indent=1)
+    print(f"curves written to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
