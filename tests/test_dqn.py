@@ -18,7 +18,7 @@ from jaxplan.config import TrainConfig
 PROBE_CONFIG = TrainConfig(num_envs=4, total_env_steps=3_000, log_every=3_000, checkpoint_every=3_000,
                            learning_starts=100, env_steps_per_update=1, buffer_size=400, batch_size=32,
                            learning_rate=3e-3, target_update_period=50, epsilon_end=1.0, gamma=0.5,
-                           double_dqn=False, loss="squared", eval_episodes=0)
+                           double_dqn=False, loss="squared", mlp_features=(32, 32), eval_episodes=0)
 
 
 def _train_probe(kind, **overrides):

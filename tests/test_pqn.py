@@ -16,7 +16,7 @@ from jaxplan.config import TrainConfig
 PROBE_CONFIG = TrainConfig(algorithm="pqn", num_envs=8, rollout_steps=8, num_epochs=4, num_minibatches=8,
                            total_env_steps=4_096, log_every=4_096, checkpoint_every=4_096, learning_rate=3e-3,
                            epsilon_end=1.0, gamma=0.5, q_lambda=0.65, loss="squared", layer_norm=True,
-                           eval_episodes=0)
+                           mlp_features=(32, 32), eval_episodes=0)
 
 
 def _train_probe(kind, **overrides):
