@@ -23,7 +23,7 @@ The learners and what surrounds them (imported on first use, so `import jaxplan`
   export, policy                 a run's policy as a jax.export program; loading a run's policy
 
 Command-line programs: python -m jaxplan.train | .sweep | .evaluate | .noise_study | .export |
-  .tune_planners | .tune_trackers | .report
+  .greedy_curve | .tune_planners | .tune_trackers | .report
 """
 
 from __future__ import annotations
