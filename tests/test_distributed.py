@@ -113,7 +113,7 @@ def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices
         assert json.load(f)["seed_0"]["crossing"] == json.load(g)["seed_0"]["crossing"]
 
 
-@pytest.mark.parametrize("flags, message", [
+BAD_DEVICE_FLAGS = [
     (["--devices", "4", "--algorithm", "pqn", "--num-envs", "6", "--rollout-steps", "4", "--num-minibatches", "2",
       "--log-every", "24", "--checkpoint-every", "24", "--total-env-steps", "48"],
      "TrainConfig.num_envs must be a multiple of the device count (4)"),
@@ -121,10 +121,36 @@ def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices
     (["--devices", "5"], "--devices must be in [1, 4]"),
     (["--coordinator", "127.0.0.1:1234"], "go together"),
     (["--devices", "2", "--preset", "mixture-pqn"], "TrainConfig.env 'mixture' cannot be split over devices yet"),
-])
-def test_bad_device_flags_are_one_line_exit_2(flags, message):
-    result = subprocess.run([sys.executable, "-m", "jaxplan.train", *flags], env=_env(4), cwd=ROOT,
-                            capture_output=True, text=True, timeout=120)
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1 and message in lines[0], result.stderr[-2000:]
+]
+
+# Every refusal in one process with 4 forced devices (one start of JAX, not five): the CLI's main per
+# flag set, its exit code and what it wrote to stderr.
+_REFUSE_ALL = """
+import contextlib, io, json, sys
+from jaxplan import train
+results = []
+for flags in json.loads(sys.argv[1]):
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        try:
+            code = train.main(flags)
+        except SystemExit as exit:
+            code = exit.code
+    results.append([code, err.getvalue()])
+print(json.dumps(results))
+"""
+
+
+@pytest.fixture(scope="module")
+def refusals():
+    flags = json.dumps([f for f, _ in BAD_DEVICE_FLAGS])
+    return json.loads(_run(["-c", _REFUSE_ALL, flags], _env(4)).stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("case", range(len(BAD_DEVICE_FLAGS)))
+def test_bad_device_flags_are_one_line_exit_2(refusals, case):
+    code, stderr = refusals[case]
+    lines = stderr.strip().splitlines()
+    message = BAD_DEVICE_FLAGS[case][1]
+    assert code == 2 and len(lines) == 1 and message in lines[0], stderr[-2000:]
 
