@@ -127,15 +127,16 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
 class Progress:
     """A one-line progress bar on stderr (a line per update when stderr is not a terminal)."""
 
-    def __init__(self, total: int):
-        self.total = total
+    def __init__(self, total: int, seeds: int = 1):
+        self.total, self.seeds = total, seeds
         self.tty = sys.stderr.isatty()
 
     def update(self, steps: int, row: dict) -> None:
-        """`row["steps_per_s"]` is the last chunk's rate, which excludes the first chunk's compile."""
+        """`steps` of each seed; `row["steps_per_s"]` is the last chunk's rate over all seeds, which excludes
+        the first chunk's compile."""
         fraction = steps / self.total
         rate = row["steps_per_s"]
-        eta = (self.total - steps) / max(rate, 1e-9)
+        eta = (self.total - steps) * self.seeds / max(rate, 1e-9)
         bar = "#" * int(24 * fraction) + "." * (24 - int(24 * fraction))
         # Before the first update (the replay still filling) the metrics hold no loss and no Q: say so instead.
         learning = row["loss"] is not None
@@ -318,7 +319,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         rows = [r for r in _read_metrics(run_dir) if r["env_steps"] <= iteration * config.num_envs]
         print(f"resuming {run_dir} at env step {iteration * config.num_envs}", file=sys.stderr)
     origin = provenance.provenance()  # the code that trains, not whatever the checkout holds when it ends
-    progress = Progress(config.total_env_steps)
+    progress = Progress(config.total_env_steps, seeds)
     writers = loggers.make_writers(log, run_dir, dataclasses.asdict(config)) if writer else []
     started = time.perf_counter()
     while iteration < config.iterations:

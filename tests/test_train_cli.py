@@ -296,7 +296,10 @@ def test_progress_line_says_when_no_update_has_run_yet(capsys):
     progress.update(200, {**row, "loss": 0.25, "mean_q": 1.5})
     first, second = capsys.readouterr().err.strip().splitlines()
     assert "nan" not in first and "filling replay" in first
-    assert "loss 0.2500 | Q 1.50" in second and "ETA" in second
+    assert "loss 0.2500 | Q 1.50" in second and "ETA 0.1 min" in second  # 800 steps at 100 a second
+    # Three seeds share the rate: each seed's 800 remaining steps take three times as long.
+    Progress(1000, seeds=3).update(200, {**row, "loss": 0.25, "mean_q": 1.5})
+    assert "ETA 0.4 min" in capsys.readouterr().err
 
 
 @pytest.mark.xdist_group("finished_pqn_run")
