@@ -65,11 +65,39 @@ def test_targets_bootstrap_from_final_observations_by_hand():
     assert term.any() and trunc.any()
 
 
+def test_the_learning_rate_decays_linearly_over_the_runs_updates():
+    hyper = common.hyperparams(dataclasses.replace(PROBE_CONFIG, learning_rate=2e-3, lr_decay=0.5))
+    for done, rate in ((0.0, 2e-3), (0.5, 1.5e-3), (1.0, 1e-3), (2.0, 1e-3)):
+        np.testing.assert_allclose(common.learning_rate(hyper, jnp.float32(done)), rate, rtol=1e-6)
+    # Halfway through the run, full decay takes half steps: with plain SGD, a learning phase equals one
+    # at half the rate without decay, from the same state and rollout (same shuffles).
+    config = dataclasses.replace(PROBE_CONFIG, optimizer="sgd", max_grad_norm=0.0, num_epochs=1)
+    trainer = make_train(config, env=Probe("two_step", num_actions=2))
+    total_updates = config.iterations // config.rollout_steps * config.num_minibatches
+    state = trainer.init(jax.random.key(0)).replace(updates=jnp.int32(total_updates // 2))
+    rng = np.random.default_rng(1)
+    shape = (config.rollout_steps, config.num_envs)
+    rollout = {"obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32),
+               "action": jnp.asarray(rng.integers(0, 2, shape), jnp.int32),
+               "reward": jnp.asarray(rng.normal(size=shape), jnp.float32),
+               "terminated": jnp.asarray(rng.random(shape) < 0.2), "truncated": jnp.zeros(shape, bool),
+               "final_obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32)}
+    learn = jax.jit(lambda hyper: pqn.learn(trainer, hyper, state, rollout)[0].params)
+    decayed = learn(common.hyperparams(dataclasses.replace(config, learning_rate=3e-3, lr_decay=1.0)))
+    halved = learn(common.hyperparams(dataclasses.replace(config, learning_rate=1.5e-3)))
+    full = learn(common.hyperparams(dataclasses.replace(config, learning_rate=3e-3)))
+    for a, b in zip(jax.tree.leaves(decayed), jax.tree.leaves(halved)):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
+    assert any(not np.allclose(a, c) for a, c in zip(jax.tree.leaves(decayed), jax.tree.leaves(full)))
+
+
 @pytest.mark.parametrize("overrides, field", [
     (dict(log_every=32), "log_every"),  # not whole rollouts of 8 envs x 8 steps
     (dict(num_minibatches=3), "num_minibatches"),  # 64 transitions do not split in 3
     (dict(q_lambda=1.5), "q_lambda"),
     (dict(algorithm="ppo"), "algorithm"),
+    (dict(lr_decay=1.5), "lr_decay"),
+    (dict(algorithm="dqn", lr_decay=0.5), "lr_decay"),
 ])
 def test_bad_pqn_config_names_the_field(overrides, field):
     with pytest.raises(ValueError, match=f"TrainConfig.{field} must be"):

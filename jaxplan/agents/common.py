@@ -32,6 +32,7 @@ class Hyperparams:
     target_tau: jax.Array
     teacher_weight: jax.Array
     teacher_margin: jax.Array
+    lr_decay: jax.Array
     env_params: Any = None
 
 
@@ -96,6 +97,12 @@ def apply_gradients(optimizer: optax.GradientTransformation, grads, opt_state, p
         updates, opt_state = optimizer.update(grads, opt_state, params)
         updates = jax.tree.map(lambda u: (learning_rate * u).astype(u.dtype), updates)
         return optax.apply_updates(params, updates), opt_state
+
+
+def learning_rate(hyper: Hyperparams, done_fraction: jax.Array) -> jax.Array:
+    """The step size once `done_fraction` of the run's updates are made: linear from learning_rate down
+    by the share lr_decay (1: to zero at the end, as PQN's LR_LINEAR_DECAY; 0: constant)."""
+    return hyper.learning_rate * (1.0 - hyper.lr_decay * jnp.clip(done_fraction, 0.0, 1.0))
 
 
 def epsilon(hyper: Hyperparams, env_steps: jax.Array, total_env_steps: int) -> jax.Array:

@@ -192,6 +192,9 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
         columns["teacher_action"] = rollout["teacher_action"]
     size = config.rollout_steps * config.num_envs
     key, key_shuffle = jax.random.split(jax.random.wrap_key_data(state.key))
+    steps_per_phase = config.num_epochs * config.num_minibatches
+    total_updates = config.iterations // config.rollout_steps * steps_per_phase
+    rate = common.learning_rate(hyper, state.updates.astype(jnp.float32) / total_updates)
 
     def gradient_step(carry, indices):
         params, opt_state = carry
@@ -200,14 +203,14 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
         batch = jax.tree.map(shards.block, batch)
         (loss, (mean_q, agreement)), grads = jax.value_and_grad(functools.partial(q_loss, trainer, hyper),
                                                                 has_aux=True)(params, batch)
-        params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, hyper.learning_rate)
+        params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, rate)
         return (params, opt_state), {"loss": loss, "mean_q": mean_q, "teacher_agreement": agreement}
 
     orders = jax.vmap(lambda k: jax.random.permutation(k, size))(jax.random.split(key_shuffle, config.num_epochs))
     (params, opt_state), metrics = jax.lax.scan(gradient_step, (state.params, state.opt_state),
                                                 orders.reshape(-1, size // config.num_minibatches))
     state = state.replace(params=params, opt_state=opt_state,
-                          updates=state.updates + config.num_epochs * config.num_minibatches,
+                          updates=state.updates + steps_per_phase,
                           key=jax.random.key_data(key))
     return state, jax.tree.map(jnp.mean, metrics)
 
