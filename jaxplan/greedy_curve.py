@@ -22,17 +22,21 @@ from jaxplan.evaluation import rollouts, splits
 from jaxplan.train import evaluation_scenarios
 
 
-def curve(run_dir: str, episodes: int) -> dict:
-    """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder."""
+def curve(run_dir: str, episodes: int, seeds: list[int] | None = None) -> dict:
+    """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder, for the
+    seed indices `seeds` (None: every one)."""
     first = policy.load(run_dir)
     steps = checkpoint.params_steps(os.path.join(run_dir, "params"))
-    seeds = first.config.num_seeds
-    result: dict = {"steps": steps, "episodes": episodes, **{f"seed_{s}": {} for s in range(seeds)}}
+    seeds = list(range(first.config.num_seeds)) if seeds is None else seeds
+    for seed in seeds:
+        if not 0 <= seed < first.config.num_seeds:
+            raise ValueError(f"--seeds: {run_dir} has seed indices 0..{first.config.num_seeds - 1}, got {seed}")
+    result: dict = {"steps": steps, "episodes": episodes, **{f"seed_{s}": {} for s in seeds}}
     for scenario, (env, env_params) in evaluation_scenarios(first.trainer).items():
         play = jax.jit(lambda p, key, env=env, env_params=env_params: rollouts.rollout(
             env, env_params, rollouts.greedy_q_policy(first.trainer.network, p), key, episodes))
         key = splits.scenario_key("validation", scenario)
-        for seed in range(seeds):
+        for seed in seeds:
             rates = []
             for step in steps:
                 params = policy.load(run_dir, seed_index=seed, at_step=step).params
@@ -47,12 +51,14 @@ def main(argv: list[str] | None = None) -> int:
                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders with params files")
     parser.add_argument("--episodes", type=int, default=200, help="validation episodes per scenario and save")
+    parser.add_argument("--seeds", type=lambda text: [int(v) for v in text.split(",")], default=None,
+                        metavar="I,J", help="seed indices to play (default: every one)")
     parser.add_argument("--out", required=True, help="JSON file of the curves")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     try:
-        runs = {run: curve(run, args.episodes) for run in args.runs}
+        runs = {run: curve(run, args.episodes, args.seeds) for run in args.runs}
     except ValueError as error:
         print(f"python -m jaxplan.greedy_curve: {error}", file=sys.stderr)
         return 2

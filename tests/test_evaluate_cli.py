@@ -176,6 +176,8 @@ def test_greedy_curve_plays_every_save_and_its_last_point_is_the_runs_own_check(
     assert rates[-1] == _read_json(os.path.join(finished_run, "eval.json"))["seed_0"]["crossing"]["success_rate"]
     assert greedy_curve.main([str(tmp_path), "--out", out]) == 2
     assert "not a run folder" in capsys.readouterr().err
+    assert greedy_curve.main([finished_run, "--seeds", "1", "--out", out]) == 2
+    assert "seed indices 0..0, got 1" in capsys.readouterr().err
 
 
 def _read_json(path):
