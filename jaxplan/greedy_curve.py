@@ -14,12 +14,10 @@ import json
 import os
 import sys
 
-import jax
-
 from jaxplan import checkpoint, policy, provenance
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import rollouts, splits
-from jaxplan.train import evaluation_scenarios
+from jaxplan.train import evaluation_scenarios, greedy_rollout
 
 
 def curve(run_dir: str, episodes: int, seeds: list[int] | None = None) -> dict:
@@ -32,15 +30,15 @@ def curve(run_dir: str, episodes: int, seeds: list[int] | None = None) -> dict:
         if not 0 <= seed < first.config.num_seeds:
             raise ValueError(f"--seeds: {run_dir} has seed indices 0..{first.config.num_seeds - 1}, got {seed}")
     result: dict = {"steps": steps, "episodes": episodes, **{f"seed_{s}": {} for s in seeds}}
+    # Each save read once, whatever the number of scenarios.
+    saves = {(seed, step): policy.load(run_dir, seed_index=seed, at_step=step).params
+             for seed in seeds for step in steps}
     for scenario, (env, env_params) in evaluation_scenarios(first.trainer).items():
-        play = jax.jit(lambda p, key, env=env, env_params=env_params: rollouts.rollout(
-            env, env_params, rollouts.greedy_q_policy(first.trainer.network, p), key, episodes))
+        play = greedy_rollout(first.trainer, env, env_params, episodes)
         key = splits.scenario_key("validation", scenario)
         for seed in seeds:
-            rates = []
-            for step in steps:
-                params = policy.load(run_dir, seed_index=seed, at_step=step).params
-                rates.append(rollouts.summarise(play(params, key), dt=float(env_params.dt))["success_rate"])
+            rates = [rollouts.summarise(play(saves[seed, step], key), dt=float(env_params.dt))["success_rate"]
+                     for step in steps]
             result[f"seed_{seed}"][scenario] = rates
             print(f"{run_dir} seed {seed} {scenario}: " + " ".join(f"{r:.2f}" for r in rates), flush=True)
     return result

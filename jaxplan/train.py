@@ -228,6 +228,12 @@ def evaluation_scenarios(trainer: Trainer) -> dict[str, tuple[Any, Any]]:
     return {trainer.config.env: (trainer.env, trainer.env_params)}
 
 
+def greedy_rollout(trainer: Trainer, env: Any, env_params: Any, episodes: int):
+    """Jitted `(params of one seed, key) -> EpisodeStats` of the trainer's greedy policy on `episodes` episodes."""
+    return jax.jit(lambda p, key: rollouts.rollout(env, env_params, rollouts.greedy_q_policy(trainer.network, p),
+                                                   key, episodes))
+
+
 def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     """Greedy rates with intervals and the comparison's means on validation episodes, per seed
     (`params` stacked over seeds) and scenario: {"seed_0": {scenario: summary}, ...}.
@@ -242,8 +248,7 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     if not isinstance(trainer.env, Environment):  # not the ball world: greedy returns, no success flags
         return _evaluate_returns(trainer, params, episodes, results)
     for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
-        rollout = jax.jit(lambda p, key, env=env, env_params=env_params: rollouts.rollout(
-            env, env_params, rollouts.greedy_q_policy(trainer.network, p), key, episodes))
+        rollout = greedy_rollout(trainer, env, env_params, episodes)
         for seed in range(seeds):
             stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), splits.scenario_key("validation", scenario))
             results[f"seed_{seed}"][scenario] = rollouts.summarise(stats, dt=float(env_params.dt))
