@@ -37,6 +37,9 @@ class TrainConfig:
     learning_rate: float = knob(5e-4, "optimiser step size")
     lr_decay: float = knob(0.0, "pqn: share of learning_rate shed linearly over the run's updates (1: to zero "
                                 "at the end, PQN's LR_LINEAR_DECAY; 0: constant)")
+    params_ema: float = knob(0.0, "pqn: keep a Polyak average of the parameters, ema <- params_ema * ema + "
+                                   "(1 - params_ema) * params after every gradient step, as the greedy policy "
+                                   "that is saved and evaluated; 0: none (the last iterate)")
     optimizer: str = knob("adam", "'adam', 'radam' (PQN's) or 'sgd' (the paper's)")
     max_grad_norm: float = knob(10.0, "global-norm gradient clipping; 0 turns it off")
     loss: str = knob("huber", "'huber' or 'squared' (the paper's)")
@@ -198,7 +201,7 @@ def _validate(config: TrainConfig) -> None:
     need(config.eval_episodes >= 0, "eval_episodes", ">= 0")
     need(0.0 < config.gamma <= 1.0, "gamma", "in (0, 1]")
     for field in ("gamma", "learning_rate", "max_grad_norm", "target_tau", "epsilon_start", "epsilon_end",
-                  "epsilon_fraction", "q_lambda", "teacher_weight", "teacher_margin", "lr_decay"):
+                  "epsilon_fraction", "q_lambda", "teacher_weight", "teacher_margin", "lr_decay", "params_ema"):
         need(math.isfinite(getattr(config, field)), field, "finite")
     need(config.learning_rate > 0, "learning_rate", "> 0")
     need(config.max_grad_norm >= 0, "max_grad_norm", ">= 0")
@@ -213,6 +216,8 @@ def _validate(config: TrainConfig) -> None:
     need(config.teacher_margin >= 0, "teacher_margin", ">= 0")
     need(0.0 <= config.lr_decay <= 1.0, "lr_decay", "in [0, 1]")
     need(config.lr_decay == 0.0 or config.algorithm == "pqn", "lr_decay", "0 with algorithm 'dqn' (PQN's option)")
+    need(0.0 <= config.params_ema < 1.0, "params_ema", "in [0, 1)")
+    need(config.params_ema == 0.0 or config.algorithm == "pqn", "params_ema", "0 with algorithm 'dqn' (PQN's option)")
     need(config.loss in ("huber", "squared"), "loss", "'huber' or 'squared'")
     need(config.conv_impl in ("auto", "patches", "xla"), "conv_impl", "'auto', 'patches' or 'xla'")
     need(config.compute_dtype in ("auto", "float32", "bfloat16"), "compute_dtype", "'auto', 'float32' or 'bfloat16'")

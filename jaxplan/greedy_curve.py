@@ -20,18 +20,20 @@ from jaxplan.evaluation import rollouts, splits
 from jaxplan.train import evaluation_scenarios, greedy_rollout
 
 
-def curve(run_dir: str, episodes: int, seeds: list[int] | None = None) -> dict:
+def curve(run_dir: str, episodes: int, seeds: list[int] | None = None, average: bool | None = None) -> dict:
     """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder, for the
-    seed indices `seeds` (None: every one)."""
-    first = policy.load(run_dir)
-    steps = checkpoint.params_steps(os.path.join(run_dir, "params"))
+    seed indices `seeds` (None: every one); `average` as in `jaxplan.policy.load` (None: what the run plays)."""
+    first = policy.load(run_dir, average=average)
+    average = first.config.params_ema > 0 if average is None else average
+    steps = checkpoint.params_steps(os.path.join(run_dir, "params_ema" if average else "params"))
     seeds = list(range(first.config.num_seeds)) if seeds is None else seeds
     for seed in seeds:
         if not 0 <= seed < first.config.num_seeds:
             raise ValueError(f"--seeds: {run_dir} has seed indices 0..{first.config.num_seeds - 1}, got {seed}")
-    result: dict = {"steps": steps, "episodes": episodes, **{f"seed_{s}": {} for s in seeds}}
+    result: dict = {"steps": steps, "episodes": episodes, "played": "average" if average else "last_iterate",
+                    **{f"seed_{s}": {} for s in seeds}}
     # Each save read once, whatever the number of scenarios.
-    saves = {(seed, step): policy.load(run_dir, seed_index=seed, at_step=step).params
+    saves = {(seed, step): policy.load(run_dir, seed_index=seed, at_step=step, average=average).params
              for seed in seeds for step in steps}
     for scenario, (env, env_params) in evaluation_scenarios(first.trainer).items():
         play = greedy_rollout(first.trainer, env, env_params, episodes)
@@ -51,12 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=200, help="validation episodes per scenario and save")
     parser.add_argument("--seeds", type=lambda text: [int(v) for v in text.split(",")], default=None,
                         metavar="I,J", help="seed indices to play (default: every one)")
+    parser.add_argument("--last-iterate", action="store_true",
+                        help="play the last iterate (params/) of runs that keep an average (TrainConfig.params_ema)")
     parser.add_argument("--out", required=True, help="JSON file of the curves")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     try:
-        runs = {run: curve(run, args.episodes, args.seeds) for run in args.runs}
+        runs = {run: curve(run, args.episodes, args.seeds, average=False if args.last_iterate else None)
+                for run in args.runs}
     except ValueError as error:
         print(f"python -m jaxplan.greedy_curve: {error}", file=sys.stderr)
         return 2

@@ -33,9 +33,14 @@ class RunPolicy:
     run_dir: str
 
 
-def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, **network: str) -> RunPolicy:
+def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average: bool | None = None,
+         **network: str) -> RunPolicy:
     """The greedy policy of `run_dir`'s latest save (or of its params file at env step `at_step`), for seed
-    `seed_index`; ValueError when the folder holds no run, no checkpoint, no such seed or no such step."""
+    `seed_index`; ValueError when the folder holds no run, no checkpoint, no such seed or no such step.
+
+    A run that keeps a Polyak average of its parameters (`TrainConfig.params_ema`) plays the average
+    (`params_ema/`); `average=False` loads its last iterate (`params/`) instead, `average=True` insists on
+    the average."""
     if not os.path.isfile(os.path.join(run_dir, "config.json")):
         raise ValueError(f"{run_dir} is not a run folder (no config.json)")
     config = dataclasses.replace(read_config(run_dir), **network)
@@ -43,7 +48,12 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, **networ
         raise ValueError(f"seed index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
     trainer = make_train(config)
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
-    params_dir, ckpt_dir = os.path.join(run_dir, "params"), os.path.join(run_dir, "checkpoints")
+    keeps_average = config.params_ema > 0
+    if average and not keeps_average:
+        raise ValueError(f"{run_dir} keeps no average of its parameters (its params_ema is 0)")
+    use_average = keeps_average if average is None else average
+    params_dir = os.path.join(run_dir, "params_ema" if use_average else "params")
+    ckpt_dir = os.path.join(run_dir, "checkpoints")
     stacked, problems = None, []
     saved = checkpoint.params_steps(params_dir)
     if at_step is not None and at_step not in saved:
@@ -64,7 +74,7 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, **networ
             raise ValueError(f"no checkpoint in {ckpt_dir}")
         step, state, meta = checkpoint.restore_latest(
             ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
-        stacked = state.params
+        stacked = state.ema_params if use_average else state.params
     wall = meta.get("wall_s")
     params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
     if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):

@@ -97,6 +97,15 @@ def member_inputs(config: TrainConfig, settings: list[dict], env_params: Any) ->
     return keys, jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(leaf) for leaf in leaves]), *hypers)
 
 
+def keep_average_if_swept(config: TrainConfig, sets: list[tuple[str, list[float]]]) -> TrainConfig:
+    """Whether the state keeps a parameter average is static, its rate traced: a sweep that sets a non-zero
+    params_ema keeps one for every member (a member at 0 averages nothing: its average is its last iterate)."""
+    rates = [value for name, values in sets if name == "params_ema" for value in values]
+    if config.params_ema == 0 and any(rate > 0 for rate in rates):
+        return dataclasses.replace(config, params_ema=max(rates))
+    return config
+
+
 def label(setting: dict) -> str:
     return ",".join(f"{name}={value:g}" for name, value in setting.items()) or "config"
 
@@ -158,10 +167,11 @@ def main(argv: list[str] | None = None) -> int:
         else:
             if not args.set:
                 raise ValueError("--set: give at least one knob to sweep")
-            config = train.config_from_args(args)
+            sets = [parse_set(text) for text in args.set]
+            config = keep_average_if_swept(train.config_from_args(args), sets)
             mesh = train.join_devices(args)
             trainer = distributed.sharded_trainer(config, mesh)
-            settings = grid(config, [parse_set(text) for text in args.set], trainer.env_params)
+            settings = grid(config, sets, trainer.env_params)
             sweep_dir = train.default_run_dir(config, root="sweeps")
             if jax.process_index() == 0:
                 train.check_new_run_dir(sweep_dir, args.overwrite)

@@ -255,6 +255,13 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     return results
 
 
+def params_folders(state: Any) -> dict[str, Any]:
+    """The parameters a run saves beside each checkpoint, by folder: `params/` the last iterate, and
+    `params_ema/` the average the greedy policy plays where the run keeps one (TrainConfig.params_ema)."""
+    average = getattr(state, "ema_params", None)
+    return {"params": state.params, **({"params_ema": average} if average is not None else {})}
+
+
 class Diverged(RuntimeError):
     """Non-finite loss or parameters after a chunk: the run stops before saving it."""
 
@@ -354,9 +361,10 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         if env_steps % config.checkpoint_every == 0 or iteration >= config.iterations:
             checkpoint.save(ckpt_dir, env_steps, state, {"iteration": iteration, "wall_s": wall})
             if writer:
-                checkpoint.save_params(os.path.join(run_dir, "params"), env_steps, distributed.to_host(state.params),
-                                       {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds},
-                                       keep=config.keep_params)
+                meta = {"env_steps": env_steps, "wall_s": wall, "num_seeds": seeds}
+                for folder, params in params_folders(state).items():
+                    checkpoint.save_params(os.path.join(run_dir, folder), env_steps, distributed.to_host(params),
+                                           meta, keep=config.keep_params)
     if writer:
         progress.close()
         for metric_writer in writers:
@@ -365,7 +373,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
                                "train_wall_s": round(wall_before + time.perf_counter() - started, 1),
                                "provenance": origin}
     # Every process evaluates the same replicated parameters on its own devices; process 0 writes.
-    results.update(evaluate_policy(trainer, distributed.to_host(state.params), config.eval_episodes))
+    results.update(evaluate_policy(trainer, distributed.to_host(state.policy_params), config.eval_episodes))
     if writer:
         with open(os.path.join(run_dir, "eval.json"), "w") as f:
             json.dump(results, f, indent=2)

@@ -93,7 +93,8 @@ def finished_run(tmp_path_factory):
 
 TINY_PQN_RUN = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4", "--num-minibatches", "2",
                 "--total-env-steps", "48", "--log-every", "16", "--checkpoint-every", "16", "--layer-norm",
-                "--conv-features", "4,4,4", "--hidden", "8", "--eval-episodes", "8"]
+                "--conv-features", "4,4,4", "--hidden", "8", "--eval-episodes", "8",
+                "--params-ema", "0.5"]  # the average is checkpointed, saved and resumed too
 
 
 @pytest.fixture(scope="session")

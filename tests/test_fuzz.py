@@ -48,6 +48,7 @@ INT_FIELDS = ["num_envs", "total_env_steps", "learning_starts", "buffer_size", "
               "log_every", "checkpoint_every", "eval_episodes", "seed", "num_seeds", "hidden", "rollout_steps",
               "num_minibatches", "num_epochs", "keep_params"]
 RATE_FIELDS = ["gamma", "learning_rate", "max_grad_norm", "target_tau", "epsilon_start", "epsilon_end", "lr_decay",
+               "params_ema",
                "epsilon_fraction", "q_lambda"]
 SMALL = dict(num_envs=4, total_env_steps=64, log_every=32, checkpoint_every=32, learning_starts=16, buffer_size=64,
              batch_size=8, conv_features=(4, 4, 4), hidden=8, eval_episodes=0)

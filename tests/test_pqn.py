@@ -65,6 +65,42 @@ def test_targets_bootstrap_from_final_observations_by_hand():
     assert term.any() and trunc.any()
 
 
+def _random_rollout(config, seed):
+    """A rollout of the probes' one-number observations, drawn at random: what `pqn.learn` takes."""
+    rng = np.random.default_rng(seed)
+    shape = (config.rollout_steps, config.num_envs)
+    return {"obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32),
+            "action": jnp.asarray(rng.integers(0, 2, shape), jnp.int32),
+            "reward": jnp.asarray(rng.normal(size=shape), jnp.float32),
+            "terminated": jnp.asarray(rng.random(shape) < 0.2), "truncated": jnp.zeros(shape, bool),
+            "final_obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32)}
+
+
+def test_the_parameter_average_follows_each_gradient_step_and_never_steers_learning():
+    config = dataclasses.replace(PROBE_CONFIG, num_epochs=1, num_minibatches=1)  # one gradient step a phase
+    rollout = _random_rollout(config, seed=2)
+    plain = make_train(config, env=Probe("two_step", num_actions=2))
+    averaged = make_train(dataclasses.replace(config, params_ema=0.9), env=Probe("two_step", num_actions=2))
+    start = averaged.init(jax.random.key(0))
+    assert plain.init(jax.random.key(0)).ema_params is None
+    learn = jax.jit(lambda trainer, state, rate: pqn.learn(
+        trainer, dataclasses.replace(common.hyperparams(trainer.config), params_ema=rate), state, rollout)[0],
+        static_argnums=0)
+    after = learn(averaged, start, jnp.float32(0.9))
+    # The learner's own step is the same with or without an average beside it.
+    for a, b in zip(jax.tree.leaves(after.params), jax.tree.leaves(learn(plain, plain.init(jax.random.key(0)),
+                                                                           jnp.float32(0.0)).params)):
+        np.testing.assert_array_equal(a, b)
+    for ema, before, new in zip(*(jax.tree.leaves(t) for t in (after.ema_params, start.params, after.params))):
+        np.testing.assert_allclose(ema, 0.9 * before + 0.1 * new, rtol=1e-6, atol=1e-7)
+    assert any(not np.allclose(b, n) for b, n in zip(jax.tree.leaves(start.params), jax.tree.leaves(after.params)))
+    # Rate 0 (a sweep's member without averaging): the average is the last iterate, to the bit.
+    at_zero = learn(averaged, start, jnp.float32(0.0))
+    for ema, new in zip(jax.tree.leaves(at_zero.ema_params), jax.tree.leaves(at_zero.params)):
+        np.testing.assert_array_equal(ema, new)
+    assert after.policy_params is after.ema_params
+
+
 def test_the_learning_rate_decays_linearly_over_the_runs_updates():
     hyper = common.hyperparams(dataclasses.replace(PROBE_CONFIG, learning_rate=2e-3, lr_decay=0.5))
     for done, rate in ((0.0, 2e-3), (0.5, 1.5e-3), (1.0, 1e-3), (2.0, 1e-3)):
@@ -75,13 +111,7 @@ def test_the_learning_rate_decays_linearly_over_the_runs_updates():
     trainer = make_train(config, env=Probe("two_step", num_actions=2))
     total_updates = config.iterations // config.rollout_steps * config.num_minibatches
     state = trainer.init(jax.random.key(0)).replace(updates=jnp.int32(total_updates // 2))
-    rng = np.random.default_rng(1)
-    shape = (config.rollout_steps, config.num_envs)
-    rollout = {"obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32),
-               "action": jnp.asarray(rng.integers(0, 2, shape), jnp.int32),
-               "reward": jnp.asarray(rng.normal(size=shape), jnp.float32),
-               "terminated": jnp.asarray(rng.random(shape) < 0.2), "truncated": jnp.zeros(shape, bool),
-               "final_obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32)}
+    rollout = _random_rollout(config, seed=1)
     learn = jax.jit(lambda hyper: pqn.learn(trainer, hyper, state, rollout)[0].params)
     decayed = learn(common.hyperparams(dataclasses.replace(config, learning_rate=3e-3, lr_decay=1.0)))
     halved = learn(common.hyperparams(dataclasses.replace(config, learning_rate=1.5e-3)))
@@ -98,6 +128,9 @@ def test_the_learning_rate_decays_linearly_over_the_runs_updates():
     (dict(algorithm="ppo"), "algorithm"),
     (dict(lr_decay=1.5), "lr_decay"),
     (dict(algorithm="dqn", lr_decay=0.5), "lr_decay"),
+    (dict(params_ema=1.0), "params_ema"),
+    (dict(params_ema=-0.1), "params_ema"),
+    (dict(algorithm="dqn", params_ema=0.9), "params_ema"),
 ])
 def test_bad_pqn_config_names_the_field(overrides, field):
     with pytest.raises(ValueError, match=f"TrainConfig.{field} must be"):

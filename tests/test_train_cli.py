@@ -121,6 +121,24 @@ def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run,
     _resume_and_compare(finished_pqn_run, tmp_path, last=48, previous=32, chunk=16)
 
 
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
+    import jax
+
+    from jaxplan import policy
+
+    assert checkpoint.params_steps(os.path.join(finished_pqn_run, "params_ema")) == [16, 32, 48]
+    trainer = make_train(train.read_config(finished_pqn_run))
+    like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
+    _, state, _ = checkpoint.restore_latest(os.path.join(finished_pqn_run, "checkpoints"), like)
+    played, last_iterate = policy.load(finished_pqn_run), policy.load(finished_pqn_run, average=False)
+    for name, loaded, saved in (("average", played, state.ema_params), ("last iterate", last_iterate, state.params)):
+        for a, b in zip(jax.tree.leaves(loaded.params), jax.tree.leaves(saved)):
+            np.testing.assert_array_equal(a, b[0], err_msg=name)
+    assert any(not np.array_equal(a, b) for a, b in zip(jax.tree.leaves(played.params),
+                                                        jax.tree.leaves(last_iterate.params)))
+
+
 @pytest.mark.parametrize("flags, field", [
     (["--batch-size", "128", "--buffer-size", "64"], "batch_size"),
     (["--num-envs", "0"], "num_envs"),
@@ -300,6 +318,17 @@ def test_progress_line_says_when_no_update_has_run_yet(capsys):
     # Three seeds share the rate: each seed's 800 remaining steps take three times as long.
     Progress(1000, seeds=3).update(200, {**row, "loss": 0.25, "mean_q": 1.5})
     assert "ETA 0.4 min" in capsys.readouterr().err
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_a_sweep_of_the_average_rate_keeps_an_average_for_every_member():
+    from jaxplan import sweep
+    from jaxplan.config import PRESETS, TrainConfig
+
+    plain = TrainConfig(**PRESETS["pqn"])
+    assert sweep.keep_average_if_swept(plain, [("params_ema", [0.0, 0.99])]).params_ema == 0.99
+    assert sweep.keep_average_if_swept(plain, [("params_ema", [0.0])]) == plain
+    assert sweep.keep_average_if_swept(plain, [("gamma", [0.9])]) == plain
 
 
 @pytest.mark.xdist_group("finished_pqn_run")

@@ -33,6 +33,7 @@ class Hyperparams:
     teacher_weight: jax.Array
     teacher_margin: jax.Array
     lr_decay: jax.Array
+    params_ema: jax.Array
     env_params: Any = None
 
 

@@ -43,6 +43,11 @@ class TrainState:
     updates: jax.Array  # () int32, gradient updates so far
     key: jax.Array  # (2,) uint32 raw key data: plain arrays checkpoint anywhere
 
+    @property
+    def policy_params(self) -> Any:
+        """The greedy policy's parameters (PQN's state may hold an average instead)."""
+        return self.params
+
 
 @dataclasses.dataclass(frozen=True)
 class Codec:

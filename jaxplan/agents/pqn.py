@@ -43,6 +43,12 @@ class TrainState:
     episode_length: jax.Array  # (num_envs,) int32
     updates: jax.Array  # () int32, gradient steps so far
     key: jax.Array  # (2,) uint32 raw key data
+    ema_params: Any = None  # the Polyak average of params (TrainConfig.params_ema), None when not kept
+
+    @property
+    def policy_params(self) -> Any:
+        """The greedy policy's parameters: the average where one is kept, else the last iterate."""
+        return self.params if self.ema_params is None else self.ema_params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,7 +78,8 @@ class Trainer:
         return TrainState(params=params, opt_state=self.optimizer.init(params), env_state=env_state, obs=obs,
                           episode_return=jnp.zeros(config.num_envs, jnp.float32),
                           episode_length=jnp.zeros(config.num_envs, jnp.int32),
-                          updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run))
+                          updates=jnp.zeros((), jnp.int32), key=jax.random.key_data(key_run),
+                          ema_params=params if config.params_ema > 0 else None)
 
     def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
             hyper: common.Hyperparams | None = None) -> tuple[TrainState, dict]:
@@ -197,19 +204,22 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
     rate = common.learning_rate(hyper, state.updates.astype(jnp.float32) / total_updates)
 
     def gradient_step(carry, indices):
-        params, opt_state = carry
+        params, opt_state, ema_params = carry
         step, env = indices // config.num_envs, indices % config.num_envs  # flat index = step * num_envs + env
         batch = shards.gather(lambda local: jax.tree.map(lambda x: x[step, local], columns), env, trainer.local_envs)
         batch = jax.tree.map(shards.block, batch)
         (loss, (mean_q, agreement)), grads = jax.value_and_grad(functools.partial(q_loss, trainer, hyper),
                                                                 has_aux=True)(params, batch)
         params, opt_state = common.apply_gradients(trainer.optimizer, grads, opt_state, params, rate)
-        return (params, opt_state), {"loss": loss, "mean_q": mean_q, "teacher_agreement": agreement}
+        if ema_params is not None:  # the acting policy's average; learning itself never reads it
+            ema_params = optax.incremental_update(params, ema_params, 1.0 - hyper.params_ema)
+        return (params, opt_state, ema_params), {"loss": loss, "mean_q": mean_q, "teacher_agreement": agreement}
 
     orders = jax.vmap(lambda k: jax.random.permutation(k, size))(jax.random.split(key_shuffle, config.num_epochs))
-    (params, opt_state), metrics = jax.lax.scan(gradient_step, (state.params, state.opt_state),
-                                                orders.reshape(-1, size // config.num_minibatches))
-    state = state.replace(params=params, opt_state=opt_state,
+    (params, opt_state, ema_params), metrics = jax.lax.scan(
+        gradient_step, (state.params, state.opt_state, state.ema_params),
+        orders.reshape(-1, size // config.num_minibatches))
+    state = state.replace(params=params, opt_state=opt_state, ema_params=ema_params,
                           updates=state.updates + steps_per_phase,
                           key=jax.random.key_data(key))
     return state, jax.tree.map(jnp.mean, metrics)
