@@ -26,10 +26,10 @@ def curve(run_dir: str, episodes: int, seeds: list[int] | None = None, average: 
     first = policy.load(run_dir, average=average)
     average = first.config.params_ema > 0 if average is None else average
     steps = checkpoint.params_steps(os.path.join(run_dir, "params_ema" if average else "params"))
-    seeds = list(range(first.config.num_seeds)) if seeds is None else seeds
+    seeds = list(range(first.members)) if seeds is None else seeds
     for seed in seeds:
-        if not 0 <= seed < first.config.num_seeds:
-            raise ValueError(f"--seeds: {run_dir} has seed indices 0..{first.config.num_seeds - 1}, got {seed}")
+        if not 0 <= seed < first.members:
+            raise ValueError(f"--seeds: {run_dir} has seed indices 0..{first.members - 1}, got {seed}")
     result: dict = {"steps": steps, "episodes": episodes, "played": "average" if average else "last_iterate",
                     **{f"seed_{s}": {} for s in seeds}}
     # Each save read once, whatever the number of scenarios.

@@ -9,6 +9,7 @@ the same parameter tree, so a policy trained with one runs with another.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import warnings
 from typing import Any
@@ -17,7 +18,7 @@ import jax
 import numpy as np
 
 from jaxplan import checkpoint
-from jaxplan.agents import Trainer, make_train, seed_keys
+from jaxplan.agents import Trainer, make_train
 from jaxplan.config import TrainConfig, read_config
 
 
@@ -31,6 +32,7 @@ class RunPolicy:
     step: int
     wall_s: float | None
     run_dir: str
+    members: int  # seeds the run's files stack: num_seeds, or every setting's seeds in a sweep's folder
 
 
 def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average: bool | None = None,
@@ -44,8 +46,9 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
     if not os.path.isfile(os.path.join(run_dir, "config.json")):
         raise ValueError(f"{run_dir} is not a run folder (no config.json)")
     config = dataclasses.replace(read_config(run_dir), **network)
-    if not 0 <= seed_index < config.num_seeds:
-        raise ValueError(f"seed index must be in [0, {config.num_seeds}) for {run_dir}, got {seed_index}")
+    members = member_count(run_dir, config)
+    if not 0 <= seed_index < members:
+        raise ValueError(f"seed index must be in [0, {members}) for {run_dir}, got {seed_index}")
     trainer = make_train(config)
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
     keeps_average = config.params_ema > 0
@@ -61,7 +64,7 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
     for step in [at_step] if at_step is not None else reversed(saved):  # the newest intact params file
         try:
             raw, meta = checkpoint.load_params(params_dir, step)
-            stacked = _into(like, raw, seeds=config.num_seeds, source=f"{params_dir}/{step}.msgpack")
+            stacked = _into(like, raw, seeds=members, source=f"{params_dir}/{step}.msgpack")
             break
         except ValueError as error:
             problems.append(str(error))
@@ -73,14 +76,27 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
         if checkpoint.latest_step(ckpt_dir) is None:
             raise ValueError(f"no checkpoint in {ckpt_dir}")
         step, state, meta = checkpoint.restore_latest(
-            ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), seed_keys(config)))
+            ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), members)))
         stacked = state.ema_params if use_average else state.params
     wall = meta.get("wall_s")
     params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
     if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):
         raise ValueError(f"{run_dir} (env step {step}, seed index {seed_index}) has non-finite parameters: "
                          "the run diverged")
-    return RunPolicy(config, trainer, params, step, wall, run_dir)
+    return RunPolicy(config, trainer, params, step, wall, run_dir, members)
+
+
+def member_count(run_dir: str, config: TrainConfig) -> int:
+    """How many members the run's parameters stack: a sweep's folder (`jaxplan.sweep`, with its sweep.json)
+    trains every setting's seeds, member = setting * num_seeds + seed; a run, its num_seeds."""
+    path = os.path.join(run_dir, "sweep.json")
+    if not os.path.isfile(path):
+        return config.num_seeds
+    try:
+        with open(path) as f:
+            return len(json.load(f)["members"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{path} cannot be read as a sweep's members: {error}") from error
 
 
 def _example_obs(trainer: Trainer) -> jax.ShapeDtypeStruct:

@@ -139,6 +139,24 @@ def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
                                                         jax.tree.leaves(last_iterate.params)))
 
 
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_the_greedy_curve_of_a_run_with_an_average_ends_at_its_own_check(finished_pqn_run, tmp_path):
+    from jaxplan import greedy_curve
+
+    def last_point(*flags):
+        out = str(tmp_path / "curve.json")
+        assert greedy_curve.main([finished_pqn_run, "--episodes", "8", *flags, "--out", out]) == 0
+        with open(out) as f:
+            curve = json.load(f)["runs"][finished_pqn_run]
+        assert curve["steps"] == [16, 32, 48]
+        return curve["played"], curve["seed_0"]["crossing"][-1]
+
+    with open(os.path.join(finished_pqn_run, "eval.json")) as f:
+        own_check = json.load(f)["seed_0"]["crossing"]["success_rate"]
+    assert last_point() == ("average", own_check)  # the run judged the average it plays
+    assert last_point("--last-iterate")[0] == "last_iterate"
+
+
 @pytest.mark.parametrize("flags, field", [
     (["--batch-size", "128", "--buffer-size", "64"], "batch_size"),
     (["--num-envs", "0"], "num_envs"),
@@ -357,6 +375,12 @@ def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path,
             assert json.load(f)["seed_0"]["crossing"]["episodes"] == 4
     with open(os.path.join(out, "metrics.jsonl")) as f:
         assert sorted({json.loads(line)["seed"] for line in f}) == [0, 1]  # one member per setting
+    # The sweep's folder stacks every member's parameters: each loads as a policy, one past them is refused.
+    from jaxplan import policy
+
+    assert policy.load(out, seed_index=1).members == 2
+    with pytest.raises(ValueError, match=r"seed index must be in \[0, 2\)"):
+        policy.load(out, seed_index=2)
     with open(os.path.join(out, "summary.md")) as f:
         assert "| setting | crossing | mean |" in f.read()
 
