@@ -186,12 +186,19 @@ def config_from_dict(values: dict, source: str = "config") -> TrainConfig:
     return TrainConfig(**typed)
 
 
+def require(config: TrainConfig, ok: bool, field: str, allowed: str) -> None:
+    """ValueError naming the field, its allowed range and its value, unless `ok`."""
+    if not ok:
+        raise ValueError(f"TrainConfig.{field} must be {allowed}, got {getattr(config, field)!r}")
+
+
 def _validate(config: TrainConfig) -> None:
-    """ValueError naming the field and its allowed range."""
+    """ValueError naming the field and its allowed range: every check the fields allow alone. The names
+    that refer to the rest of the project (env, teacher, and the split roots a seed must avoid) are checked
+    where a trainer is made (`jaxplan.agents.common.check_names`), so this module imports none of it."""
 
     def need(ok: bool, field: str, allowed: str) -> None:
-        if not ok:
-            raise ValueError(f"TrainConfig.{field} must be {allowed}, got {getattr(config, field)!r}")
+        require(config, ok, field, allowed)
 
     for field in ("num_envs", "total_env_steps", "env_steps_per_update", "buffer_size", "batch_size", "n_step",
                   "target_update_period", "rollout_steps", "num_epochs", "num_minibatches", "num_seeds",
@@ -251,16 +258,6 @@ def _validate(config: TrainConfig) -> None:
     need(isinstance(config.seed, int) and 0 <= config.seed < 2**31, "seed", "an integer in [0, 2**31)")
     need(config.total_env_steps // config.num_envs < 2**31, "total_env_steps",
          f"below 2**31 * num_envs ({2**31 * config.num_envs:.3g}): the step counter is int32")
-    from jaxplan.evaluation import splits  # late: the registry imports the world
-    from jaxplan.world.registry import registered
-
     if config.teacher:
-        from jaxplan.evaluation.planners import PLANNERS  # late, as the registry below
-
-        need(config.teacher in PLANNERS, "teacher", f"empty or one of {', '.join(PLANNERS)}")
         need(config.algorithm == "pqn", "teacher", "empty unless algorithm is 'pqn' (DQN's replay keeps no labels)")
         need(not config.env.startswith("gymnax:"), "teacher", "empty for a gymnax env (planners read the ball world)")
-    held_out = sorted({*splits.SPLITS.values(), *splits.RETIRED_TEST_SEEDS})
-    need(config.seed not in held_out, "seed", f"none of the held-out split roots {held_out}")
-    need(config.env in registered() or config.env.startswith("gymnax:"), "env",
-         f"one of {', '.join(registered())}, or gymnax:<id> for a gymnax env")

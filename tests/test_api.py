@@ -28,3 +28,14 @@ def test_every_module_has_a_docstring_and_the_package_is_typed():
             undocumented.append(info.name)
     assert undocumented == []
     assert os.path.isfile(os.path.join(package, "py.typed"))
+
+
+def test_the_config_is_a_leaf_that_imports_nothing_of_the_project():
+    # Late imports inside functions count too: the whole module's syntax tree is searched.
+    import ast
+
+    with open(importlib.import_module("jaxplan.config").__file__) as f:
+        tree = ast.parse(f.read())
+    imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
+    imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
+    assert imported and not [name for name in imported if name.split(".")[0] == "jaxplan"], imported

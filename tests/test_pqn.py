@@ -239,5 +239,5 @@ def test_teacher_labels_the_true_state_and_teaching_raises_agreement():
     (dict(teacher_margin=float("nan")), "TrainConfig.teacher_margin must be finite"),
 ])
 def test_bad_teacher_config_names_the_field(overrides, message):
-    with pytest.raises(ValueError, match=message):
-        dataclasses.replace(TEACHER_CONFIG, **overrides)
+    with pytest.raises(ValueError, match=message):  # the planner's name is checked where the trainer is made
+        make_train(dataclasses.replace(TEACHER_CONFIG, **overrides))

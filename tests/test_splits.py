@@ -129,7 +129,7 @@ def test_training_validation_and_test_episodes_are_apart(reset_episodes):
 def test_held_out_roots_cannot_train_and_the_old_test_root_is_retired():
     assert splits.TEST_SEED not in splits.RETIRED_TEST_SEEDS and splits.VALIDATION_SEED != splits.TEST_SEED
     for seed in (splits.TEST_SEED, splits.VALIDATION_SEED, *splits.RETIRED_TEST_SEEDS):
-        with pytest.raises(ValueError, match="TrainConfig.seed"):
-            TrainConfig(seed=seed)
+        with pytest.raises(ValueError, match="TrainConfig.seed must be none of the held-out split roots"):
+            dqn.make_train(TrainConfig(seed=seed))  # checked where a trainer is made: the config imports no split
     with pytest.raises(ValueError, match="split"):
         splits.scenario_key("train", "crossing")

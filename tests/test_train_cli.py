@@ -143,18 +143,15 @@ def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
 def test_the_greedy_curve_of_a_run_with_an_average_ends_at_its_own_check(finished_pqn_run, tmp_path):
     from jaxplan import greedy_curve
 
-    def last_point(*flags):
-        out = str(tmp_path / "curve.json")
-        assert greedy_curve.main([finished_pqn_run, "--episodes", "8", *flags, "--out", out]) == 0
-        with open(out) as f:
-            curve = json.load(f)["runs"][finished_pqn_run]
-        assert curve["steps"] == [16, 32, 48]
-        return curve["played"], curve["seed_0"]["crossing"][-1]
-
+    out = str(tmp_path / "curve.json")
+    assert greedy_curve.main([finished_pqn_run, "--episodes", "8", "--out", out]) == 0
+    with open(out) as f:
+        curve = json.load(f)["runs"][finished_pqn_run]
     with open(os.path.join(finished_pqn_run, "eval.json")) as f:
         own_check = json.load(f)["seed_0"]["crossing"]["success_rate"]
-    assert last_point() == ("average", own_check)  # the run judged the average it plays
-    assert last_point("--last-iterate")[0] == "last_iterate"
+    # The run judged the average it plays (policy.load's test above tells the two parameter sets apart).
+    assert curve["played"] == "average" and curve["steps"] == [16, 32, 48]
+    assert curve["seed_0"]["crossing"][-1] == own_check
 
 
 @pytest.mark.parametrize("flags, field", [

@@ -12,7 +12,9 @@ from flax import struct
 
 from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.shards import ONE_BLOCK, Shards
-from jaxplan.config import TrainConfig
+from jaxplan.config import TrainConfig, require
+from jaxplan.evaluation import splits
+from jaxplan.world.registry import registered
 
 
 @struct.dataclass
@@ -66,6 +68,21 @@ def make_network(config: TrainConfig, num_actions: int) -> QNetwork:
                     mlp_features=config.mlp_features,
                     dueling=config.dueling, layer_norm=config.layer_norm,
                     conv_impl=conv_impl, dtype=jnp.dtype(dtype))
+
+
+def check_names(config: TrainConfig, env_given: bool = False) -> None:
+    """ValueError naming the field unless the config's names refer to what the project has: a registered env
+    (or a gymnax id; not checked when the caller gives the env), a planner as teacher, and a seed that is no
+    evaluation split's root (training on a split's episodes would leak them). Every trainer factory calls it."""
+    if not env_given:
+        require(config, config.env in registered() or config.env.startswith("gymnax:"), "env",
+                f"one of {', '.join(registered())}, or gymnax:<id> for a gymnax env")
+    if config.teacher:
+        from jaxplan.evaluation.planners import PLANNERS  # late: the planners import the evaluation's rollouts
+
+        require(config, config.teacher in PLANNERS, "teacher", f"empty or one of {', '.join(PLANNERS)}")
+    held_out = sorted({*splits.SPLITS.values(), *splits.RETIRED_TEST_SEEDS})
+    require(config, config.seed not in held_out, "seed", f"none of the held-out split roots {held_out}")
 
 
 def check_shards(config: TrainConfig, shards: Shards) -> None:

@@ -150,6 +150,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     any other gymnax-style environment gets frame replay. `shards` splits the envs, the replay
     and each batch into equal blocks over a mesh axis (`jaxplan.distributed`).
     """
+    common.check_names(config, env_given=env is not None)
     if env is None:
         env, env_params = make(config.env, **dict(config.env_overrides))
     elif env_params is None:

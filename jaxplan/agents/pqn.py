@@ -112,6 +112,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     The ball world's final observations are rendered from `info["final_state"]`; any other
     gymnax-style env must give `info["final_observation"]`.
     """
+    common.check_names(config, env_given=env is not None)
     if env is None:
         env, env_params = make(config.env, **dict(config.env_overrides))
     elif env_params is None:
