@@ -106,6 +106,10 @@ def restore_latest(directory: str, like: Any) -> tuple[int, Any, dict]:
     raise ValueError(f"no intact checkpoint in {directory}: {'; '.join(problems)}")
 
 
+# Where a run's params files lie: the last iterate, and the Polyak average where the run keeps one.
+PARAMS_FOLDER, AVERAGE_FOLDER = "params", "params_ema"
+
+
 def save_params(directory: str, step: int, params: Any, meta: dict, keep: int = 3) -> str:
     """Write `params` (host arrays, any leading seed axis kept) and `meta` (JSON) as
     `<directory>/<step>.msgpack`, atomically; files older than the newest `keep` are removed (0 keeps all)."""

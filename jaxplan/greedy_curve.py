@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 
 from jaxplan import checkpoint, policy, provenance
@@ -24,8 +23,8 @@ def curve(run_dir: str, episodes: int, seeds: list[int] | None = None, average: 
     """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder, for the
     seed indices `seeds` (None: every one); `average` as in `jaxplan.policy.load` (None: what the run plays)."""
     first = policy.load(run_dir, average=average)
-    average = first.config.params_ema > 0 if average is None else average
-    steps = checkpoint.params_steps(os.path.join(run_dir, "params_ema" if average else "params"))
+    average = first.average  # what the run plays, when not asked
+    steps = checkpoint.params_steps(first.params_dir)
     seeds = list(range(first.members)) if seeds is None else seeds
     for seed in seeds:
         if not 0 <= seed < first.members:

@@ -33,6 +33,12 @@ class RunPolicy:
     wall_s: float | None
     run_dir: str
     members: int  # seeds the run's files stack: num_seeds, or every setting's seeds in a sweep's folder
+    average: bool  # the Polyak average was loaded (TrainConfig.params_ema), not the last iterate
+
+    @property
+    def params_dir(self) -> str:
+        """The folder of the params files this policy's parameters come from."""
+        return params_dir(self.run_dir, self.average)
 
 
 def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average: bool | None = None,
@@ -55,16 +61,16 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
     if average and not keeps_average:
         raise ValueError(f"{run_dir} keeps no average of its parameters (its params_ema is 0)")
     use_average = keeps_average if average is None else average
-    params_dir = os.path.join(run_dir, "params_ema" if use_average else "params")
+    folder = params_dir(run_dir, use_average)
     ckpt_dir = os.path.join(run_dir, "checkpoints")
     stacked, problems = None, []
-    saved = checkpoint.params_steps(params_dir)
+    saved = checkpoint.params_steps(folder)
     if at_step is not None and at_step not in saved:
-        raise ValueError(f"{params_dir} has no params file of env step {at_step}; saved: {saved}")
+        raise ValueError(f"{folder} has no params file of env step {at_step}; saved: {saved}")
     for step in [at_step] if at_step is not None else reversed(saved):  # the newest intact params file
         try:
-            raw, meta = checkpoint.load_params(params_dir, step)
-            stacked = _into(like, raw, seeds=members, source=f"{params_dir}/{step}.msgpack")
+            raw, meta = checkpoint.load_params(folder, step)
+            stacked = _into(like, raw, seeds=members, source=f"{folder}/{step}.msgpack")
             break
         except ValueError as error:
             problems.append(str(error))
@@ -83,7 +89,12 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
     if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):
         raise ValueError(f"{run_dir} (env step {step}, seed index {seed_index}) has non-finite parameters: "
                          "the run diverged")
-    return RunPolicy(config, trainer, params, step, wall, run_dir, members)
+    return RunPolicy(config, trainer, params, step, wall, run_dir, members, use_average)
+
+
+def params_dir(run_dir: str, average: bool) -> str:
+    """A run's folder of params files: the average's, or the last iterate's."""
+    return os.path.join(run_dir, checkpoint.AVERAGE_FOLDER if average else checkpoint.PARAMS_FOLDER)
 
 
 def member_count(run_dir: str, config: TrainConfig) -> int:

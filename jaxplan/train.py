@@ -259,7 +259,8 @@ def params_folders(state: Any) -> dict[str, Any]:
     """The parameters a run saves beside each checkpoint, by folder: `params/` the last iterate, and
     `params_ema/` the average the greedy policy plays where the run keeps one (TrainConfig.params_ema)."""
     average = getattr(state, "ema_params", None)
-    return {"params": state.params, **({"params_ema": average} if average is not None else {})}
+    return {checkpoint.PARAMS_FOLDER: state.params,
+            **({checkpoint.AVERAGE_FOLDER: average} if average is not None else {})}
 
 
 class Diverged(RuntimeError):
