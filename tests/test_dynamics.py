@@ -103,6 +103,22 @@ def test_rewards_hand_computed():
     assert np.isclose(rewards.default_reward(prev, STOP, arrived, params), 10.0)  # 10.54 clipped to the ceiling
 
 
+def test_proximity_charges_close_passes_by_the_metre_and_is_off_by_default():
+    params = EnvParams(max_obstacles=1, dt=0.5, proximity_weight=2.0, proximity_distance=0.5)
+    # Edges 1.0 - 0.5 - 0.3 = 0.2 m apart: 0.3 m inside the 0.5 m band, for 0.5 s at 2 per m per s.
+    near = world((5.0, 5.0), (6.0, 5.0), params=params)
+    np.testing.assert_allclose(rewards.proximity(near, STOP, near, params), -2.0 * 0.3 * 0.5, rtol=1e-5)
+    far = world((5.0, 5.0), (6.5, 5.0), params=params)  # 0.7 m apart: outside the band
+    assert rewards.proximity(far, STOP, far, params) == 0.0
+    touching = world((5.0, 5.0), (5.5, 5.0), params=params)  # overlapping: capped at the whole band
+    np.testing.assert_allclose(rewards.proximity(touching, STOP, touching, params), -2.0 * 0.5 * 0.5, rtol=1e-5)
+    inactive = world((5.0, 5.0), (6.0, 5.0), params=params, active=False)
+    assert rewards.proximity(inactive, STOP, inactive, params) == 0.0
+    assert rewards.proximity(near, STOP, near, EnvParams(max_obstacles=1)) == 0.0  # weight 0 by default
+    with pytest.raises(ValueError, match="proximity_weight"):
+        EnvParams(proximity_weight=-1.0)
+
+
 def test_compose_clips_to_params_range():
     params = EnvParams(reward_max=1.0)
     big = rewards.compose(lambda *args: jnp.float32(5.0))

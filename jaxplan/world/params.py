@@ -64,6 +64,9 @@ class EnvParams:
     progress_weight: float = traced(1.0, "per m of distance to the goal gained")
     deviation_weight: float = traced(0.5, "per m of distance from the reference, per s")
     time_weight: float = traced(0.1, "cost per s of the episode")
+    proximity_weight: float = traced(0.0, "per m the nearest obstacle's edge comes inside proximity_distance of "
+                                          "the robot's edge, per s (0: no such cost)")
+    proximity_distance: float = traced(0.5, "m, the clearance below which proximity_weight is charged")
     reward_min: float = traced(-6.0, "lower clip of the step's total reward")
     reward_max: float = traced(10.0, "upper clip of the step's total reward")
 
@@ -144,6 +147,8 @@ def _validate(params: EnvParams) -> None:
     _check(params, "position_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "obstacle_speed_min", lambda v: v >= 0, ">= 0 (m/s)")
     _check(params, "motion_steps", lambda v: v >= 0, ">= 0 (steps)")
+    _check(params, "proximity_weight", lambda v: v >= 0, ">= 0 (per m per s)")
+    _check(params, "proximity_distance", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "sensing_position_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "sensing_pose_noise", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")

@@ -46,6 +46,17 @@ def time_cost(prev_state: EnvState, action: jax.Array, state: EnvState, params: 
     return jnp.asarray(-params.time_weight * params.dt, jnp.float32)
 
 
+def proximity(prev_state: EnvState, action: jax.Array, state: EnvState, params: EnvParams) -> jax.Array:
+    """Minus params.proximity_weight per second for each m by which the nearest obstacle's edge is inside
+    params.proximity_distance of the robot's edge: a price on close passes, paid before any contact, so
+    that the rare collision is not the only signal that a pass was too tight."""
+    gap = (jnp.linalg.norm(state.obstacle_pos - state.robot_pos, axis=-1) - state.obstacle_radius
+           - params.robot_radius)
+    nearest = jnp.min(jnp.where(state.obstacle_active, gap, jnp.inf), initial=jnp.inf)
+    inside = jnp.clip(params.proximity_distance - nearest, 0.0, params.proximity_distance)
+    return (-params.proximity_weight * inside * params.dt).astype(jnp.float32)
+
+
 def compose(*terms: RewardFn) -> RewardFn:
     """One reward function: the sum of `terms`, clipped to the params' reward range."""
     if not terms:
@@ -58,5 +69,5 @@ def compose(*terms: RewardFn) -> RewardFn:
     return reward
 
 
-default_reward = compose(goal, collision, progress, deviation, time_cost)
-"""The default: goal + collision + progress + deviation + time cost."""
+default_reward = compose(goal, collision, progress, deviation, time_cost, proximity)
+"""The default: goal + collision + progress + deviation + time cost + proximity (weight 0 unless set)."""
