@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint train train-default train-mixture tune-planners evaluate evaluate-validation readme \
+.PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
@@ -38,6 +38,10 @@ train-default: $(STAMP)
 train-mixture: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture --run-dir runs/mixture
 	$(call record,mixture)
+
+# One PQN policy for every scenario (issue 10's headline), three seeds vmapped in one program.
+train-mixture-pqn: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn --num-seeds 3 --run-dir runs/mixture-pqn
 
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners

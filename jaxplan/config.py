@@ -123,13 +123,17 @@ PRESETS: dict[str, dict] = {
                     env_steps_per_update=16, buffer_size=200_000, gamma=0.99, n_step=3,
                     target_update_period=1_000, epsilon_fraction=0.2, log_every=20_000,
                     checkpoint_every=100_000, eval_episodes=500),
-    # The mixture with PQN: the pqn preset's learner (with the Nature torso, as its one run had) with gamma
-    # 0.99 (the trap's detour, as above) and 64 envs, so each rollout draws from every component. A first
-    # setting: its one run's greedy policy stalls into timeouts on validation (docs/ablations/mixture_pqn_first/).
+    # The mixture with PQN: the pqn preset's learner with the small torso, gamma 0.99 (the trap's detour, as
+    # above) and 64 envs, so each rollout draws from every component; obstacle motion drawn into the image, a
+    # time cost of 1 per s, a deviation weight of 0.2 and a price on close passes (proximity_weight 4). Each
+    # chosen on validation (docs/ablations/README.md; the last two in one program against its unpriced twin:
+    # mean greedy success over the suite 94.1% against 79.6%, one seed each).
     "mixture-pqn": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
                         num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
-                        total_env_steps=983_040, log_every=20_480, checkpoint_every=102_400 * 2,
-                        eval_episodes=500),
+                        conv_features=(16, 32, 32), hidden=256, total_env_steps=491_520, log_every=20_480,
+                        checkpoint_every=204_800, eval_episodes=200,
+                        env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside", "path+goal")),
+                                       ("time_weight", 1.0), ("deviation_weight", 0.2), ("proximity_weight", 4.0))),
     # The mixture under noisy sensing (jaxplan.world.sensing): each episode draws its sensing levels uniformly below
     # the comparison's "high" level, so one policy covers none to high. The mixture-pqn learner with the small
     # torso and time_weight 1.0 (the better of the two on validation, docs/ablations/mixture_pqn_time_weight/).
