@@ -135,8 +135,8 @@ PRESETS: dict[str, dict] = {
                         env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside", "path+goal")),
                                        ("time_weight", 1.0), ("deviation_weight", 0.2), ("proximity_weight", 4.0))),
     # The mixture under noisy sensing (jaxplan.world.sensing): each episode draws its sensing levels uniformly below
-    # the comparison's "high" level, so one policy covers none to high. The mixture-pqn learner with the small
-    # torso and time_weight 1.0 (the better of the two on validation, docs/ablations/mixture_pqn_time_weight/).
+    # the comparison's "high" level, so one policy covers none to high. The mixture PQN learner as it was before
+    # the proximity price: the small torso and time_weight 1.0 (docs/ablations/mixture_pqn_time_weight/).
     "mixture-pqn-sensing": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
                                 num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
                                 conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
