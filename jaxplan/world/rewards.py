@@ -12,6 +12,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
+from jaxplan.world import dynamics
 from jaxplan.world.geometry import polyline_distance
 from jaxplan.world.params import EnvParams
 from jaxplan.world.state import EnvState
@@ -50,10 +51,7 @@ def proximity(prev_state: EnvState, action: jax.Array, state: EnvState, params: 
     """Minus params.proximity_weight per second for each m by which the nearest obstacle's edge is inside
     params.proximity_distance of the robot's edge: a price on close passes, paid before any contact, so
     that the rare collision is not the only signal that a pass was too tight."""
-    gap = (jnp.linalg.norm(state.obstacle_pos - state.robot_pos, axis=-1) - state.obstacle_radius
-           - params.robot_radius)
-    nearest = jnp.min(jnp.where(state.obstacle_active, gap, jnp.inf), initial=jnp.inf)
-    inside = jnp.clip(params.proximity_distance - nearest, 0.0, params.proximity_distance)
+    inside = jnp.clip(params.proximity_distance - dynamics.clearance(state, params), 0.0, params.proximity_distance)
     return (-params.proximity_weight * inside * params.dt).astype(jnp.float32)
 
 
