@@ -62,3 +62,34 @@ def test_no_measured_figure_stands_outside_a_generated_block():
     # Measured rates and throughputs in prose: decimals with a percent sign, or figures per second.
     figures = re.findall(r"\b\d+\.\d+ ?%|\b\d[\d,.]* (?:env )?(?:steps|updates|decisions|samples)/s", text)
     assert not figures, figures
+
+
+def test_the_known_limits_mixture_figures_equal_their_ablation_files():
+    # The whole-percent figures the known limits quote for the priced mixture PQN, rounded from committed files.
+    import json
+
+    ablations = README.parent / "docs" / "ablations"
+    text = " ".join(README.read_text().split())
+
+    def read(path):
+        return json.loads((ablations / path).read_text())
+
+    sweep = {row["label"]: row["mean_success"] for row in read("mixture_pqn_proximity/summary.json")["rows"]}
+    alone = read("mixture_pqn_proximity/preset_alone/eval.json")
+    planner = read("velocity_obstacle_suite/results.json")["methods"]["velocity_obstacle"]["scenarios"]
+    priced = read("mixture_pqn_proximity/eval.json")["seed_1"]  # member 1: proximity_weight 4
+    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}%"  # noqa: E731  (halves round up, as written)
+    assert (f"from {pct(sweep['env.proximity_weight=0'])} to {pct(sweep['env.proximity_weight=4'])}" in text)
+    seed = alone["seed_0"]
+    mean_alone = np.mean([r["success_rate"] for r in seed.values()])
+    assert (f"({alone['train_wall_s']:.0f} s) the preset reached {pct(mean_alone)} "
+            f"(the trap {pct(seed['trap']['success_rate'])}, "
+            f"circle_crossing {pct(seed['circle_crossing']['success_rate'])}, random "
+            f"{pct(seed['random']['success_rate'])})") in text.replace("one seed, ", "")
+    assert f"the trap {pct(priced['trap']['success_rate'])}" in text
+    assert f"velocity obstacle's {pct(planner['circle_crossing']['success_rate'])} and over 99%" in text
+    assert planner["random"]["success_rate"] > 0.99
+    assert f"trap the velocity obstacle reaches {pct(planner['trap']['success_rate'])}" in text
+    deviation = lambda s: np.mean([r["deviation_mean_m"] for r in s.values()])  # noqa: E731
+    assert (f"{deviation(priced):.2f} m on average against the velocity obstacle's {deviation(planner):.2f} m"
+            in text)
