@@ -1,11 +1,13 @@
-"""`python -m jaxplan.evaluate`: trained DQNs and classical planners on the same held-out episodes.
+"""`python -m jaxplan.evaluate`: trained policies and classical planners on the same held-out episodes.
 
     python -m jaxplan.evaluate --policy runs/mixture --policy velocity_obstacle --out results/
     python -m jaxplan.evaluate --split test --policy runs/mixture --out results/final
+    python -m jaxplan.evaluate --policy runs/mixture-pqn --seed-index all --out results/seeds
     python -m jaxplan.evaluate --compare results/a/results.json results/b/results.json --out results/both
 
 A policy is a run folder of `python -m jaxplan.train` (its latest checkpoint, greedy) or a
-planner name from `jaxplan.evaluation.planners.PLANNERS`. Every method sees the same episodes of each
+planner name from `jaxplan.evaluation.planners.PLANNERS`. A learned policy is labelled by its algorithm and
+folder (`dqn:mixture`), with `/seedN` for a member of a multi-seed run. Every method sees the same episodes of each
 scenario: the validation split unless `--split test` is given (`jaxplan.evaluation.splits`). A test-split
 run appends a line to the test log (`--test-log`, docs/test_split_log.jsonl by default) before
 it starts, so every look at the test split is on record. Writes results.json and results.md to
@@ -57,24 +59,37 @@ def planner_method(name: str) -> Method:
                   {"planner": name, "parameters": planners.TUNED.get(name, {})})
 
 
-def dqn_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
+def learned_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
     """The greedy policy of a training run's latest save (seed `seed_index` of the run); `network`
     may set `conv_impl` and `compute_dtype` (`jaxplan.policy.load`)."""
     run = policy.load(run_dir, seed_index, **network)
     config, trainer = run.config, run.trainer
-    label = f"dqn:{os.path.basename(os.path.normpath(run_dir))}"
+    label = f"{config.algorithm}:{os.path.basename(os.path.normpath(run_dir))}"
+    if run.members > 1:  # the members of one run are told apart, or their columns would overwrite each other
+        label += f"/seed{seed_index}"
     height, width, channels = trainer.env.observation_space(trainer.env_params).shape
     return Method(label, f"{height}x{width}x{channels} image",
                   lambda network_params, _: rollouts.greedy_q_policy(trainer.network, network_params), run.params,
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
-                   "seed_index": seed_index, "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
+                   "algorithm": config.algorithm, "seed_index": seed_index, "members": run.members,
+                   "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
+
+
+def parse_policies(spec: str, seed_index: int | str, **network: str) -> list[Method]:
+    """`spec` as methods: a planner, or a run's member `seed_index` (every member for "all")."""
+    if seed_index != "all":
+        return [parse_policy(spec, int(seed_index), **network)]
+    if spec in planners.PLANNERS:
+        return [planner_method(spec)]
+    first = parse_policy(spec, 0, **network)
+    return [first] + [learned_method(spec, i, **network) for i in range(1, first.source["members"])]
 
 
 def parse_policy(spec: str, seed_index: int, **network: str) -> Method:
     if spec in planners.PLANNERS:
         return planner_method(spec)
     if os.path.isfile(os.path.join(spec, "config.json")):
-        return dqn_method(spec, seed_index, **network)
+        return learned_method(spec, seed_index, **network)
     raise ValueError(f"--policy {spec!r} is neither a planner ({', '.join(planners.PLANNERS)}) nor a run folder "
                      "with a config.json")
 
@@ -229,7 +244,8 @@ def log_test_look(path: str, methods: list[Method], suite: list[str], episodes: 
 
 
 def merge(paths: list[str]) -> dict:
-    """Results files of the same split, seed and episode count, side by side."""
+    """Results files of the same split, seed and episode count, side by side; a label given twice takes the
+    later file's figures."""
     merged: dict = {}
     for path in paths:
         try:
@@ -245,9 +261,24 @@ def merge(paths: list[str]) -> dict:
                                                                           merged["episodes"]):
             raise ValueError(f"--compare: {path} used other episodes ({describe_split(part)}) than {paths[0]} "
                              f"({describe_split(merged)})")
-        merged = {**part, **merged, "methods": {**merged.get("methods", {}), **part["methods"]}}
+        # Each method keeps the provenance of the look that measured it: a merge spans commits and dates.
+        methods = {label: {**entry, "provenance": entry.get("provenance", part.get("provenance"))}
+                   for label, entry in part["methods"].items()}
+        merged = {**part, **merged, "methods": {**merged.get("methods", {}), **methods}}
         merged["scenarios"] = list(dict.fromkeys(merged["scenarios"] + part["scenarios"]))
     return merged
+
+
+def _seed_index(text: str) -> int | str:
+    if text == "all":
+        return text
+    try:
+        index = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"an integer >= 0 or all, got {text!r}") from None
+    if index < 0:
+        raise argparse.ArgumentTypeError(f"an integer >= 0 or all, got {index}")
+    return index
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -259,7 +290,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--test-log", default=TEST_LOG, help="where a test-split run records itself")
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(SUITE)})")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per scenario (default 500)")
-    parser.add_argument("--seed-index", type=int, default=0, help="which seed of a multi-seed run")
+    parser.add_argument("--seed-index", type=_seed_index, default=0,
+                        help="which seed of a multi-seed run, or all (each member its own column)")
     parser.add_argument("--conv-impl", choices=("auto", "patches", "xla"), default=None,
                         help="evaluate run folders with this convolution (default: the run's own)")
     parser.add_argument("--compute-dtype", choices=("auto", "float32", "bfloat16"), default=None,
@@ -293,7 +325,11 @@ def main(argv: list[str] | None = None) -> int:
         if unknown:
             raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
         network = {k: v for k, v in (("conv_impl", args.conv_impl), ("compute_dtype", args.compute_dtype)) if v}
-        methods = [parse_policy(spec, args.seed_index, **network) for spec in args.policy]
+        methods = [m for spec in args.policy for m in parse_policies(spec, args.seed_index, **network)]
+        labels = [m.label for m in methods]
+        repeated = sorted({label for label in labels if labels.count(label) > 1})
+        if repeated:
+            raise ValueError(f"--policy: {', '.join(repeated)} given more than once (each label is one column)")
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
             log_test_look(args.test_log, methods, suite, args.episodes, args.out)

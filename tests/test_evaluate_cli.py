@@ -1,6 +1,7 @@
 """`python -m jaxplan.evaluate` end to end: a checkpoint and a planner, side by side, with videos,
 on the validation split; the test split only when asked, and every such run logged."""
 
+import dataclasses
 import json
 import os
 import shutil
@@ -93,11 +94,11 @@ def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
 def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_run, tmp_path):
     # The params come from the params file and, for a run without one, from the whole checkpoint;
     # each is read into the tree of the network built here, which fails if the trees differ.
-    patches = evaluate.dqn_method(finished_run, conv_impl="patches")
+    patches = evaluate.learned_method(finished_run, conv_impl="patches")
     checkpoint_only = str(tmp_path / "checkpoint_only")
     shutil.copytree(finished_run, checkpoint_only, ignore=shutil.ignore_patterns("params"))
     chex.assert_trees_all_equal(policy.load(checkpoint_only, conv_impl="xla").params, patches.policy_params)
-    chex.assert_trees_all_equal(evaluate.dqn_method(finished_run, conv_impl="xla").policy_params,
+    chex.assert_trees_all_equal(evaluate.learned_method(finished_run, conv_impl="xla").policy_params,
                                 patches.policy_params)
     env = jaxplan.make("crossing")[0]
     obs = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 4))[0]
@@ -135,6 +136,51 @@ def test_test_split_only_when_asked_and_every_look_logged(monkeypatch, tmp_path,
     code = evaluate.main(["--compare", str(tmp_path / "validation" / "results.json"),
                           str(tmp_path / "test" / "results.json"), "--out", str(tmp_path / "merged")])
     assert code == 2
+
+
+def test_every_member_of_a_multi_seed_run_is_its_own_column(monkeypatch, tmp_path, finished_run):
+    # A three-member run stands in for the tiny one-seed run: the same params under each seed index, as the
+    # wiring (labels, sources, the refused repeat), not the rollouts, is what is checked here.
+    real_load = policy.load
+    loaded = []
+    def three_members(run_dir, seed_index=0, **network):
+        loaded.append(seed_index)
+        return dataclasses.replace(real_load(run_dir, 0, **network), members=3)
+    monkeypatch.setattr(policy, "load", three_members)
+    monkeypatch.setattr(evaluate, "evaluate_scenario", lambda method, scenario, episodes, split: {
+        "success_rate": method.source.get("seed_index", 0) / 4, "collision_rate": 0.0})
+    monkeypatch.setattr(evaluate, "head_on_grid", lambda method: [])
+    monkeypatch.setattr(evaluate, "markdown", lambda results: "")
+    out = str(tmp_path / "seeds")
+    assert evaluate.main(["--policy", finished_run, "--policy", "reference_follower", "--seed-index", "all",
+                          "--scenarios", "crossing", "--episodes", "3", "--out", out]) == 0
+    name = os.path.basename(finished_run)
+    methods = _read(out)["methods"]
+    assert list(methods) == [f"dqn:{name}/seed0", f"dqn:{name}/seed1", f"dqn:{name}/seed2", "reference_follower"]
+    assert loaded == [0, 1, 2]
+    assert [methods[f"dqn:{name}/seed{i}"]["scenarios"]["crossing"]["success_rate"] for i in range(3)] == [0, .25, .5]
+    assert evaluate.main(["--policy", finished_run, "--policy", finished_run, "--seed-index", "1",
+                          "--out", str(tmp_path / "twice")]) == 2
+    # Merged with a look at another commit, each method keeps the provenance of the look that measured it.
+    other = _read(out)
+    other["provenance"] = {**other["provenance"], "commit": "0" * 40}
+    other["methods"] = {"velocity_obstacle": other["methods"].pop("reference_follower")}
+    os.makedirs(tmp_path / "other")
+    with open(tmp_path / "other" / "results.json", "w") as f:
+        json.dump(other, f)
+    merged = str(tmp_path / "merged")
+    assert evaluate.main(["--compare", os.path.join(out, "results.json"), str(tmp_path / "other" / "results.json"),
+                          "--out", merged]) == 0
+    commits = {label: m["provenance"]["commit"] for label, m in _read(merged)["methods"].items()}
+    assert commits["velocity_obstacle"] == "0" * 40 and commits["reference_follower"] != "0" * 40
+    assert len(commits) == 5
+
+
+@pytest.mark.parametrize("seed_index", ["-1", "some"])
+def test_a_bad_seed_index_is_refused(seed_index, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        evaluate.main(["--policy", "reference_follower", "--seed-index", seed_index])
+    assert exit_.value.code == 2 and "--seed-index" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, words", [
