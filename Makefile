@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-validation readme \
+.PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
@@ -42,6 +42,7 @@ train-mixture: $(STAMP)
 # One PQN policy for every scenario (issue 10's headline), three seeds vmapped in one program.
 train-mixture-pqn: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture-pqn --num-seeds 3 --run-dir runs/mixture-pqn
+	$(call record,mixture-pqn)
 
 tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
@@ -63,19 +64,28 @@ noise-study: $(STAMP)
 	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
 		results/noise-test/success_vs_noise.png docs/sensing/
 
-# The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): both DQNs and
-# every planner on 500 episodes per suite scenario; the tables go to docs/, the videos stay in results/test.
+# The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
+# policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;
+# the tables go to docs/, the videos stay in results/test.
 PLANNER_NAMES := reference_follower potential_field vortex_field velocity_obstacle dynamic_window
-DQN_RUNS ?= runs/mixture runs/crossing-default
+LEARNED_RUNS ?= runs/mixture runs/crossing-default runs/mixture-pqn
 evaluate: $(STAMP)
-	$(PY) -m jaxplan.evaluate --split test $(foreach r,$(DQN_RUNS),--policy $(r)) \
+	$(PY) -m jaxplan.evaluate --split test $(foreach r,$(LEARNED_RUNS),--policy $(r)) --seed-index all \
 		$(foreach p,$(PLANNER_NAMES),--policy $(p)) --video 2 --out results/test
 	cp results/test/results.json results/test/results.md docs/
 
+# Only the three mixture-pqn seeds on the test split (logged), merged into the committed comparison beside the
+# methods measured at its earlier look, each column keeping the provenance of its own look.
+evaluate-mixture-pqn: $(STAMP)
+	$(PY) -m jaxplan.evaluate --split test --policy runs/mixture-pqn --seed-index all --video 1 \
+		--out results/test-mixture-pqn
+	$(PY) -m jaxplan.evaluate --compare docs/results.json results/test-mixture-pqn/results.json --out results/test-all
+	cp results/test-all/results.json results/test-all/results.md docs/
+
 # The same on the validation split: for every design choice; never logged, never reported as final.
 evaluate-validation: $(STAMP)
-	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) $(foreach r,$(DQN_RUNS),--policy $(r)) \
-		--out results/validation
+	$(PY) -m jaxplan.evaluate $(foreach p,$(PLANNER_NAMES),--policy $(p)) $(foreach r,$(LEARNED_RUNS),--policy $(r)) \
+		--seed-index all --out results/validation
 
 # Rewrite the README's generated blocks from the committed results files (a test checks they agree).
 readme: $(STAMP)

@@ -92,6 +92,16 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
 
 
+def _looks(results: dict) -> str:
+    """Where the figures were measured: one line, or one per look where `--compare` merged several."""
+    looks: dict[str, list[str]] = {}
+    for label, method in results["methods"].items():
+        looks.setdefault(where(method) if "provenance" in method else where(results), []).append(label)
+    if len(looks) == 1:
+        return next(iter(looks))
+    return "measured in " + "; ".join(f"{', '.join(labels)}: {line}" for line, labels in looks.items())
+
+
 def comparison(results: dict) -> str:
     """Success % (collision %) and deviation / clearance per scenario and method."""
     methods, suite = results["methods"], results["scenarios"]
@@ -103,7 +113,7 @@ def comparison(results: dict) -> str:
     header = ["scenario", *methods]
     return "\n".join([
         f"The {results['split']} split (root seed {results['seed']}), {results['episodes']} episodes per scenario; "
-        f"{where(results)}. Success % (collision %):", "", _table(header, success), "",
+        f"{_looks(results)}. Success % (collision %):", "", _table(header, success), "",
         "Mean deviation from the reference (m) / mean minimum clearance (m, edge to edge; negative: the episode "
         "ended in contact):", "", _table(header, deviation)])
 
@@ -134,51 +144,122 @@ def _rate_line(r: dict) -> str:
 def bars(results: dict) -> str:
     """The comparison's bars, each with the figure reached and whether that meets it."""
     methods = results["methods"]
-    dqns = [m for m in methods if m.startswith("dqn:")]
-    planners = [m for m in methods if not m.startswith("dqn:")]
+    learned = _learned(methods)
+    planners = [m for m in methods if m not in learned]
     verdict = lambda ok: "**reached**" if ok else "**missed**"  # noqa: E731
     lines = []
     vo = methods.get("velocity_obstacle", {}).get("scenarios", {}).get("crossing")
-    for dqn in dqns:
-        r = methods[dqn]["scenarios"].get("crossing")
+    for label in learned:
+        r = methods[label]["scenarios"].get("crossing")
         if r and vo:
             ratio = r["deviation_mean_m"] / vo["deviation_mean_m"]
             ok = r["success_rate"] >= 0.98 and ratio <= 1.5
             lines.append(f"- Crossing, at least 98% success with mean deviation at most 1.5x the velocity "
-                         f"obstacle's, `{dqn}`: {verdict(ok)}: {_rate_line(r)}, deviation "
+                         f"obstacle's, `{label}`: {verdict(ok)}: {_rate_line(r)}, deviation "
                          f"{r['deviation_mean_m']:.2f} m = {ratio:.2f}x the velocity obstacle's "
                          f"{vo['deviation_mean_m']:.2f} m.")
     field = methods.get("potential_field", {}).get("scenarios", {}).get("trap")
     if field:
         lines.append(f"- Trap, the plain potential field fails there: {verdict(field['success_rate'] == 0)}: it "
                      f"succeeds in {_pct(field['success_rate'])}% ({_pct(field['timeout_rate'])}% timeouts).")
-    for dqn in dqns:
-        r = methods[dqn]["scenarios"].get("trap")
+    for label in learned:
+        r = methods[label]["scenarios"].get("trap")
         if r:
-            lines.append(f"- Trap, the DQN succeeds in at least 90%, `{dqn}`: {verdict(r['success_rate'] >= 0.9)}: "
-                         f"{_rate_line(r)}.")
-    for dqn in dqns:
+            lines.append(f"- Trap, the learned policy succeeds in at least 90%, `{label}`: "
+                         f"{verdict(r['success_rate'] >= 0.9)}: {_rate_line(r)}.")
+    for label in learned:
         behind = []
-        trained_on = methods[dqn]["source"].get("trained_on")
-        judged = {s: r for s, r in methods[dqn]["scenarios"].items() if trained_on in ("mixture", s)}
+        trained_on = methods[label]["source"].get("trained_on")
+        judged = {s: r for s, r in methods[label]["scenarios"].items() if trained_on in ("mixture", s)}
         for scenario, r in judged.items():
             best = max(planners, key=lambda p, s=scenario: methods[p]["scenarios"].get(s, {}).get("success_rate", -1))
             best_rate = methods[best]["scenarios"][scenario]["success_rate"]
             if r["success_ci95"][1] < best_rate:
                 behind.append(f"{scenario} {_pct(r['success_rate'])}% against {best} {_pct(best_rate)}%")
-        lines.append(f"- `{dqn}` at least as good as the best classical planner on every scenario it was trained "
+        lines.append(f"- `{label}` at least as good as the best classical planner on every scenario it was trained "
                      f"for ({', '.join(judged)}; its 95% interval reaches the planner's rate): {verdict(not behind)}"
                      + (f"; behind on {'; '.join(behind)}." if behind else "."))
     return "\n".join(lines)
 
 
+HEADLINE = "mixture-pqn"  # the run folder of issue 10's one policy for every scenario (`make train-mixture-pqn`)
+HEADLINE_FLOORS = {"circle_crossing": 0.95, "random": 0.95, "clutter": 0.95, "trap": 0.90}
+HEADLINE_MINUTES = 60
+
+
+def _mean_over(scenarios: dict, key: str) -> float:
+    return sum(r[key] for r in scenarios.values()) / len(scenarios)
+
+
+def chosen_seed(evaluation: dict) -> int:
+    """The member with the highest mean validation success over the suite (ties: the smaller mean deviation),
+    from the run's own end-of-run check: the choice never reads the test split."""
+    def score(name: str) -> tuple[float, float]:
+        return (_mean_over(evaluation[name], "success_rate"), -_mean_over(evaluation[name], "deviation_mean_m"))
+    members = sorted((name for name in evaluation if name.startswith("seed_")), key=lambda n: int(n[5:]))
+    return int(max(members, key=score)[5:])
+
+
+def headline(results: dict, records: dict) -> str:
+    """Issue 10's bars for the one policy for every scenario, each member of its three-seed run, on the test
+    split: interval reaching the velocity obstacle everywhere, floors on the hard scenes, deviation, wall clock."""
+    methods, suite = results["methods"], results["scenarios"]
+    members = sorted((label for label in _learned(methods)
+                      if os.path.basename(os.path.normpath(methods[label]["source"]["run_dir"])) == HEADLINE),
+                     key=lambda label: methods[label]["source"]["seed_index"])
+    if not members or HEADLINE not in records or "velocity_obstacle" not in methods:
+        return "Not yet evaluated (`make train-mixture-pqn`, then `make evaluate-mixture-pqn`)."
+    vo = methods["velocity_obstacle"]["scenarios"]
+    record = records[HEADLINE]
+    chosen = chosen_seed(record["eval"])
+    wall_min = record["eval"]["train_wall_s"] / 60
+    rows = []
+    for s in suite:
+        rates = [methods[m]["scenarios"][s]["success_rate"] for m in members]
+        rows.append([s] + [_rate_line(methods[m]["scenarios"][s]) for m in members]
+                    + [f"{_pct(sum(rates) / len(rates))} ({_pct(min(rates))} to {_pct(max(rates))})",
+                       _rate_line(vo[s])])
+    rows.append(["mean deviation m"] + [f"{_mean_over(methods[m]['scenarios'], 'deviation_mean_m'):.2f}"
+                                        for m in members]
+                + ["", f"{_mean_over(vo, 'deviation_mean_m'):.2f}"])
+    table = _table(["scenario", *(f"`{m}`" for m in members), "mean (lowest to highest)", "velocity_obstacle"],
+                   rows)
+    verdict = lambda ok: "**reached**" if ok else "**missed**"  # noqa: E731
+    lines = [f"`{HEADLINE}` ({len(members)} seeds in one program, {wall_min:.1f} minutes of training on "
+             f"{where(record['eval'])}) on the {results['split']} split, {results['episodes']} episodes per "
+             f"scenario; success % [95% interval]:", "", table, "",
+             f"The headline member, chosen on the validation split before this look (highest mean greedy success "
+             f"in the run's own `eval.json`): seed {chosen}. Issue 10's bars, for every member:"]
+    for m in members:
+        scenarios = methods[m]["scenarios"]
+        behind = [f"{s} {_pct(r['success_rate'])}% [{_pct(r['success_ci95'][0])}, {_pct(r['success_ci95'][1])}] "
+                  f"against {_pct(vo[s]['success_rate'])}%" for s, r in scenarios.items()
+                  if r["success_ci95"][1] < vo[s]["success_rate"]]
+        short = [f"{s} {_pct(scenarios[s]['success_rate'])}% (floor {100 * floor:.0f}%)"
+                 for s, floor in HEADLINE_FLOORS.items() if scenarios[s]["success_rate"] < floor]
+        deviation, vo_deviation = _mean_over(scenarios, "deviation_mean_m"), _mean_over(vo, "deviation_mean_m")
+        fast = wall_min <= HEADLINE_MINUTES
+        ok = not behind and not short and deviation <= vo_deviation and fast
+        mark = " (the headline member)" if methods[m]["source"]["seed_index"] == chosen else ""
+        lines.append(f"- `{m}`{mark}: {verdict(ok)}. Interval reaches the velocity obstacle's rate on "
+                     f"{len(scenarios) - len(behind)} of {len(scenarios)} scenarios"
+                     + (f" (behind on {'; '.join(behind)})" if behind else "")
+                     + "; floors (95% on circle_crossing, random and clutter, 90% on the trap) "
+                     + (f"missed on {', '.join(short)}" if short else "met")
+                     + f"; mean deviation {deviation:.2f} m against {vo_deviation:.2f} m "
+                     + ("(no worse)" if deviation <= vo_deviation else "(worse)")
+                     + f"; trained in {wall_min:.1f} of at most {HEADLINE_MINUTES} minutes.")
+    return "\n".join(lines)
+
+
 def decisions(results: dict) -> str:
+    learned = _learned(results["methods"])
     rates = {label: [r["decisions_per_s"] for r in m["scenarios"].values()] for label, m in results["methods"].items()}
-    planner = [v for label, values in rates.items() if not label.startswith("dqn:") for v in values]
-    dqn = [v for label, values in rates.items() if label.startswith("dqn:") for v in values]
+    planner = [v for label, values in rates.items() if label not in learned for v in values]
+    policies = [v for label, values in rates.items() if label in learned for v in values]
     text = f"The planners decide {_num(min(planner))} to {_num(max(planner))} times per second on this CPU"
-    if dqn:
-        text += f", the DQNs {_num(min(dqn))} to {_num(max(dqn))} (batch 500, rendering included)"
+    if policies:
+        text += f", the learned policies {_num(min(policies))} to {_num(max(policies))} (batch 500, rendering included)"
     return text + "."
 
 
@@ -205,6 +286,13 @@ def tuning_edges(tuning: dict) -> str:
                    else "No choice sits on an edge of its grid.")
 
 
+def _override(value) -> str:
+    """An env override as written: a number, or the channel tuple of an image's layout."""
+    if isinstance(value, list | tuple):
+        return "(" + ", ".join(_override(v) for v in value) + ")"
+    return f"{value:g}" if isinstance(value, int | float) else str(value)
+
+
 def _config_line(config: dict, updates: int) -> str:
     torso = (f"torso {tuple(config['conv_features'])} / {config['hidden']}"
              + (", LayerNorm" if config.get("layer_norm") else ""))
@@ -223,7 +311,7 @@ def _config_line(config: dict, updates: int) -> str:
                 f"at {config['learning_rate']:g}")
     overrides = config.get("env_overrides") or []
     if overrides:
-        line += "; env params " + ", ".join(f"{name} {value:g}" for name, value in overrides)
+        line += "; env params " + ", ".join(f"{name} {_override(value)}" for name, value in overrides)
     return line
 
 
@@ -238,10 +326,20 @@ def runs(records: dict) -> str:
                   f"of training on {where(evaluation)}. Its greedy policy on the validation split "
                   f"({evaluation['split']} root {evaluation['seed']}"
                   + (", with the run's env params" if config.get("env_overrides") else "") + "):")
-        rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
-                 f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
-        table = _table(["scenario", "episodes", "success [95% CI]", "collision %", "timeout %", "mean deviation m"],
-                       rows)
+        seeds = sorted((name for name in evaluation if name.startswith("seed_")), key=lambda n: int(n[5:]))
+        if len(seeds) == 1:
+            rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
+                     f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
+            table = _table(["scenario", "episodes", "success [95% CI]", "collision %", "timeout %",
+                            "mean deviation m"], rows)
+        else:  # a member per column: success [interval] (mean deviation m)
+            rows = [[scenario, str(r["episodes"])] + [
+                f"{_rate_line(evaluation[seed][scenario])} ({evaluation[seed][scenario]['deviation_mean_m']:.2f})"
+                for seed in seeds] for scenario, r in evaluation["seed_0"].items()]
+            rows.append(["mean", ""] + [f"{_pct(_mean_over(evaluation[seed], 'success_rate'))}% "
+                                        f"({_mean_over(evaluation[seed], 'deviation_mean_m'):.2f})" for seed in seeds])
+            table = _table(["scenario", "episodes", *(f"seed {seed[5:]}: success [95% CI] (mean deviation m)"
+                                                      for seed in seeds)], rows)
         blocks.append(header + "\n\n" + table)
     return "\n\n".join(blocks)
 
@@ -611,6 +709,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "comparison": lambda: comparison(load("results")),
     "deterministic": lambda: deterministic(load("results")),
     "bars": lambda: bars(load("results")),
+    "headline": lambda: headline(load("results"), load("runs")),
     "decisions": lambda: decisions(load("results")),
     "planners": lambda: planners_table(load("tuning")),
     "tuning": lambda: tuning_edges(load("tuning")),
