@@ -33,7 +33,7 @@ from jaxplan import policy, provenance
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import planners, rollouts, splits, video
 from jaxplan.world import scenarios
-from jaxplan.world.params import EnvParams
+from jaxplan.world.params import SENSOR_FIELDS, EnvParams
 from jaxplan.world.registry import evaluation_suite, make
 
 SUITE = evaluation_suite()
@@ -51,6 +51,9 @@ class Method(NamedTuple):
     make_policy: Callable[[Any, EnvParams], rollouts.Policy]
     policy_params: Any
     source: dict
+    # A learned policy's image fields (SENSOR_FIELDS) from its run's env_overrides: it is evaluated on the
+    # scenario's world, rewards and sensing, drawn as the image it was trained to read.
+    sensor: tuple = ()
 
 
 def planner_method(name: str) -> Method:
@@ -68,11 +71,14 @@ def learned_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
     if run.members > 1:  # the members of one run are told apart, or their columns would overwrite each other
         label += f"/seed{seed_index}"
     height, width, channels = trainer.env.observation_space(trainer.env_params).shape
+    sensor = tuple((name, value) for name, value in config.env_overrides if name in SENSOR_FIELDS)
     return Method(label, f"{height}x{width}x{channels} image",
                   lambda network_params, _: rollouts.greedy_q_policy(trainer.network, network_params), run.params,
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "algorithm": config.algorithm, "seed_index": seed_index, "members": run.members,
-                   "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype})
+                   "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype,
+                   **({"sensor": {name: value for name, value in sensor}} if sensor else {})},
+                  sensor)
 
 
 def parse_policies(spec: str, seed_index: int | str, **network: str) -> list[Method]:
@@ -123,7 +129,7 @@ def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 50
 def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str, speed: bool = True) -> dict:
     """`method` on `episodes` episodes of `scenario` from `split`; `speed` adds its decisions per second
     (a second compile)."""
-    env, params = make(scenario)
+    env, params = make(scenario, **dict(method.sensor))
     stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
     summary = rollouts.summarise(stats, dt=float(params.dt))
     if speed:
@@ -137,7 +143,7 @@ def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -
     The cell (obstacle_speed_max, 0 s) is the registered `head_on_exact`. Nothing random is
     left in these episodes, so they are reported pass or fail, never as rates with intervals.
     """
-    env, params = make("head_on_exact")
+    env, params = make("head_on_exact", **dict(method.sensor))
     cells = [(s, d) for s in speeds for d in delays]
 
     def cell(policy_params, speed, delay):
@@ -157,7 +163,7 @@ def write_videos(method: Method, scenario: str, split: str, count: int, candidat
     """GIFs of up to `count` of the first `candidates` episodes, half successes and half failures
     where there are both, and a filmstrip PNG of the first; re-run step by step from the same keys
     the table counted."""
-    env, params = make(scenario)
+    env, params = make(scenario, **dict(method.sensor))
     trajectory = jax.jit(lambda pp: rollouts.record(env, params, method.make_policy(pp, params),
                                                       splits.scenario_key(split, scenario), candidates,
                                                       int(params.max_steps)))(method.policy_params)

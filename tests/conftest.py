@@ -94,7 +94,9 @@ def finished_run(tmp_path_factory):
 TINY_PQN_RUN = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4", "--num-minibatches", "2",
                 "--total-env-steps", "48", "--log-every", "16", "--checkpoint-every", "16", "--layer-norm",
                 "--conv-features", "4,4,4", "--hidden", "8", "--eval-episodes", "8",
-                "--params-ema", "0.5"]  # the average is checkpointed, saved and resumed too
+                "--params-ema", "0.5",  # the average is checkpointed, saved and resumed too
+                "--env-param", "pixel_size=0.12",  # an image of its own, which evaluation must draw,
+                "--env-param", "time_weight=0.5"]  # and a reward of its own, which evaluation leaves to the task
 
 
 @pytest.fixture(scope="session")

@@ -122,6 +122,28 @@ def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run,
 
 
 @pytest.mark.xdist_group("finished_pqn_run")
+def test_evaluation_draws_the_image_the_run_was_trained_on(finished_pqn_run, monkeypatch):
+    # TINY_PQN_RUN sets its own pixel size and time cost: jaxplan.evaluate plays the policy on the image it
+    # learned from, in the scenario's own task (its rewards), so every figure but the return equals the run's
+    # own end-of-run check on the same validation episodes.
+    from jaxplan import evaluate
+
+    method = evaluate.learned_method(finished_pqn_run)
+    assert method.sensor == (("pixel_size", 0.12),) and method.source["sensor"] == {"pixel_size": 0.12}
+    played = []
+    rollout_fn = evaluate._rollout_fn
+    monkeypatch.setattr(evaluate, "_rollout_fn", lambda method, env, params, episodes: played.append(params) or
+                        rollout_fn(method, env, params, episodes))
+    mine = evaluate.evaluate_scenario(method, "crossing", 8, "validation", speed=False)
+    assert [(float(p.pixel_size), float(p.time_weight)) for p in played] == [(pytest.approx(0.12), pytest.approx(0.1))]
+    with open(os.path.join(finished_pqn_run, "eval.json")) as f:
+        own = json.load(f)["seed_0"]["crossing"]
+    assert set(mine) == set(own) and mine["mean_return"] != own["mean_return"]
+    assert {k: v for k, v in mine.items() if k != "mean_return"} == {k: v for k, v in own.items()
+                                                                    if k != "mean_return"}
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
 def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
     import jax
 

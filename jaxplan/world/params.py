@@ -12,6 +12,9 @@ from flax import struct
 LAYERS = ("obstacles", "obstacles_prev", "obstacles_motion", "path", "goal", "outside")
 """What a sensor channel can draw; a channel spec joins layers with '+'."""
 
+SENSOR_FIELDS = ("image_size", "pixel_size", "path_width_px", "motion_steps", "channels")
+"""The fields that make a learned policy's image: part of the policy, not of the task it is evaluated on."""
+
 
 def traced(default: Any, help: str) -> Any:
     """A field that is a traced input (it may differ across a vmapped batch), with its help text and unit."""
