@@ -87,9 +87,39 @@ def test_the_known_limits_mixture_figures_equal_their_ablation_files():
             f"circle_crossing {pct(seed['circle_crossing']['success_rate'])}, random "
             f"{pct(seed['random']['success_rate'])})") in text.replace("one seed, ", "")
     assert f"the trap {pct(priced['trap']['success_rate'])}" in text
-    assert f"velocity obstacle's {pct(planner['circle_crossing']['success_rate'])} and over 99%" in text
     assert planner["random"]["success_rate"] > 0.99
-    assert f"trap the velocity obstacle reaches {pct(planner['trap']['success_rate'])}" in text
+
+
+def test_the_prose_on_the_three_seed_pqn_equals_the_comparison_file():
+    # The whole-number figures the README's prose gives for mixture-pqn on the test split (its table is generated).
+    import json
+
+    from jaxplan import report
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+    methods = json.loads((docs / "results.json").read_text())["methods"]
+    evaluation = json.loads((docs / "runs" / "mixture-pqn" / "eval.json").read_text())
+    seeds = [methods[f"pqn:mixture-pqn/seed{i}"]["scenarios"] for i in range(3)]
+    vo = methods["velocity_obstacle"]["scenarios"]
+    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}"  # noqa: E731  (halves round up, as written)
+    rates = lambda *names: [seed[n]["success_rate"] for seed in seeds for n in names]  # noqa: E731
     deviation = lambda s: np.mean([r["deviation_mean_m"] for r in s.values()])  # noqa: E731
-    assert (f"{deviation(priced):.2f} m on average against the velocity obstacle's {deviation(planner):.2f} m"
+    easy, hard = rates("crossing", "crossing_angle", "overtaking", "clutter"), rates("circle_crossing", "random")
+    assert f"it is at {pct(min(easy))} to {pct(max(easy))}% on crossing, crossing_angle, overtaking and clutter" in text
+    trap_margins = [r - vo["trap"]["success_rate"] for r in rates("trap")]
+    assert f"in the trap by {pct(min(trap_margins))} to {pct(max(trap_margins))} points" in text
+    assert (f"({pct(min(hard))} to {pct(max(hard))}% against the velocity obstacle's "
+            f"{pct(vo['circle_crossing']['success_rate'])} and {pct(vo['random']['success_rate'])}%)") in text
+    ratios = [deviation(seed) / deviation(vo) - 1 for seed in seeds]
+    assert all(0.2 <= r <= 0.3 for r in ratios) and "a mean deviation about a quarter larger" in text
+    spread = max(max(rates(n)) - min(rates(n)) for n in ("circle_crossing", "random", "trap"))
+    assert f"Seeds differ by up to {pct(spread)} points on the hard scenes" in text
+    chosen = seeds[report.chosen_seed(evaluation)]
+    assert pct(chosen["circle_crossing"]["success_rate"]) == pct(chosen["random"]["success_rate"])
+    assert (f"reaches {pct(chosen['circle_crossing']['success_rate'])}% on circle_crossing and random against the "
+            f"95% floor and the velocity obstacle's {pct(vo['circle_crossing']['success_rate'])}%, "
+            f"{pct(chosen['trap']['success_rate'])}% in the trap") in text
+    assert (f"deviates {deviation(chosen):.2f} m on average against the velocity obstacle's {deviation(vo):.2f} m"
             in text)
+    assert f"(`make train-mixture-pqn`, {evaluation['train_wall_s']:,.0f} s)" in text
