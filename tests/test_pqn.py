@@ -208,17 +208,19 @@ def test_teacher_labels_the_true_state_and_teaching_raises_agreement():
     # one (weight 0, the same compiled programs) see the same states; only the taught one learns.
     from jaxplan.evaluation.planners import PLANNERS
 
-    config = dataclasses.replace(TEACHER_CONFIG, num_epochs=4, learning_rate=3e-3)
+    # Four rollouts at a high learning rate: the gap in agreement was 0.31 to 0.44 over init keys 0, 1 and 2,
+    # against 0.26 for sixteen rollouts at 3e-3, in under half the time.
+    config = dataclasses.replace(TEACHER_CONFIG, num_epochs=4, learning_rate=1e-2)
     trainer = make_train(config)
     collect = jax.jit(lambda hyper, state, i: pqn.collect_step(trainer, hyper, state, i))
     learn = jax.jit(lambda hyper, state, rollout: pqn.learn(trainer, hyper, state, rollout))
     teacher = jax.jit(jax.vmap(PLANNERS["velocity_obstacle"], in_axes=(0, 0, None)))
     keys = jax.random.split(jax.random.key(0), config.num_envs)
     agreement = {}
-    for weight in (0.0, 5.0):  # 16 rollouts of 8 envs x 4 steps, 4 passes over each
+    for weight in (0.0, 5.0):  # 4 rollouts of 8 envs x 4 steps, 4 passes over each
         hyper = common.hyperparams(dataclasses.replace(config, teacher_weight=weight))
         state = jax.jit(trainer.init)(jax.random.key(0))
-        for first in range(0, 64, config.rollout_steps):
+        for first in range(0, 16, config.rollout_steps):
             steps = []
             for iteration in range(first, first + config.rollout_steps):
                 before = state.env_state
