@@ -17,7 +17,7 @@ import sys
 from collections.abc import Callable
 
 from jaxplan.cli import OneLineParser
-from jaxplan.config import PRESETS, TrainConfig
+from jaxplan.config import PRESETS, TrainConfig, json_tuples
 from jaxplan.provenance import REPO
 
 SOURCES = {
@@ -469,8 +469,11 @@ def threshold(record: dict | None) -> str:
         """Whether the row trained its preset as the code has it now (the checking cadence aside)."""
         cadence = {"log_every", "checkpoint_every", "eval_episodes"}
         now = dataclasses.asdict(TrainConfig(**PRESETS[row["preset"]]))
-        then = {k: tuple(v) if isinstance(v, list) else v for k, v in row["config"].items()}
-        return all(then.get(k) == v for k, v in now.items() if k not in cadence)
+        # A field missing from the record was added after it, and every field's default keeps the behaviour the
+        # trainer had before it existed: a missing field counts as its default.
+        defaults = dataclasses.asdict(TrainConfig())
+        then = {k: json_tuples(v) for k, v in row["config"].items()}
+        return all(then.get(k, defaults[k]) == v for k, v in now.items() if k not in cadence)
 
     table = []
     for r in record["rows"]:
@@ -503,8 +506,8 @@ def threshold(record: dict | None) -> str:
             bars.append(f"- The PQN preset at least {need}x faster than {name}: {other / pqn:.1f}x, "
                         f"{'reached' if other / pqn >= need else 'missed'}.")
         else:
-            bars.append(f"- The PQN preset at least {need}x faster than {name}: not measured (a learner did not "
-                        "reach the threshold).")
+            bars.append(f"- The PQN preset at least {need}x faster than {name}: not measured (no row trains the "
+                        "preset as the code has it now, or it did not reach the threshold).")
     return "\n".join(lines + [""] + bars)
 
 

@@ -70,3 +70,34 @@ def test_a_merged_comparison_names_each_look():
     results["methods"]["pqn:mixture-pqn/seed0"]["provenance"] = PROVENANCE
     looks = report._looks(results)
     assert looks.startswith("measured in pqn:mixture-pqn/seed0: ") and "commit bbbbbbbbbb" in looks
+
+
+def _threshold_record(pqn_config, seconds=(30.0, 100.0)):
+    import dataclasses
+
+    from jaxplan.config import PRESETS, TrainConfig
+
+    def row(learner, algorithm, preset, config, s):
+        return {"learner": learner, "algorithm": algorithm, "framework": "jax", "preset": preset, "config": config,
+                "torso": "t", "flops_per_env_step": 1e6, "env_steps_to_threshold": 1000, "seconds_to_threshold": s,
+                "success_per_minute": 1.0, "estimate": False, "compile_s": 1.0,
+                "seeds": [{"reached": True, "seconds_to_threshold": s}]}
+    dqn = dataclasses.asdict(TrainConfig(**PRESETS["default"]))
+    return {"provenance": PROVENANCE, "command": "c", "threshold": 0.95, "episodes": 200, "env": "crossing",
+            "rows": [row("pqn:p", "pqn", "pqn", pqn_config, seconds[0]), row("dqn:d", "dqn", "default", dqn,
+                                                                          seconds[1])]}
+
+
+def test_a_threshold_row_is_its_preset_when_only_fields_added_since_are_missing():
+    import dataclasses
+
+    from jaxplan.config import PRESETS, TrainConfig
+
+    pqn = dataclasses.asdict(TrainConfig(**PRESETS["pqn"]))
+    older = {k: v for k, v in pqn.items() if k not in ("params_ema", "teacher")}  # written before those fields
+    text = report.threshold(_threshold_record(older))
+    assert "| pqn:p (preset) |" in text and "than the DQN default: 3.3x, reached." in text
+    changed = {**older, "learning_rate": pqn["learning_rate"] * 2}  # a preset's own value differs: not the preset
+    text = report.threshold(_threshold_record(changed))
+    assert "| pqn:p |" in text and "than the DQN default: not measured" in text
+    assert "than the DQN default: 2.5x, missed." in report.threshold(_threshold_record(older, seconds=(40.0, 100.0)))
