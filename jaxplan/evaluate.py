@@ -56,6 +56,11 @@ class Method(NamedTuple):
     sensor: tuple = ()
 
 
+def make_for(method: Method, scenario: str, **overrides: Any) -> tuple[Any, EnvParams]:
+    """The scenario's env and params as `method` plays it: drawn with the method's own sensor fields."""
+    return make(scenario, **overrides, **dict(method.sensor))
+
+
 def planner_method(name: str) -> Method:
     planner = planners.PLANNERS[name]
     return Method(name, "true state", lambda _, params: planners.planner_policy(planner, params), None,
@@ -77,7 +82,7 @@ def learned_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "algorithm": config.algorithm, "seed_index": seed_index, "members": run.members,
                    "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype,
-                   **({"sensor": {name: value for name, value in sensor}} if sensor else {})},
+                   **({"sensor": dict(sensor)} if sensor else {})},
                   sensor)
 
 
@@ -129,7 +134,7 @@ def decisions_per_second(method: Method, env, params: EnvParams, batch: int = 50
 def evaluate_scenario(method: Method, scenario: str, episodes: int, split: str, speed: bool = True) -> dict:
     """`method` on `episodes` episodes of `scenario` from `split`; `speed` adds its decisions per second
     (a second compile)."""
-    env, params = make(scenario, **dict(method.sensor))
+    env, params = make_for(method, scenario)
     stats = _rollout_fn(method, env, params, episodes)(method.policy_params, splits.scenario_key(split, scenario))
     summary = rollouts.summarise(stats, dt=float(params.dt))
     if speed:
@@ -143,7 +148,7 @@ def head_on_grid(method: Method, speeds=HEAD_ON_SPEEDS, delays=HEAD_ON_DELAYS) -
     The cell (obstacle_speed_max, 0 s) is the registered `head_on_exact`. Nothing random is
     left in these episodes, so they are reported pass or fail, never as rates with intervals.
     """
-    env, params = make("head_on_exact", **dict(method.sensor))
+    env, params = make_for(method, "head_on_exact")
     cells = [(s, d) for s in speeds for d in delays]
 
     def cell(policy_params, speed, delay):
@@ -163,7 +168,7 @@ def write_videos(method: Method, scenario: str, split: str, count: int, candidat
     """GIFs of up to `count` of the first `candidates` episodes, half successes and half failures
     where there are both, and a filmstrip PNG of the first; re-run step by step from the same keys
     the table counted."""
-    env, params = make(scenario, **dict(method.sensor))
+    env, params = make_for(method, scenario)
     trajectory = jax.jit(lambda pp: rollouts.record(env, params, method.make_policy(pp, params),
                                                       splits.scenario_key(split, scenario), candidates,
                                                       int(params.max_steps)))(method.policy_params)

@@ -72,7 +72,7 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
             reads.update(dict.fromkeys(noisy, "tracked detections"))
     else:
         method = learned[spec]
-        env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY, **dict(method.sensor))
+        env, base = evaluate.make_for(method, scenario, max_sensing_latency=sensing.MAX_LATENCY)
 
         def run(policy_params, level_values):
             params = base.replace(**level_values)

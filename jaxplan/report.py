@@ -191,13 +191,17 @@ def _mean_over(scenarios: dict, key: str) -> float:
     return sum(r[key] for r in scenarios.values()) / len(scenarios)
 
 
+def _seed_names(evaluation: dict) -> list[str]:
+    """An eval.json's members, "seed_0", "seed_1", ..., in index order."""
+    return sorted((name for name in evaluation if name.startswith("seed_")), key=lambda n: int(n[5:]))
+
+
 def chosen_seed(evaluation: dict) -> int:
     """The member with the highest mean validation success over the suite (ties: the smaller mean deviation),
     from the run's own end-of-run check: the choice never reads the test split."""
     def score(name: str) -> tuple[float, float]:
         return (_mean_over(evaluation[name], "success_rate"), -_mean_over(evaluation[name], "deviation_mean_m"))
-    members = sorted((name for name in evaluation if name.startswith("seed_")), key=lambda n: int(n[5:]))
-    return int(max(members, key=score)[5:])
+    return int(max(_seed_names(evaluation), key=score)[5:])
 
 
 def headline(results: dict, records: dict) -> str:
@@ -232,8 +236,7 @@ def headline(results: dict, records: dict) -> str:
              f"in the run's own `eval.json`): seed {chosen}. Issue 10's bars, for every member:"]
     for m in members:
         scenarios = methods[m]["scenarios"]
-        behind = [f"{s} {_pct(r['success_rate'])}% [{_pct(r['success_ci95'][0])}, {_pct(r['success_ci95'][1])}] "
-                  f"against {_pct(vo[s]['success_rate'])}%" for s, r in scenarios.items()
+        behind = [f"{s} {_rate_line(r)} against {_pct(vo[s]['success_rate'])}%" for s, r in scenarios.items()
                   if r["success_ci95"][1] < vo[s]["success_rate"]]
         short = [f"{s} {_pct(scenarios[s]['success_rate'])}% (floor {100 * floor:.0f}%)"
                  for s, floor in HEADLINE_FLOORS.items() if scenarios[s]["success_rate"] < floor]
@@ -326,7 +329,7 @@ def runs(records: dict) -> str:
                   f"of training on {where(evaluation)}. Its greedy policy on the validation split "
                   f"({evaluation['split']} root {evaluation['seed']}"
                   + (", with the run's env params" if config.get("env_overrides") else "") + "):")
-        seeds = sorted((name for name in evaluation if name.startswith("seed_")), key=lambda n: int(n[5:]))
+        seeds = _seed_names(evaluation)
         if len(seeds) == 1:
             rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
                      f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
