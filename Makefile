@@ -53,7 +53,7 @@ tune-trackers: $(STAMP)
 	$(PY) -m jaxplan.tune_trackers
 
 train-sensing: $(STAMP)
-	$(PY) -m jaxplan.train --preset mixture-pqn-sensing --run-dir runs/mixture-pqn-sensing
+	$(PY) -m jaxplan.train --preset mixture-pqn-sensing --num-seeds 3 --run-dir runs/mixture-pqn-sensing
 	$(call record,mixture-pqn-sensing)
 
 noise-study-validation: $(STAMP)

@@ -135,14 +135,19 @@ PRESETS: dict[str, dict] = {
                         env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside", "path+goal")),
                                        ("time_weight", 1.0), ("deviation_weight", 0.2), ("proximity_weight", 4.0))),
     # The mixture under noisy sensing (jaxplan.world.sensing): each episode draws its sensing levels uniformly below
-    # the comparison's "high" level, so one policy covers none to high. The mixture PQN learner as it was before
-    # the proximity price: the small torso and time_weight 1.0 (docs/ablations/mixture_pqn_time_weight/).
+    # the comparison's "high" level, so one policy covers none to high. The mixture-pqn recipe above as it was
+    # chosen on noiseless validation (motion channel, time cost, deviation weight, proximity price), three seeds
+    # in one program (make train-sensing); the first sensing run, before that recipe, used the small torso and
+    # time_weight 1.0 alone for 983,040 steps of one seed (README, "Sensing noise").
     "mixture-pqn-sensing": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
                                 num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
                                 conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
-                                total_env_steps=983_040, log_every=20_480, checkpoint_every=204_800,
+                                total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800,
                                 eval_episodes=200,
-                                env_overrides=(("time_weight", 1.0), ("sensing_position_noise", 0.12),
+                                env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside",
+                                                             "path+goal")),
+                                               ("time_weight", 1.0), ("deviation_weight", 0.2),
+                                               ("proximity_weight", 4.0), ("sensing_position_noise", 0.12),
                                                ("sensing_miss_probability", 0.2),
                                                ("sensing_false_positive_rate", 0.02), ("sensing_latency", 2),
                                                ("sensing_pose_noise", 0.05), ("max_sensing_latency", 2),
