@@ -8,13 +8,15 @@ level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alph
 (`jaxplan.evaluation.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
 image, drawn from the detector's reports. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
-is sensed. A test-split run is logged before it starts, as `jaxplan.evaluate` does. Writes
+is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
+default: the highest mean success in the run's own eval.json). A test-split run is logged before it starts, as `jaxplan.evaluate` does. Writes
 results.json (per level, method and scenario `jaxplan.evaluation.rollouts.summarise`'s figures),
 results.md and success_vs_noise.png to --out.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -23,7 +25,7 @@ import time
 import jax
 import jax.numpy as jnp
 
-from jaxplan import evaluate, provenance
+from jaxplan import evaluate, provenance, report
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import planners, rollouts, splits, tracking
 from jaxplan.world import sensing
@@ -147,6 +149,23 @@ def plot(results: dict, path: str) -> None:
     plt.close(figure)
 
 
+def _member(text: str) -> int | str:
+    if text == "chosen" or (text.isdigit() and int(text) >= 0):
+        return text if text == "chosen" else int(text)
+    raise argparse.ArgumentTypeError(f"an integer >= 0 or chosen, got {text!r}")
+
+
+def _member_index(run_dir: str, member: int | str) -> int:
+    """`--seed-index` for one run: "chosen" reads the run's end-of-run validation check, never the test split."""
+    if member != "chosen":
+        return int(member)
+    path = os.path.join(run_dir, "eval.json")
+    if not os.path.isfile(path):
+        raise ValueError(f"--seed-index chosen needs the run's validation check {path}; give an index instead")
+    with open(path) as f:
+        return report.chosen_seed(json.load(f))
+
+
 def build_parser() -> OneLineParser:
     parser = OneLineParser(prog="python -m jaxplan.noise_study", description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", default=[],
@@ -156,7 +175,9 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--test-log", default=evaluate.TEST_LOG)
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(evaluate.SUITE)})")
     parser.add_argument("--episodes", type=int, default=200, help="episodes per scenario and level")
-    parser.add_argument("--seed-index", type=int, default=0)
+    parser.add_argument("--seed-index", type=_member, default="chosen",
+                        help="a run's member: an index, or chosen (the highest mean success in its own "
+                             "validation check, eval.json; the only member of a one-seed run)")
     parser.add_argument("--out", default="results/noise")
     return parser
 
@@ -175,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         runs = [spec for spec in args.policy if spec not in planners.PLANNERS]
         specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
-        learned = {spec: evaluate.parse_policy(spec, args.seed_index) for spec in runs}
+        learned = {spec: evaluate.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
             looked = [evaluate.Method(learned[spec].label if spec in learned else spec, "", None, None,

@@ -5,6 +5,7 @@ import os
 
 import jax
 import numpy as np
+import pytest
 
 from jaxplan import noise_study
 from jaxplan.evaluation import splits
@@ -44,3 +45,20 @@ def test_bad_levels_and_scenarios_are_one_line_exit_2(tmp_path, capsys):
     assert "unknown sensing level 'loud'" in capsys.readouterr().err
     assert noise_study.main(["--scenarios", "moon", "--out", str(tmp_path)]) == 2
     assert "--scenarios: unknown ['moon']" in capsys.readouterr().err
+
+
+def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, capsys):
+    def member(success: float) -> dict:
+        return {"crossing": {"success_rate": success, "deviation_mean_m": 0.5}}
+
+    (tmp_path / "eval.json").write_text(json.dumps({"split": "validation", "seed_0": member(0.8),
+                                                    "seed_1": member(0.95), "seed_2": member(0.9)}))
+    assert noise_study._member_index(str(tmp_path), "chosen") == 1
+    assert noise_study._member_index(str(tmp_path), 2) == 2
+    (tmp_path / "eval.json").unlink()
+    with pytest.raises(ValueError, match="eval.json; give an index"):
+        noise_study._member_index(str(tmp_path), "chosen")
+    with pytest.raises(SystemExit) as exited:
+        noise_study.main(["--seed-index", "best", "--out", str(tmp_path)])
+    assert exited.value.code == 2
+    assert "an integer >= 0 or chosen, got 'best'" in capsys.readouterr().err

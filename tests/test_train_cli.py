@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 
 import jax
 import numpy as np
@@ -102,7 +103,13 @@ def test_wandb_gets_the_metrics_rows_offline(tmp_path, monkeypatch):
     writer.close()
     (offline,) = [d for d in os.listdir(tmp_path / "wandb") if d.startswith("offline-run-")]
     (record,) = [f for f in os.listdir(tmp_path / "wandb" / offline) if f.endswith(".wandb")]
-    data = (tmp_path / "wandb" / offline / record).read_bytes()
+    # W&B's service process writes the record; once (a CI run of 2026-12-17) finish() returned while the file
+    # still held only its header, so the rows get a while to land before the test judges them.
+    deadline = time.monotonic() + 30
+    while b"seed_0/loss" not in (data := (tmp_path / "wandb" / offline / record).read_bytes()):
+        if time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
     assert b"seed_0/loss" in data and b"seed_0/success_rate" in data and b"seed_0/mean_q" not in data
 
 
