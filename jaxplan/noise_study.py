@@ -9,9 +9,9 @@ level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alph
 image, drawn from the detector's reports. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
-default: the highest mean success in the run's own eval.json). A test-split run is logged before it starts, as `jaxplan.evaluate` does. Writes
-results.json (per level, method and scenario `jaxplan.evaluation.rollouts.summarise`'s figures),
-results.md and success_vs_noise.png to --out.
+default: the highest mean success in the run's own eval.json). A test-split run is logged before it
+starts, as `jaxplan.evaluate` does. Writes results.json (per level, method and scenario
+`jaxplan.evaluation.rollouts.summarise`'s figures), results.md and success_vs_noise.png to --out.
 """
 
 from __future__ import annotations
