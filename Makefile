@@ -57,10 +57,11 @@ train-sensing: $(STAMP)
 	$(call record,mixture-pqn-sensing)
 
 noise-study-validation: $(STAMP)
-	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --out results/noise-validation
+	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --out results/noise-validation
 
 noise-study: $(STAMP)
-	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --out results/noise-test
+	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn \
+		--out results/noise-test
 	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
 		results/noise-test/success_vs_noise.png docs/sensing/
 
