@@ -650,21 +650,22 @@ def sensing_table(record: dict | None) -> str:
 
 
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
-    """The zero-noise planners against the comparison's table; then, per level and scenario, whether each
+    """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
     learned policy's interval reaches every tracked planner's rate."""
     if record is None:
         return "Not yet run."
     lines = []
     none = record["results"].get("none", {})
     same_split = comparison["split"] == record["split"] and comparison["seed"] == record["seed"]
-    checked = [(label, s) for label, m in none.items() if "planner" in m["source"] and label in comparison["methods"]
+    # Every method in both files, planners and learned policies alike: at "none" the study is the comparison.
+    checked = [(label, s) for label in none if label in comparison["methods"]
                for s in record["scenarios"] if s in comparison["methods"][label]["scenarios"]]
     if checked and same_split:
         outside = [f"{label} on {s}" for label, s in checked
                    if not (none[label]["scenarios"][s]["success_ci95"][0]
                            <= comparison["methods"][label]["scenarios"][s]["success_rate"]
                            <= none[label]["scenarios"][s]["success_ci95"][1])]
-        lines.append(f"- none: of {len(checked)} planner-scenario pairs, the comparison table's rate "
+        lines.append(f"- none: of {len(checked)} method-scenario pairs, the comparison table's rate "
                      f"({comparison['episodes']} episodes of the same split, of which these {record['episodes']} are "
                      f"the first) lies inside the study's 95% interval for {len(checked) - len(outside)}"
                      + (f"; outside for {', '.join(outside)}" if outside else "") + ".")

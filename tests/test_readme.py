@@ -123,3 +123,62 @@ def test_the_prose_on_the_three_seed_pqn_equals_the_comparison_file():
     assert (f"deviates {deviation(chosen):.2f} m on average against the velocity obstacle's {deviation(vo):.2f} m"
             in text)
     assert f"(`make train-mixture-pqn`, {evaluation['train_wall_s']:,.0f} s)" in text
+
+
+def test_the_prose_on_training_under_noise_equals_its_runs():
+    # The whole-percent means of the sensing runs' own validation checks, as "Training under noise" gives them.
+    import json
+
+    from jaxplan import report
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+    evaluation = json.loads((docs / "runs" / "mixture-pqn-sensing" / "eval.json").read_text())
+    first = json.loads((docs / "ablations" / "sensing_first_run" / "eval.json").read_text())
+    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}%"  # noqa: E731  (halves round up, as written)
+    mean = lambda member: np.mean([r["success_rate"] for r in member.values()])  # noqa: E731
+    chosen = report.chosen_seed(evaluation)
+    others = [i for i in range(3) if i != chosen]
+    assert chosen == 2 and mean(evaluation["seed_1"]) < 0.5
+    assert (f"seed {chosen}, at {pct(mean(evaluation[f'seed_{chosen}']))} (seed {others[0]} "
+            f"{pct(mean(evaluation[f'seed_{others[0]}']))}; seed 1's greedy policy stalls, "
+            f"{pct(mean(evaluation['seed_1']))})") in text
+    assert f"(`docs/runs/mixture-pqn-sensing/`, {evaluation['train_wall_s']:,.0f} s)" in text
+    assert f"reached {pct(mean(first['seed_0']))} on the same check" in text
+
+
+def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
+    # The whole-number figures of "Where learning wins, and where it does not", from the sensing study's file.
+    import json
+
+    text = " ".join(README.read_text().split())
+    study = json.loads((README.parent / "docs" / "sensing" / "results.json").read_text())["results"]
+    rate = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_rate"]  # noqa: E731
+    pct = lambda value: f"{int(np.floor(round(value, 1) + 0.5))}"  # noqa: E731  (halves round up, as written)
+    noisy, clean = "pqn:mixture-pqn-sensing/seed2", "pqn:mixture-pqn/seed2"
+    robust = ("crossing", "overtaking", "clutter", "trap")
+    drop = max(rate("none", noisy, s) - rate("high", noisy, s) for s in robust)
+    assert f"from `none` to `high` it loses at most {pct(drop)} points on crossing, overtaking, clutter and the trap" \
+        in text
+    pairs = [f"{name} {pct(rate('high', noisy, s))} against {pct(rate('high', 'velocity_obstacle', s))}%"
+             for name, s in zip(("crossing", "overtaking", "clutter", "the trap"), robust)]
+    assert f"({', '.join(pairs)})" in text
+    assert (f"(100 against {pct(rate('high', 'dynamic_window', 'overtaking'))} and "
+            f"{pct(rate('high', 'dynamic_window', 'trap'))}%)") in text
+    assert rate("high", noisy, "overtaking") == rate("high", noisy, "trap") == 100
+    dense = ("circle_crossing", "random")
+    planners = [label for label, m in study["medium"].items() if "planner" in m["source"]]
+    best = [max(rate("medium", p, s) for p in planners) for s in dense]
+    assert (f"({pct(rate('none', noisy, dense[0]))} and {pct(rate('none', noisy, dense[1]))}% with no noise, "
+            f"{pct(rate('medium', noisy, dense[0]))} and {pct(rate('medium', noisy, dense[1]))}% at `medium` against "
+            f"the best tracked planner's {pct(best[0])} and {pct(best[1])}%)") in text
+    angle = [rate(level, noisy, "crossing_angle") for level in study]
+    assert f"on crossing_angle it stays between {pct(min(angle))} and {pct(max(angle))}%" in text
+    assert (f"({pct(rate('none', clean, dense[0]))} and {pct(rate('none', clean, dense[1]))}% on circle_crossing "
+            f"and random)") in text
+    assert (f"its crossing success falls from {pct(rate('none', clean, 'crossing'))}% to "
+            f"{pct(rate('medium', clean, 'crossing'))}% at `medium` and {pct(rate('high', clean, 'crossing'))}% at "
+            "`high`") in text
+    vortex = max(rate("none", "vortex_field", s) - rate(level, "vortex_field", s)
+                 for level in study for s in study[level]["vortex_field"]["scenarios"])
+    assert f"the vortex field, which reads positions only, loses at most {pct(vortex)} points anywhere" in text
