@@ -15,6 +15,7 @@ Several hosts join one runtime through `jax.distributed.initialize` (`initialize
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -80,11 +81,22 @@ def shardings(mesh: Mesh, specs: Any) -> Any:
     return jax.tree.map(lambda s: NamedSharding(mesh, s), specs, is_leaf=lambda x: isinstance(x, P))
 
 
+def member_init(trainer: Trainer, with_hypers: bool) -> Callable[[jax.Array, Any], Any]:
+    """`(raw keys, hypers) -> state` of every member, one function object per trainer: JAX caches a trace
+    per function, so the CLI's memory check (`jaxplan.train.check_memory`) and `sharded_init` trace the
+    init once between them (1 to 2 s of tracing for a tiny run)."""
+    # In the instance's __dict__, beside the frozen dataclass's fields: not a field, so not in its eq or repr.
+    inits = trainer.__dict__.setdefault("_member_inits", {})
+    if with_hypers not in inits:
+        inits[with_hypers] = jax.vmap(lambda key, hyper: trainer.init(jax.random.wrap_key_data(key), hyper),
+                                      in_axes=(0, 0 if with_hypers else None))
+    return inits[with_hypers]
+
+
 def sharded_init(trainer: Trainer, mesh: Mesh, keys: jax.Array, hypers: Any = None) -> Any:
     """The members' initial state, one per raw key (`jax.random.key_data`), placed on the mesh as
     `state_specs` says."""
-    member_axis = None if hypers is None else 0
-    init = jax.vmap(lambda key, hyper: trainer.init(jax.random.wrap_key_data(key), hyper), in_axes=(0, member_axis))
+    init = member_init(trainer, hypers is not None)
     specs = state_specs(jax.eval_shape(init, keys, hypers))
     return jax.jit(init, out_shardings=shardings(mesh, specs))(keys, hypers)
 

@@ -398,7 +398,8 @@ def check_memory(trainer: Trainer, config: TrainConfig, mesh: Mesh) -> None:
     """ValueError naming the fields that size the run when its state (replay or rollout, network,
     optimiser, envs; every seed) would not fit in 80% of one device's share: estimated from shapes
     with `jax.eval_shape`, before anything is allocated."""
-    shapes = jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), config.num_seeds))
+    keys = np.asarray(jax.random.key_data(seed_keys(config)))  # as train() passes them: one trace serves both
+    shapes = jax.eval_shape(distributed.member_init(trainer, False), keys, None)
     total = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(shapes)
                 if not jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key))
     per_device = total / mesh.size  # per-env leaves split, the rest replicated: a lower bound, close for replay

@@ -83,3 +83,19 @@ def test_seeds_differ_and_scan_compiles_once(small_trainer):
     assert int(states.updates[0]) > 0
     returns = np.asarray(metrics["return_sum"]).sum(-1)
     assert returns[0] != returns[1], "seeds must play different episodes"
+
+
+def test_the_clis_memory_check_and_the_init_share_one_trace(small_trainer, monkeypatch):
+    from jaxplan import distributed, train
+    from jaxplan.agents import seed_keys
+
+    trainer = dataclasses.replace(small_trainer)  # a new instance: nothing of it traced yet
+    traced = []
+    init_state = dqn.init_state
+    monkeypatch.setattr(dqn, "init_state", lambda *args: traced.append(1) or init_state(*args))
+    mesh = distributed.make_mesh()
+    train.check_memory(trainer, trainer.config, mesh)
+    state = distributed.sharded_init(trainer, mesh, np.asarray(jax.random.key_data(seed_keys(trainer.config))))
+    assert len(traced) == 1 and int(state.updates[0]) == 0
+    assert distributed.member_init(trainer, False) is distributed.member_init(trainer, False)
+    assert distributed.member_init(trainer, True) is not distributed.member_init(trainer, False)
