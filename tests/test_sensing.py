@@ -124,7 +124,9 @@ def test_the_truth_decides_collisions_whatever_is_perceived():
 
 
 @pytest.mark.parametrize("field, value, needle", [
-    ("sensing_position_noise", -0.1, "sensing_position_noise must be >= 0"),
+    ("sensing_position_noise", -0.1, "sensing_position_noise must be in [0, 10] (m, the arena's smaller side)"),
+    ("sensing_pose_noise", 1e30, "sensing_pose_noise must be in [0, 10]"),
+    ("position_noise", 1e30, "position_noise must be in [0, 10]"),  # the fuzz test's NaN reward, 2026-12-17
     ("sensing_miss_probability", 1.0, "sensing_miss_probability must be in [0, 1)"),
     ("sensing_false_positive_rate", 1.5, "sensing_false_positive_rate must be in [0, 1]"),
     ("sensing_latency", 1, "sensing_latency must be in [0, max_sensing_latency=0]"),

@@ -147,13 +147,21 @@ def _validate(params: EnvParams) -> None:
         _check(params, name, positive, f"finite and > 0 ({unit})")
     _check(params, "max_steps", lambda v: v >= 1, ">= 1")
     _check(params, "robot_speed", lambda v: v >= 0, ">= 0 (m/s)")
-    _check(params, "position_noise", lambda v: v >= 0, ">= 0 (m)")
+    # Jitter or sensing error past the arena's size means nothing, and near float32's range a path's length
+    # overflows to a NaN reward (the fuzz test found position_noise=1e30).
+    width, height = _concrete(params.arena_width), _concrete(params.arena_height)
+    if width is None or height is None:
+        within, bound = (lambda v: v >= 0), ">= 0 (m)"
+    else:
+        arena = np.minimum(width, height)
+        within, bound = (lambda v: (v >= 0) & (v <= arena)), f"in [0, {np.min(arena):g}] (m, the arena's smaller side)"
+    _check(params, "position_noise", within, bound)
     _check(params, "obstacle_speed_min", lambda v: v >= 0, ">= 0 (m/s)")
     _check(params, "motion_steps", lambda v: v >= 0, ">= 0 (steps)")
     _check(params, "proximity_weight", lambda v: v >= 0, ">= 0 (per m per s)")
     _check(params, "proximity_distance", lambda v: v >= 0, ">= 0 (m)")
-    _check(params, "sensing_position_noise", lambda v: v >= 0, ">= 0 (m)")
-    _check(params, "sensing_pose_noise", lambda v: v >= 0, ">= 0 (m)")
+    _check(params, "sensing_position_noise", within, bound)
+    _check(params, "sensing_pose_noise", within, bound)
     _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")
     _check(params, "sensing_false_positive_rate", lambda v: (v >= 0) & (v <= 1), "in [0, 1]")
     _check(params, "sensing_randomise", lambda v: (v == 0) | (v == 1), "0 or 1")
