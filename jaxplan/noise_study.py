@@ -150,8 +150,10 @@ def plot(results: dict, path: str) -> None:
 
 
 def _member(text: str) -> int | str:
-    if text == "chosen" or (text.isdigit() and int(text) >= 0):
-        return text if text == "chosen" else int(text)
+    if text == "chosen":
+        return text
+    if text.isdigit():
+        return int(text)
     raise argparse.ArgumentTypeError(f"an integer >= 0 or chosen, got {text!r}")
 
 
@@ -159,6 +161,8 @@ def _member_index(run_dir: str, member: int | str) -> int:
     """`--seed-index` for one run: "chosen" reads the run's end-of-run validation check, never the test split."""
     if member != "chosen":
         return int(member)
+    if not os.path.isfile(os.path.join(run_dir, "config.json")):
+        return 0  # not a run folder: evaluate.parse_policy says so, naming the allowed policies
     path = os.path.join(run_dir, "eval.json")
     if not os.path.isfile(path):
         raise ValueError(f"--seed-index chosen needs the run's validation check {path}; give an index instead")

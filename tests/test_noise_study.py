@@ -51,6 +51,7 @@ def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, caps
     def member(success: float) -> dict:
         return {"crossing": {"success_rate": success, "deviation_mean_m": 0.5}}
 
+    (tmp_path / "config.json").write_text("{}")  # a run folder, as far as the choice looks
     (tmp_path / "eval.json").write_text(json.dumps({"split": "validation", "seed_0": member(0.8),
                                                     "seed_1": member(0.95), "seed_2": member(0.9)}))
     assert noise_study._member_index(str(tmp_path), "chosen") == 1
@@ -62,3 +63,5 @@ def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, caps
         noise_study.main(["--seed-index", "best", "--out", str(tmp_path)])
     assert exited.value.code == 2
     assert "an integer >= 0 or chosen, got 'best'" in capsys.readouterr().err
+    assert noise_study.main(["--policy", str(tmp_path / "nowhere"), "--out", str(tmp_path)]) == 2
+    assert "is neither a planner" in capsys.readouterr().err  # a mistyped run, not a missing eval.json
