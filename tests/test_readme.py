@@ -8,6 +8,11 @@ import numpy as np
 README = pathlib.Path(__file__).parent.parent / "README.md"
 
 
+def _whole(rate: float) -> str:
+    """A rate (0 to 1) as the README's prose writes it: whole percent, halves rounded up."""
+    return f"{int(np.floor(round(100 * rate, 1) + 0.5))}"
+
+
 def _example() -> str:
     text = README.read_text()
     match = re.search(r"<!-- custom-env -->\s*```python\n(.*?)```", text, re.S)
@@ -78,7 +83,7 @@ def test_the_known_limits_mixture_figures_equal_their_ablation_files():
     alone = read("mixture_pqn_proximity/preset_alone/eval.json")
     planner = read("velocity_obstacle_suite/results.json")["methods"]["velocity_obstacle"]["scenarios"]
     priced = read("mixture_pqn_proximity/eval.json")["seed_1"]  # member 1: proximity_weight 4
-    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}%"  # noqa: E731  (halves round up, as written)
+    pct = lambda rate: f"{_whole(rate)}%"  # noqa: E731
     assert (f"from {pct(sweep['env.proximity_weight=0'])} to {pct(sweep['env.proximity_weight=4'])}" in text)
     seed = alone["seed_0"]
     mean_alone = np.mean([r["success_rate"] for r in seed.values()])
@@ -102,7 +107,7 @@ def test_the_prose_on_the_three_seed_pqn_equals_the_comparison_file():
     evaluation = json.loads((docs / "runs" / "mixture-pqn" / "eval.json").read_text())
     seeds = [methods[f"pqn:mixture-pqn/seed{i}"]["scenarios"] for i in range(3)]
     vo = methods["velocity_obstacle"]["scenarios"]
-    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}"  # noqa: E731  (halves round up, as written)
+    pct = _whole
     rates = lambda *names: [seed[n]["success_rate"] for seed in seeds for n in names]  # noqa: E731
     deviation = lambda s: np.mean([r["deviation_mean_m"] for r in s.values()])  # noqa: E731
     easy, hard = rates("crossing", "crossing_angle", "overtaking", "clutter"), rates("circle_crossing", "random")
@@ -135,7 +140,7 @@ def test_the_prose_on_training_under_noise_equals_its_runs():
     text = " ".join(README.read_text().split())
     evaluation = json.loads((docs / "runs" / "mixture-pqn-sensing" / "eval.json").read_text())
     first = json.loads((docs / "ablations" / "sensing_first_run" / "eval.json").read_text())
-    pct = lambda rate: f"{int(np.floor(round(100 * rate, 1) + 0.5))}%"  # noqa: E731  (halves round up, as written)
+    pct = lambda rate: f"{_whole(rate)}%"  # noqa: E731
     mean = lambda member: np.mean([r["success_rate"] for r in member.values()])  # noqa: E731
     chosen = report.chosen_seed(evaluation)
     others = [i for i in range(3) if i != chosen]
@@ -154,7 +159,7 @@ def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
     text = " ".join(README.read_text().split())
     study = json.loads((README.parent / "docs" / "sensing" / "results.json").read_text())["results"]
     rate = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_rate"]  # noqa: E731
-    pct = lambda value: f"{int(np.floor(round(value, 1) + 0.5))}"  # noqa: E731  (halves round up, as written)
+    pct = lambda value: _whole(value / 100)  # noqa: E731  (rate() is in percent)
     noisy, clean = "pqn:mixture-pqn-sensing/seed2", "pqn:mixture-pqn/seed2"
     robust = ("crossing", "overtaking", "clutter", "trap")
     drop = max(rate("none", noisy, s) - rate("high", noisy, s) for s in robust)
