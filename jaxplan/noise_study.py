@@ -6,7 +6,10 @@
 At level "none" the planners read the true state (the README's comparison); at every noisy
 level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alpha-beta tracker
 (`jaxplan.evaluation.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
-image, drawn from the detector's reports. The episodes of a scenario are the same at every level
+image, drawn from the detector's reports; with `--tracks` each learned policy also plays a second column,
+"+tracks", whose image is drawn from an alpha-beta tracker's tracks at the noisy levels
+(`jaxplan.evaluation.tracked_image`, the tracker's untuned DEFAULT_GAINS) and from the truth at "none",
+as the planners read it. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
 default: the highest mean success in the run's own eval.json). A test-split run is logged before it
@@ -17,6 +20,7 @@ starts, as `jaxplan.evaluate` does. Writes results.json (per level, method and s
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -27,13 +31,15 @@ import jax.numpy as jnp
 
 from jaxplan import evaluate, provenance, report
 from jaxplan.cli import OneLineParser
-from jaxplan.evaluation import planners, rollouts, splits, tracking
+from jaxplan.evaluation import planners, rollouts, splits, tracked_image, tracking
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
 
 PLANNER_NAMES = ("potential_field", "vortex_field", "velocity_obstacle", "dynamic_window")
 """The planners that avoid obstacles (the reference follower does not look at them)."""
 GAIN_NAMES = ("alpha", "beta", "gate", "confirm_hits")
+TRACKS_SUFFIX = "+tracks"
+"""A learned spec ending in this plays on the image of its tracks (`--tracks`)."""
 
 
 def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
@@ -73,26 +79,54 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
             results.update(_per_level(stats, noisy, float(base.dt)))
             reads.update(dict.fromkeys(noisy, "tracked detections"))
     else:
-        method = learned[spec]
+        tracked = spec.endswith(TRACKS_SUFFIX)
+        method = learned[spec.removesuffix(TRACKS_SUFFIX)]
         env, base = evaluate.make_for(method, scenario, max_sensing_latency=sensing.MAX_LATENCY)
+        # The tracked column reads the truth at "none", as the planners do: a tracker adds nothing to perfect fixes.
+        tracks_levels = [level for level in levels if tracked and level != "none"]
+        raw = [level for level in levels if level not in tracks_levels]
 
-        def run(policy_params, level_values):
+        def run(policy_params, level_values, through_tracks: bool):
             params = base.replace(**level_values)
-            return rollouts.rollout(env, params, method.make_policy(policy_params, params), key, episodes)
+            policy = method.make_policy(policy_params, params)
+            if through_tracks:
+                policy = tracked_image.tracked_image_policy(policy, env.observe, params, _learned_tracker())
+            return rollouts.rollout(env, params, policy, key, episodes)
 
-        stats = jax.jit(jax.vmap(run, in_axes=(None, 0)))(method.policy_params, sensing.stacked_levels(levels))
-        results.update(_per_level(stats, levels, float(base.dt)))
-        reads.update(dict.fromkeys(levels, method.reads + " of the reports"))
+        for chosen, through_tracks in ((raw, False), (tracks_levels, True)):
+            if chosen:
+                stats = jax.jit(jax.vmap(functools.partial(run, through_tracks=through_tracks), in_axes=(None, 0)))(
+                    method.policy_params, sensing.stacked_levels(chosen))
+                results.update(_per_level(stats, chosen, float(base.dt)))
+                reads.update(dict.fromkeys(chosen, method.reads + (" of the tracks" if through_tracks
+                                                                   else " of the reports")))
     return {level: results[level] for level in levels}, reads
 
 
+def _learned_tracker() -> tracking.Tracker:
+    """A learned policy's tracker: the defaults, untuned (the planners' gains were tuned on validation)."""
+    return tracking.make_alpha_beta(**tracking.DEFAULT_GAINS)
+
+
 def _source(spec: str, level: str, learned: dict[str, evaluate.Method]) -> dict:
+    if spec.endswith(TRACKS_SUFFIX):
+        source = dict(learned[spec.removesuffix(TRACKS_SUFFIX)].source)
+        if level != "none":
+            source["tracker"] = dict(tracking.DEFAULT_GAINS)
+        return source
     if spec not in planners.PLANNERS:
         return learned[spec].source
     source = {"planner": spec, "parameters": planners.TUNED.get(spec, {})}
     if level != "none":
         source["tracker"] = tracking.gains_for(spec, level)
     return source
+
+
+def _label(spec: str, learned: dict[str, evaluate.Method]) -> str:
+    if spec in planners.PLANNERS:
+        return spec
+    tracked = spec.endswith(TRACKS_SUFFIX)
+    return learned[spec.removesuffix(TRACKS_SUFFIX)].label + (TRACKS_SUFFIX if tracked else "")
 
 
 def markdown(results: dict) -> str:
@@ -182,6 +216,8 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--seed-index", type=_member, default="chosen",
                         help="a run's member: an index, or chosen (the highest mean success in its own "
                              "validation check, eval.json; the only member of a one-seed run)")
+    parser.add_argument("--tracks", action="store_true",
+                        help="also play each learned policy on the image of an alpha-beta tracker's tracks")
     parser.add_argument("--out", default="results/noise")
     return parser
 
@@ -199,12 +235,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.episodes < 2:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         runs = [spec for spec in args.policy if spec not in planners.PLANNERS]
-        specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
         learned = {spec: evaluate.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
+        runs += [spec + TRACKS_SUFFIX for spec in runs] if args.tracks else []
+        specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
-            looked = [evaluate.Method(learned[spec].label if spec in learned else spec, "", None, None,
-                                      _source(spec, levels[-1], learned)) for spec in specs]
+            looked = [evaluate.Method(_label(spec, learned), "", None, None, _source(spec, levels[-1], learned))
+                      for spec in specs]
             evaluate.log_test_look(args.test_log, looked, suite, args.episodes, args.out)
     except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
@@ -216,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         results["test_seed"] = splits.TEST_SEED
     results["results"] = {level: {} for level in levels}
     for spec in specs:
-        label = learned[spec].label if spec in learned else spec
+        label = _label(spec, learned)
         for level in levels:
             results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned),
                                                 "scenarios": {}}

@@ -191,14 +191,10 @@ def planner_policy(planner: Planner, params: EnvParams):
 def tracked_planner_policy(planner: Planner, params: EnvParams, tracker: tracking.Tracker) -> RecurrentPolicy:
     """A batched policy that tracks the detector's reports and plans on the tracks (a RecurrentPolicy)."""
 
-    def init(states: EnvState) -> tracking.Tracks:
-        batch, count = states.obstacle_pos.shape[:2]
-        return jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), tracker.init(count))
-
     def step(keys: jax.Array, obs: jax.Array, states: EnvState, tracks: tracking.Tracks):
         tracks = jax.vmap(tracker.update, in_axes=(0, 0, None))(tracks, states, params)
         believed = jax.vmap(tracking.believed_state, in_axes=(0, 0, None, None))(states, tracks, tracker.confirm_hits,
                                                                                    params)
         return jax.vmap(planner, in_axes=(0, 0, None))(keys, believed, params), tracks
 
-    return RecurrentPolicy(init=init, step=step)
+    return RecurrentPolicy(init=tracking.batch_init(tracker), step=step)

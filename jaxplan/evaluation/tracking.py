@@ -91,6 +91,16 @@ def make_alpha_beta(alpha: float = 0.5, beta: float = 0.1, gate: float = 1.0, ma
     return Tracker(init=init, update=update, confirm_hits=confirm_hits)
 
 
+def batch_init(tracker: Tracker) -> Callable[[EnvState], Tracks]:
+    """A RecurrentPolicy's `init` for `tracker`: empty tracks for every state of a batch."""
+
+    def init(states: EnvState) -> Tracks:
+        batch, count = states.obstacle_pos.shape[:2]
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), tracker.init(count))
+
+    return init
+
+
 def believed_state(state: EnvState, tracks: Tracks, confirm_hits: int | jax.Array, params: EnvParams) -> EnvState:
     """The world as the tracks describe it: the robot at its own estimate, the confirmed tracks as
     obstacles (predicted over the sensor's latency), the true radii of their slots."""
