@@ -48,7 +48,8 @@ tune-planners: $(STAMP)
 	$(PY) -m jaxplan.tune_planners
 
 # Sensing noise (README, "Sensing noise"): tracker gains on validation, one policy trained under noise, and every
-# method at every level; the test-split study is logged like `make evaluate` and copied to docs/sensing/.
+# method at every level (each learned policy on its reports and, +tracks, on a tracker's tracks); the test-split
+# study is logged like `make evaluate` and copied to docs/sensing/.
 tune-trackers: $(STAMP)
 	$(PY) -m jaxplan.tune_trackers
 
@@ -57,10 +58,11 @@ train-sensing: $(STAMP)
 	$(call record,mixture-pqn-sensing)
 
 noise-study-validation: $(STAMP)
-	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --out results/noise-validation
+	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --tracks \
+		--out results/noise-validation
 
 noise-study: $(STAMP)
-	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn \
+	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --tracks \
 		--out results/noise-test
 	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
 		results/noise-test/success_vs_noise.png docs/sensing/

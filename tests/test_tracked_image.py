@@ -1,0 +1,91 @@
+"""A learned policy on the image of its tracks: the planners' perception pipeline, drawn for a network."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxplan import evaluate, noise_study
+from jaxplan.evaluation import planners, tracked_image, tracking
+from jaxplan.world.registry import make
+
+MOTION = ("obstacles+outside", "obstacles_motion+outside", "path+goal")
+
+
+def _episode(env, params, steps: int):
+    """States of one episode of the reference follower, from its reset."""
+    state = env.reset_env(jax.random.key(3), params)
+    step = jax.jit(lambda key, state: env.step_env(key, state, planners.reference_follower(key, state, params),
+                                                   params))
+    states = [state]
+    for t in range(steps):
+        states.append(step(jax.random.key(100 + t), states[-1]))
+    return states
+
+
+def test_with_exact_fixes_and_no_filtering_the_image_of_the_tracks_is_the_true_image():
+    env, params = make("circle_crossing", channels=MOTION)
+    tracker = tracking.make_alpha_beta(alpha=1.0, beta=1.0, gate=10.0, confirm_hits=1)
+    update = jax.jit(lambda tracks, state: tracker.update(tracks, state, params))
+    drawn = jax.jit(lambda state, tracks: tracked_image.drawn_state(state, tracks, tracker.confirm_hits, params))
+    observe = jax.jit(lambda state: env.observe(state, params))
+    tracks = tracker.init(params.max_obstacles)
+    differing, shown = [], []
+    for t, state in enumerate(_episode(env, params, 12)):
+        tracks = update(tracks, state)
+        view = drawn(state, tracks)
+        active = np.asarray(state.obstacle_active)
+        np.testing.assert_array_equal(np.asarray(view.obstacle_active), active)
+        np.testing.assert_allclose(np.asarray(view.obstacle_pos)[active], np.asarray(state.obstacle_pos)[active],
+                                   atol=1e-5)
+        if t >= 1:  # from the second fix on the track has the velocity, so the previous frame too
+            np.testing.assert_allclose(np.asarray(view.obstacle_prev_pos)[active],
+                                       np.asarray(state.obstacle_prev_pos)[active], atol=1e-4)
+        differing.append(int(np.sum(np.asarray(observe(view)) != np.asarray(observe(state)))))
+        empty = observe(state.replace(obstacle_active=jnp.zeros_like(state.obstacle_active)))
+        shown.append(int(np.sum(np.asarray(observe(view)) != np.asarray(empty))))
+    assert min(shown) > 20  # obstacles are in view, so the comparison has something to compare
+    assert max(differing) <= 4, differing  # float rounding can move a disk's edge by a pixel, no more
+
+
+def test_a_missed_report_stays_in_the_image_of_the_tracks():
+    env, params = make("crossing", max_obstacles=1, channels=MOTION)
+    base = _episode(env, params, 0)[0]
+    tracker = tracking.make_alpha_beta(**tracking.DEFAULT_GAINS)
+    velocity = jnp.asarray([0.0, 0.5])
+    start = base.robot_pos + jnp.asarray([0.8, -0.5])
+    update = jax.jit(lambda tracks, state: tracker.update(tracks, state, params))
+    observe = jax.jit(lambda state: env.observe(state, params))
+    tracks = tracker.init(1)
+    for t, seen in enumerate([True, True, True, False]):
+        state = base.replace(obstacle_pos=(start + velocity * params.dt * t)[None],
+                             obstacle_prev_pos=(start + velocity * params.dt * (t - 1))[None],
+                             obstacle_active=jnp.ones(1, bool),
+                             sensing=base.sensing.replace(missed=jnp.asarray([not seen])))
+        tracks = update(tracks, state)
+    raw = np.asarray(observe(state))[..., 0]
+    tracked = np.asarray(observe(tracked_image.drawn_state(state, tracks, tracker.confirm_hits, params)))
+    outside = np.asarray(observe(state.replace(obstacle_active=jnp.zeros(1, bool))))[..., 0]
+    assert np.array_equal(raw, outside)  # the detector missed it: the raw image has no obstacle
+    assert np.sum(tracked[..., 0] > outside) > 20  # the track coasts, so the network still sees it
+    assert np.sum(tracked[..., 1] > outside) > np.sum(tracked[..., 0] > outside)  # swept along its velocity
+
+
+def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
+    """A stand-in learned method (it brakes when its image shows an obstacle near the robot) through
+    `study_scenario`: at "none" the +tracks column reads the image of the truth, at a noisy level its tracks."""
+    size = 80
+
+    def make_policy(_, params):
+        def policy(keys, images, states):
+            near = images[:, size // 2 - 10:size // 2 + 10, size // 2 - 10:size // 2 + 10, 0]
+            return jnp.where(jnp.any(near > 0, axis=(1, 2)), 0, 4).astype(jnp.int32)
+        return policy
+
+    learned = {"stand-in": evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})}
+    results, reads = noise_study.study_scenario("stand-in" + noise_study.TRACKS_SUFFIX, learned, "crossing",
+                                                ["none", "high"], 4, "validation")
+    assert reads == {"none": "80x80x3 image of the reports", "high": "80x80x3 image of the tracks"}
+    assert results["none"]["episodes"] == results["high"]["episodes"] == 4
+    assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == tracking.DEFAULT_GAINS
+    assert "tracker" not in noise_study._source("stand-in+tracks", "none", learned)
+    assert noise_study._label("stand-in+tracks", learned) == "stand-in+tracks"
