@@ -152,6 +152,27 @@ def test_the_prose_on_training_under_noise_equals_its_runs():
     assert f"reached {pct(mean(first['seed_0']))} on the same check" in text
 
 
+def test_the_prose_on_the_tracked_image_check_equals_its_validation_record():
+    # The whole-percent figures of the validation check that chose the +tracks policy for the medium bar.
+    import json
+
+    text = " ".join(README.read_text().split())
+    record = json.loads((README.parent / "docs" / "ablations" / "tracked_image_policy" / "results.json").read_text())
+    assert record["split"] == "validation" and record["episodes"] == 100 and list(record["results"]) == ["medium"]
+    methods = record["results"]["medium"]
+    tracked, noisy = methods["pqn:mixture-pqn/seed2+tracks"], methods["pqn:mixture-pqn-sensing/seed2+tracks"]
+    rate = lambda entry, s: _whole(entry["scenarios"][s]["success_rate"])  # noqa: E731
+    assert all(rate(tracked, s) == "100" for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    assert (f"at 100% on crossing, crossing_angle, overtaking and clutter, {rate(tracked, 'circle_crossing')}% on "
+            f"circle_crossing, {rate(tracked, 'random')}% on random and {rate(tracked, 'trap')}% in the trap") in text
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    reached = [s for s in record["scenarios"] if tracked["scenarios"][s]["success_ci95"][1]
+               >= max(methods[p]["scenarios"][s]["success_rate"] for p in planners)]
+    assert len(reached) == 6 and set(record["scenarios"]) - set(reached) == {"trap"}
+    assert max(methods[p]["scenarios"]["trap"]["success_rate"] for p in planners) == 1.0
+    assert f"({rate(noisy, 'circle_crossing')} and {rate(noisy, 'random')}% on the dense scenes)" in text
+
+
 def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
     # The whole-number figures of "Where learning wins, and where it does not", from the sensing study's file.
     import json
@@ -161,29 +182,54 @@ def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
     rate = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_rate"]  # noqa: E731
     pct = lambda value: _whole(value / 100)  # noqa: E731  (rate() is in percent)
     noisy, clean = "pqn:mixture-pqn-sensing/seed2", "pqn:mixture-pqn/seed2"
-    robust = ("crossing", "overtaking", "clutter", "trap")
-    drop = max(rate("none", noisy, s) - rate("high", noisy, s) for s in robust)
-    assert f"from `none` to `high` it loses at most {pct(drop)} points on crossing, overtaking, clutter and the trap" \
-        in text
-    pairs = [f"{name} {pct(rate('high', noisy, s))} against {pct(rate('high', 'velocity_obstacle', s))}%"
-             for name, s in zip(("crossing", "overtaking", "clutter", "the trap"), robust)]
-    assert f"({', '.join(pairs)})" in text
-    assert (f"(100 against {pct(rate('high', 'dynamic_window', 'overtaking'))} and "
-            f"{pct(rate('high', 'dynamic_window', 'trap'))}%)") in text
-    assert rate("high", noisy, "overtaking") == rate("high", noisy, "trap") == 100
-    dense = ("circle_crossing", "random")
+    tracked = clean + "+tracks"
+    noisy_levels = [level for level in study if level != "none"]
     planners = [label for label, m in study["medium"].items() if "planner" in m["source"]]
-    best = [max(rate("medium", p, s) for p in planners) for s in dense]
-    assert (f"({pct(rate('none', noisy, dense[0]))} and {pct(rate('none', noisy, dense[1]))}% with no noise, "
-            f"{pct(rate('medium', noisy, dense[0]))} and {pct(rate('medium', noisy, dense[1]))}% at `medium` against "
-            f"the best tracked planner's {pct(best[0])} and {pct(best[1])}%)") in text
-    angle = [rate(level, noisy, "crossing_angle") for level in study]
-    assert f"on crossing_angle it stays between {pct(min(angle))} and {pct(max(angle))}%" in text
-    assert (f"({pct(rate('none', clean, dense[0]))} and {pct(rate('none', clean, dense[1]))}% on circle_crossing "
-            f"and random)") in text
+    best = lambda level, s: max(rate(level, p, s) for p in planners)  # noqa: E731
+    scenarios = list(study["medium"][tracked]["scenarios"])
+    dense = ("circle_crossing", "random")
+    assert all(rate(level, tracked, "circle_crossing") > best(level, "circle_crossing") for level in noisy_levels)
+    upper = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_ci95"][1]  # noqa: E731
+    assert all(upper(level, tracked, "random") >= best(level, "random") for level in noisy_levels)
+    gap = max(best(level, s) - rate(level, tracked, s) for level in noisy_levels for s in scenarios)
+    assert gap == best("low", "trap") - rate("low", tracked, "trap")
+    assert f"at most {pct(gap)} points behind the best of them anywhere (the trap at `low`)" in text
+    for level in ("medium", "high"):  # raw reports keep up with no planner on the dense scenes beyond low
+        assert all(upper(level, label, s) < best(level, s) for label in (noisy, clean) for s in dense)
+    assert (f"at `medium` {pct(rate('medium', tracked, dense[0]))}% on circle_crossing against the best tracked "
+            f"planner's {pct(best('medium', dense[0]))}%, and {pct(rate('medium', tracked, dense[1]))}% on random "
+            f"against {pct(best('medium', dense[1]))}% (inside its interval); at `high` "
+            f"{pct(rate('high', tracked, dense[0]))} and {pct(rate('high', tracked, dense[1]))}% against "
+            f"{pct(best('high', dense[0]))} and {pct(best('high', dense[1]))}%") in text
+    drop = lambda label, s: rate("none", label, s) - rate("high", label, s)  # noqa: E731
+    steady = ("crossing", "crossing_angle", "overtaking", "clutter")
+    assert (f"loses at most {pct(max(drop(tracked, s) for s in steady))} points on crossing, crossing_angle, "
+            f"overtaking and clutter, {pct(drop(tracked, dense[0]))} on circle_crossing and "
+            f"{pct(drop(tracked, dense[1]))} on random, where the dynamic window loses "
+            f"{pct(drop('dynamic_window', dense[0]))} and {pct(drop('dynamic_window', dense[1]))}") in text
+    trap = study["none"][tracked]["scenarios"]["trap"]
+    assert trap["collision_rate"] == 0 and trap["timeout_rate"] > 0  # "its failures there ... are all timeouts"
+    assert (f"({pct(rate('none', tracked, 'trap'))}% with no noise, {pct(rate('medium', tracked, 'trap'))}% at "
+            f"`medium`, {pct(rate('high', tracked, 'trap'))}% at `high`)") in text
+    behind = [s for s in scenarios if upper("medium", tracked, s) < best("medium", s)]
+    assert behind == ["overtaking", "trap"] and "reaches every tracked planner on five scenarios of seven" in text
+    assert all(pct(best("medium", s) - rate("medium", tracked, s)) == "2" for s in behind)
+    assert all(max(planners, key=lambda p: rate("medium", p, s)) == "vortex_field" for s in behind)
+    overtaking = study["none"][tracked]["scenarios"]["overtaking"]
+    assert round(overtaking["timeout_rate"] * overtaking["episodes"]) == 1  # "every failure but one a collision"
+    assert (f"with no noise it is at {pct(rate('none', tracked, 'overtaking'))}% on overtaking (every failure but "
+            f"one a collision) and {pct(rate('none', tracked, 'trap'))}% in the trap") in text
+    assert all(rate(level, tracked, "crossing") == 100 for level in study)
     assert (f"its crossing success falls from {pct(rate('none', clean, 'crossing'))}% to "
             f"{pct(rate('medium', clean, 'crossing'))}% at `medium` and {pct(rate('high', clean, 'crossing'))}% at "
-            "`high`") in text
+            "`high`, where with the tracks it holds 100% at every level") in text
+    robust = ("crossing", "overtaking", "clutter", "trap")
+    assert (f"from `none` to `high` it loses at most {pct(max(drop(noisy, s) for s in robust))} points on crossing, "
+            "overtaking, clutter and the trap") in text
+    assert (f"({pct(rate('none', noisy, dense[0]))} and {pct(rate('none', noisy, dense[1]))}% with no noise, "
+            f"{pct(rate('medium', noisy, dense[0]))} and {pct(rate('medium', noisy, dense[1]))}% at `medium`), and "
+            f"the tracks barely change that ({pct(rate('medium', noisy + '+tracks', dense[0]))} and "
+            f"{pct(rate('medium', noisy + '+tracks', dense[1]))}% at `medium`)") in text
     vortex = max(rate("none", "vortex_field", s) - rate(level, "vortex_field", s)
                  for level in study for s in study[level]["vortex_field"]["scenarios"])
     assert f"the vortex field, which reads positions only, loses at most {pct(vortex)} points anywhere" in text

@@ -7,7 +7,7 @@ confirmed tracks (predicted over the latency, as the planners get them) around t
 position estimate, and the network reads that image. The motion layers see each track's filtered
 velocity (its previous position is drawn one step back along it), not the difference of two noisy
 reports. With sensing off and a tracker that keeps every report (alpha = beta = 1, confirmation
-after one report), the image equals the one drawn from the truth from the second step on.
+after one report), the image is the one drawn from the truth, up to float rounding at a disk's edge.
 """
 
 from __future__ import annotations
