@@ -4,6 +4,7 @@ import pathlib
 import re
 
 import numpy as np
+import pytest
 
 README = pathlib.Path(__file__).parent.parent / "README.md"
 
@@ -233,3 +234,24 @@ def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
     vortex = max(rate("none", "vortex_field", s) - rate(level, "vortex_field", s)
                  for level in study for s in study[level]["vortex_field"]["scenarios"])
     assert f"the vortex field, which reads positions only, loses at most {pct(vortex)} points anywhere" in text
+
+
+def test_the_sensing_looks_shared_cells_are_identical_as_the_readme_says():
+    # The README explains the look's "with uncommitted changes" by the cells it shares with the clean look before.
+    import json
+    import subprocess
+
+    text = " ".join(README.read_text().split())
+    shown = subprocess.run(["git", "show", "1ea2e49:docs/sensing/results.json"], cwd=README.parent,
+                           capture_output=True, text=True)
+    if shown.returncode != 0:
+        pytest.skip("the previous look's record is not in this clone's history (a shallow clone)")
+    before = json.loads(shown.stdout)
+    now = json.loads((README.parent / "docs" / "sensing" / "results.json").read_text())
+    assert before["provenance"]["commit"].startswith("caf75d6") and not before["provenance"]["dirty"]
+    assert now["provenance"]["commit"].startswith("840a9d1") and now["provenance"]["dirty"]
+    shared = [(level, label, s) for level, methods in before["results"].items() for label, m in methods.items()
+              for s in m["scenarios"]]
+    assert all(before["results"][lv][m]["scenarios"][s] == now["results"][lv][m]["scenarios"][s]
+               for lv, m, s in shared)
+    assert f"the {len(shared)} cells it shares with the previous look (at caf75d6, clean) came out identical" in text
