@@ -79,11 +79,9 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
             results.update(_per_level(stats, noisy, float(base.dt)))
             reads.update(dict.fromkeys(noisy, "tracked detections"))
     else:
-        tracked = spec.endswith(TRACKS_SUFFIX)
         method = learned[spec.removesuffix(TRACKS_SUFFIX)]
         env, base = evaluate.make_for(method, scenario, max_sensing_latency=sensing.MAX_LATENCY)
-        # The tracked column reads the truth at "none", as the planners do: a tracker adds nothing to perfect fixes.
-        tracks_levels = [level for level in levels if tracked and level != "none"]
+        tracks_levels = levels_through_tracks(spec, levels)
         raw = [level for level in levels if level not in tracks_levels]
 
         def run(policy_params, level_values, through_tracks: bool):
@@ -101,6 +99,12 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
                 reads.update(dict.fromkeys(chosen, method.reads + (" of the tracks" if through_tracks
                                                                    else " of the reports")))
     return {level: results[level] for level in levels}, reads
+
+
+def levels_through_tracks(spec: str, levels: list[str]) -> list[str]:
+    """The levels at which learned `spec` reads the image of its tracks: every noisy one for a +tracks spec (at
+    "none" it reads the truth, as the planners do: a tracker adds nothing to perfect fixes), none otherwise."""
+    return [level for level in levels if spec.endswith(TRACKS_SUFFIX) and level != "none"]
 
 
 def _learned_tracker() -> tracking.Tracker:

@@ -6,6 +6,7 @@ import numpy as np
 
 from jaxplan import evaluate, noise_study
 from jaxplan.evaluation import planners, tracked_image, tracking
+from jaxplan.world import sensing
 from jaxplan.world.registry import make
 
 MOTION = ("obstacles+outside", "obstacles_motion+outside", "path+goal")
@@ -72,7 +73,7 @@ def test_a_missed_report_stays_in_the_image_of_the_tracks():
 
 def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
     """A stand-in learned method (it brakes when its image shows an obstacle near the robot) through
-    `study_scenario`: at "none" the +tracks column reads the image of the truth, at a noisy level its tracks."""
+    `study_scenario` at a noisy level; at "none" a +tracks column reads the truth, as the planners do."""
     size = 80
 
     def make_policy(_, params):
@@ -81,11 +82,13 @@ def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
             return jnp.where(jnp.any(near > 0, axis=(1, 2)), 0, 4).astype(jnp.int32)
         return policy
 
+    levels = list(sensing.LEVELS)
+    assert noise_study.levels_through_tracks("stand-in+tracks", levels) == ["low", "medium", "high"]
+    assert noise_study.levels_through_tracks("stand-in", levels) == []
     learned = {"stand-in": evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})}
     results, reads = noise_study.study_scenario("stand-in" + noise_study.TRACKS_SUFFIX, learned, "crossing",
-                                                ["none", "high"], 4, "validation")
-    assert reads == {"none": "80x80x3 image of the reports", "high": "80x80x3 image of the tracks"}
-    assert results["none"]["episodes"] == results["high"]["episodes"] == 4
+                                                ["high"], 4, "validation")
+    assert reads == {"high": "80x80x3 image of the tracks"} and results["high"]["episodes"] == 4
     assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == tracking.DEFAULT_GAINS
     assert "tracker" not in noise_study._source("stand-in+tracks", "none", learned)
     assert noise_study._label("stand-in+tracks", learned) == "stand-in+tracks"
