@@ -129,8 +129,8 @@ def _source(spec: str, level: str, learned: dict[str, evaluate.Method]) -> dict:
 def _label(spec: str, learned: dict[str, evaluate.Method]) -> str:
     if spec in planners.PLANNERS:
         return spec
-    tracked = spec.endswith(TRACKS_SUFFIX)
-    return learned[spec.removesuffix(TRACKS_SUFFIX)].label + (TRACKS_SUFFIX if tracked else "")
+    run = spec.removesuffix(TRACKS_SUFFIX)
+    return learned[run].label + ("" if run == spec else TRACKS_SUFFIX)
 
 
 def markdown(results: dict) -> str:

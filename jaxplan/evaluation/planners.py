@@ -190,11 +190,5 @@ def planner_policy(planner: Planner, params: EnvParams):
 
 def tracked_planner_policy(planner: Planner, params: EnvParams, tracker: tracking.Tracker) -> RecurrentPolicy:
     """A batched policy that tracks the detector's reports and plans on the tracks (a RecurrentPolicy)."""
-
-    def step(keys: jax.Array, obs: jax.Array, states: EnvState, tracks: tracking.Tracks):
-        tracks = jax.vmap(tracker.update, in_axes=(0, 0, None))(tracks, states, params)
-        believed = jax.vmap(tracking.believed_state, in_axes=(0, 0, None, None))(states, tracks, tracker.confirm_hits,
-                                                                                   params)
-        return jax.vmap(planner, in_axes=(0, 0, None))(keys, believed, params), tracks
-
-    return RecurrentPolicy(init=tracking.batch_init(tracker), step=step)
+    plan = planner_policy(planner, params)
+    return tracking.tracked_policy(tracker, params, lambda keys, believed: plan(keys, None, believed))

@@ -41,11 +41,6 @@ def drawn_state(state: EnvState, tracks: tracking.Tracks, confirm_hits: int | ja
 def tracked_image_policy(policy: Policy, observe: Callable[[EnvState, EnvParams], jax.Array], params: EnvParams,
                          tracker: tracking.Tracker) -> RecurrentPolicy:
     """`policy` (batched keys, images, states -> actions) on `observe`'s image of the tracks, as a RecurrentPolicy."""
-
-    def step(keys: jax.Array, obs: jax.Array, states: EnvState, tracks: tracking.Tracks):
-        tracks = jax.vmap(tracker.update, in_axes=(0, 0, None))(tracks, states, params)
-        drawn = jax.vmap(drawn_state, in_axes=(0, 0, None, None))(states, tracks, tracker.confirm_hits, params)
-        images = jax.vmap(observe, in_axes=(0, None))(drawn, params)
-        return policy(keys, images, drawn), tracks
-
-    return RecurrentPolicy(init=tracking.batch_init(tracker), step=step)
+    return tracking.tracked_policy(
+        tracker, params, lambda keys, drawn: policy(keys, jax.vmap(observe, in_axes=(0, None))(drawn, params), drawn),
+        view=drawn_state)

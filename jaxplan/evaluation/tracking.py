@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxplan.evaluation.rollouts import RecurrentPolicy
 from jaxplan.world import sensing
 from jaxplan.world.params import EnvParams
 from jaxplan.world.state import EnvState
@@ -91,14 +92,22 @@ def make_alpha_beta(alpha: float = 0.5, beta: float = 0.1, gate: float = 1.0, ma
     return Tracker(init=init, update=update, confirm_hits=confirm_hits)
 
 
-def batch_init(tracker: Tracker) -> Callable[[EnvState], Tracks]:
-    """A RecurrentPolicy's `init` for `tracker`: empty tracks for every state of a batch."""
+def tracked_policy(tracker: Tracker, params: EnvParams, act: Callable[[jax.Array, EnvState], jax.Array],
+                   view: Callable[..., EnvState] | None = None) -> RecurrentPolicy:
+    """A batched RecurrentPolicy that folds each step's reports into `tracker`'s tracks (its carry) and returns
+    `act(keys, views)`, each view `view(state, tracks, confirm_hits, params)` (`believed_state` by default)."""
+    view = believed_state if view is None else view
 
     def init(states: EnvState) -> Tracks:
         batch, count = states.obstacle_pos.shape[:2]
         return jax.tree.map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), tracker.init(count))
 
-    return init
+    def step(keys: jax.Array, obs: jax.Array, states: EnvState, tracks: Tracks):
+        tracks = jax.vmap(tracker.update, in_axes=(0, 0, None))(tracks, states, params)
+        views = jax.vmap(view, in_axes=(0, 0, None, None))(states, tracks, tracker.confirm_hits, params)
+        return act(keys, views), tracks
+
+    return RecurrentPolicy(init=init, step=step)
 
 
 def believed_state(state: EnvState, tracks: Tracks, confirm_hits: int | jax.Array, params: EnvParams) -> EnvState:
