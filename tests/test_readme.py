@@ -255,3 +255,12 @@ def test_the_sensing_looks_shared_cells_are_identical_as_the_readme_says():
     assert all(before["results"][lv][m]["scenarios"][s] == now["results"][lv][m]["scenarios"][s]
                for lv, m, s in shared)
     assert f"the {len(shared)} cells it shares with the previous look (at caf75d6, clean) came out identical" in text
+
+
+def test_the_learned_policies_tracker_gains_are_the_ones_the_readme_names():
+    from jaxplan.evaluation import tracking
+
+    text = " ".join(README.read_text().split())
+    gains = tracking.DEFAULT_GAINS
+    assert (f"untuned defaults (`alpha` {gains['alpha']:g}, `beta` {gains['beta']:g}, `gate` {gains['gate']:g} m, "
+            f"`confirm_hits` {gains['confirm_hits']:g})") in text
