@@ -5,7 +5,8 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
-	tune-trackers train-sensing noise-study noise-study-validation \
+	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
+	noise-study-ensemble-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -66,6 +67,32 @@ noise-study: $(STAMP)
 		--out results/noise-test
 	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
 		results/noise-test/success_vs_noise.png docs/sensing/
+
+# The mixture-pqn recipe trained again (three new seeds; its config, check, curves and final params are kept in
+# docs/runs/mixture-pqn-rerun/, so the looks below need no retraining), read through its tracks at `medium` on
+# validation: the ensemble (the argmax of the members' mean Q) and the member chosen on its own check, each with
+# the tracker's defaults and a grid of gains; the highest mean success is the test look's learned policy
+# (docs/ablations/ensemble_tracked_image/). The look itself is logged and copied to docs/sensing/ensemble/.
+RERUN := docs/runs/mixture-pqn-rerun
+LEARNED_TRACKER := alpha=0.7,beta=0.3,gate=1.5,confirm_hits=2
+train-mixture-pqn-rerun: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn --num-seeds 3 --run-dir runs/mixture-pqn-rerun
+	$(call record,mixture-pqn-rerun)
+	mkdir -p $(RERUN)/params && cp runs/mixture-pqn-rerun/params/491520.msgpack* $(RERUN)/params/
+
+noise-study-ensemble-validation: $(STAMP)
+	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index ensemble --tracks --levels medium \
+		--out results/ensemble-validation/ensemble
+	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index chosen --tracks --levels medium \
+		--policy potential_field --out results/ensemble-validation/chosen
+	$(PY) -m jaxplan.tune_learned_tracker --policy $(RERUN) --seed-index ensemble --out results/learned-tracker/ensemble.json
+	$(PY) -m jaxplan.tune_learned_tracker --policy $(RERUN) --seed-index chosen --out results/learned-tracker/chosen.json
+
+noise-study-ensemble: $(STAMP)
+	$(PY) -m jaxplan.noise_study --split test --policy $(RERUN) --seed-index ensemble --tracks \
+		--tracker $(LEARNED_TRACKER) --out results/noise-test-ensemble
+	mkdir -p docs/sensing/ensemble && cp results/noise-test-ensemble/results.json \
+		results/noise-test-ensemble/results.md results/noise-test-ensemble/success_vs_noise.png docs/sensing/ensemble/
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

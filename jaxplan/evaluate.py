@@ -67,18 +67,20 @@ def planner_method(name: str) -> Method:
                   {"planner": name, "parameters": planners.TUNED.get(name, {})})
 
 
-def learned_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
-    """The greedy policy of a training run's latest save (seed `seed_index` of the run); `network`
-    may set `conv_impl` and `compute_dtype` (`jaxplan.policy.load`)."""
+def learned_method(run_dir: str, seed_index: int | str = 0, **network: str) -> Method:
+    """The greedy policy of a training run's latest save (seed `seed_index` of the run, or for
+    `policy.ENSEMBLE` the argmax of every member's mean Q); `network` may set `conv_impl` and
+    `compute_dtype` (`jaxplan.policy.load`)."""
     run = policy.load(run_dir, seed_index, **network)
     config, trainer = run.config, run.trainer
     label = f"{config.algorithm}:{os.path.basename(os.path.normpath(run_dir))}"
     if run.members > 1:  # the members of one run are told apart, or their columns would overwrite each other
-        label += f"/seed{seed_index}"
+        label += "/" + (seed_index if seed_index == policy.ENSEMBLE else f"seed{seed_index}")
+    acting = rollouts.ensemble_q_policy if seed_index == policy.ENSEMBLE else rollouts.greedy_q_policy
     height, width, channels = trainer.env.observation_space(trainer.env_params).shape
     sensor = tuple((name, value) for name, value in config.env_overrides if name in SENSOR_FIELDS)
     return Method(label, f"{height}x{width}x{channels} image",
-                  lambda network_params, _: rollouts.greedy_q_policy(trainer.network, network_params), run.params,
+                  lambda network_params, _: acting(trainer.network, network_params), run.params,
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "algorithm": config.algorithm, "seed_index": seed_index, "members": run.members,
                    "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype,
@@ -89,14 +91,14 @@ def learned_method(run_dir: str, seed_index: int = 0, **network: str) -> Method:
 def parse_policies(spec: str, seed_index: int | str, **network: str) -> list[Method]:
     """`spec` as methods: a planner, or a run's member `seed_index` (every member for "all")."""
     if seed_index != "all":
-        return [parse_policy(spec, int(seed_index), **network)]
+        return [parse_policy(spec, seed_index, **network)]
     if spec in planners.PLANNERS:
         return [planner_method(spec)]
     first = parse_policy(spec, 0, **network)
     return [first] + [learned_method(spec, i, **network) for i in range(1, first.source["members"])]
 
 
-def parse_policy(spec: str, seed_index: int, **network: str) -> Method:
+def parse_policy(spec: str, seed_index: int | str, **network: str) -> Method:
     if spec in planners.PLANNERS:
         return planner_method(spec)
     if os.path.isfile(os.path.join(spec, "config.json")):
@@ -281,14 +283,14 @@ def merge(paths: list[str]) -> dict:
 
 
 def _seed_index(text: str) -> int | str:
-    if text == "all":
+    if text in ("all", policy.ENSEMBLE):
         return text
     try:
         index = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"an integer >= 0 or all, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"an integer >= 0, all or {policy.ENSEMBLE}, got {text!r}") from None
     if index < 0:
-        raise argparse.ArgumentTypeError(f"an integer >= 0 or all, got {index}")
+        raise argparse.ArgumentTypeError(f"an integer >= 0, all or {policy.ENSEMBLE}, got {index}")
     return index
 
 
@@ -302,7 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(SUITE)})")
     parser.add_argument("--episodes", type=int, default=500, help="episodes per scenario (default 500)")
     parser.add_argument("--seed-index", type=_seed_index, default=0,
-                        help="which seed of a multi-seed run, or all (each member its own column)")
+                        help="which seed of a multi-seed run, all (each member its own column), or ensemble (every "
+                             "member's mean Q, one column)")
     parser.add_argument("--conv-impl", choices=("auto", "patches", "xla"), default=None,
                         help="evaluate run folders with this convolution (default: the run's own)")
     parser.add_argument("--compute-dtype", choices=("auto", "float32", "bfloat16"), default=None,

@@ -8,8 +8,8 @@ level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alph
 (`jaxplan.evaluation.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
 image, drawn from the detector's reports; with `--tracks` each learned policy also plays a second column,
 "+tracks", whose image is drawn from an alpha-beta tracker's tracks at the noisy levels
-(`jaxplan.evaluation.tracked_image`, the tracker's untuned DEFAULT_GAINS) and from the truth at "none",
-as the planners read it. The episodes of a scenario are the same at every level
+(`jaxplan.evaluation.tracked_image`, the tracker's DEFAULT_GAINS unless `--tracker` names others) and from
+the truth at "none", as the planners read it. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
 default: the highest mean success in the run's own eval.json). A test-split run is logged before it
@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from jaxplan import evaluate, provenance, report
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import planners, rollouts, splits, tracked_image, tracking
+from jaxplan.policy import ENSEMBLE
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
 
@@ -55,9 +56,10 @@ def _per_level(stats: rollouts.EpisodeStats, levels: list[str], dt: float) -> di
 
 
 def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str, levels: list[str], episodes: int,
-                   split: str) -> tuple[dict[str, dict], dict[str, str]]:
+                   split: str, tracker_gains: dict[str, float] | None = None) -> tuple[dict[str, dict], dict[str, str]]:
     """({level: summary}, {level: what the method reads}) of one method on one scenario, every noisy level
-    in one vmapped program (and, for a planner, its true-state run at "none" apart)."""
+    in one vmapped program (and, for a planner, its true-state run at "none" apart). A +tracks spec reads the
+    tracks of an alpha-beta tracker with `tracker_gains` (tracking.DEFAULT_GAINS where None)."""
     env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY)
     key = splits.scenario_key(split, scenario)
     results, reads = {}, {}
@@ -88,7 +90,8 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
             params = base.replace(**level_values)
             policy = method.make_policy(policy_params, params)
             if through_tracks:
-                policy = tracked_image.tracked_image_policy(policy, env.observe, params, _learned_tracker())
+                policy = tracked_image.tracked_image_policy(policy, env.observe, params,
+                                                            _learned_tracker(tracker_gains))
             return rollouts.rollout(env, params, policy, key, episodes)
 
         for chosen, through_tracks in ((raw, False), (tracks_levels, True)):
@@ -107,16 +110,39 @@ def levels_through_tracks(spec: str, levels: list[str]) -> list[str]:
     return [level for level in levels if spec.endswith(TRACKS_SUFFIX) and level != "none"]
 
 
-def _learned_tracker() -> tracking.Tracker:
-    """A learned policy's tracker: the defaults, untuned (the planners' gains were tuned on validation)."""
-    return tracking.make_alpha_beta(**tracking.DEFAULT_GAINS)
+def _learned_tracker(gains: dict[str, float] | None = None) -> tracking.Tracker:
+    """A learned policy's tracker: the defaults unless `--tracker` names other gains."""
+    return tracking.make_alpha_beta(**_learned_gains(gains))
 
 
-def _source(spec: str, level: str, learned: dict[str, evaluate.Method]) -> dict:
+def _learned_gains(gains: dict[str, float] | None) -> dict[str, float]:
+    return {**tracking.DEFAULT_GAINS, **(gains or {})}
+
+
+def _tracker_gains(text: str) -> dict[str, float]:
+    """`--tracker`'s "alpha=0.4,beta=0.1": the learned policies' tracker gains, checked by make_alpha_beta."""
+    gains = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        if name not in GAIN_NAMES:
+            raise argparse.ArgumentTypeError(f"unknown tracker gain {name!r}; allowed: {', '.join(GAIN_NAMES)}")
+        try:
+            gains[name] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"tracker gain {name} must be a number, got {value!r}") from None
+    try:
+        tracking.make_alpha_beta(**gains)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return gains
+
+
+def _source(spec: str, level: str, learned: dict[str, evaluate.Method],
+            tracker_gains: dict[str, float] | None = None) -> dict:
     if spec.endswith(TRACKS_SUFFIX):
         source = dict(learned[spec.removesuffix(TRACKS_SUFFIX)].source)
         if level != "none":
-            source["tracker"] = dict(tracking.DEFAULT_GAINS)
+            source["tracker"] = _learned_gains(tracker_gains)
         return source
     if spec not in planners.PLANNERS:
         return learned[spec].source
@@ -188,17 +214,17 @@ def plot(results: dict, path: str) -> None:
 
 
 def _member(text: str) -> int | str:
-    if text == "chosen":
+    if text in ("chosen", ENSEMBLE):
         return text
     if text.isdigit():
         return int(text)
-    raise argparse.ArgumentTypeError(f"an integer >= 0 or chosen, got {text!r}")
+    raise argparse.ArgumentTypeError(f"an integer >= 0, chosen or {ENSEMBLE}, got {text!r}")
 
 
-def _member_index(run_dir: str, member: int | str) -> int:
+def _member_index(run_dir: str, member: int | str) -> int | str:
     """`--seed-index` for one run: "chosen" reads the run's end-of-run validation check, never the test split."""
     if member != "chosen":
-        return int(member)
+        return member
     if not os.path.isfile(os.path.join(run_dir, "config.json")):
         return 0  # not a run folder: evaluate.parse_policy says so, naming the allowed policies
     path = os.path.join(run_dir, "eval.json")
@@ -218,10 +244,14 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(evaluate.SUITE)})")
     parser.add_argument("--episodes", type=int, default=200, help="episodes per scenario and level")
     parser.add_argument("--seed-index", type=_member, default="chosen",
-                        help="a run's member: an index, or chosen (the highest mean success in its own "
-                             "validation check, eval.json; the only member of a one-seed run)")
+                        help="a run's member: an index, chosen (the highest mean success in its own "
+                             "validation check, eval.json; the only member of a one-seed run), or ensemble "
+                             "(every member's mean Q)")
     parser.add_argument("--tracks", action="store_true",
                         help="also play each learned policy on the image of an alpha-beta tracker's tracks")
+    parser.add_argument("--tracker", type=_tracker_gains, default={},
+                        help="the learned policies' tracker gains for --tracks, e.g. alpha=0.4,beta=0.1 (default: "
+                             + ", ".join(f"{k} {v}" for k, v in tracking.DEFAULT_GAINS.items()) + ")")
     parser.add_argument("--out", default="results/noise")
     return parser
 
@@ -244,8 +274,8 @@ def main(argv: list[str] | None = None) -> int:
         specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
-            looked = [evaluate.Method(_label(spec, learned), "", None, None, _source(spec, levels[-1], learned))
-                      for spec in specs]
+            looked = [evaluate.Method(_label(spec, learned), "", None, None,
+                                      _source(spec, levels[-1], learned, args.tracker)) for spec in specs]
             evaluate.log_test_look(args.test_log, looked, suite, args.episodes, args.out)
     except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
@@ -259,11 +289,12 @@ def main(argv: list[str] | None = None) -> int:
     for spec in specs:
         label = _label(spec, learned)
         for level in levels:
-            results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned),
+            results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned, args.tracker),
                                                 "scenarios": {}}
         for scenario in suite:
             started = time.perf_counter()
-            by_level, reads = study_scenario(spec, learned, scenario, levels, args.episodes, args.split)
+            by_level, reads = study_scenario(spec, learned, scenario, levels, args.episodes, args.split,
+                                             args.tracker)
             for level, summary in by_level.items():
                 results["results"][level][label]["scenarios"][scenario] = summary
                 results["results"][level][label]["reads"] = reads[level]

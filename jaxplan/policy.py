@@ -41,10 +41,15 @@ class RunPolicy:
         return params_dir(self.run_dir, self.average)
 
 
-def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average: bool | None = None,
+ENSEMBLE = "ensemble"
+"""`load`'s seed index for every member at once: the params keep their leading (members,) axis."""
+
+
+def load(run_dir: str, seed_index: int | str = 0, at_step: int | None = None, average: bool | None = None,
          **network: str) -> RunPolicy:
     """The greedy policy of `run_dir`'s latest save (or of its params file at env step `at_step`), for seed
-    `seed_index`; ValueError when the folder holds no run, no checkpoint, no such seed or no such step.
+    `seed_index` (every member stacked for ENSEMBLE); ValueError when the folder holds no run, no checkpoint,
+    no such seed or no such step.
 
     A run that keeps a Polyak average of its parameters (`TrainConfig.params_ema`) plays the average
     (`params_ema/`); `average=False` loads its last iterate (`params/`) instead, `average=True` insists on
@@ -53,8 +58,8 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
         raise ValueError(f"{run_dir} is not a run folder (no config.json)")
     config = dataclasses.replace(read_config(run_dir), **network)
     members = member_count(run_dir, config)
-    if not 0 <= seed_index < members:
-        raise ValueError(f"seed index must be in [0, {members}) for {run_dir}, got {seed_index}")
+    if seed_index != ENSEMBLE and not (isinstance(seed_index, int) and 0 <= seed_index < members):
+        raise ValueError(f"seed index must be in [0, {members}) or {ENSEMBLE!r} for {run_dir}, got {seed_index!r}")
     trainer = make_train(config)
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), _example_obs(trainer))
     keeps_average = config.params_ema > 0
@@ -85,7 +90,7 @@ def load(run_dir: str, seed_index: int = 0, at_step: int | None = None, average:
             ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), members)))
         stacked = state.ema_params if use_average else state.params
     wall = meta.get("wall_s")
-    params = jax.tree.map(lambda x: jax.numpy.asarray(x[seed_index]), stacked)
+    params = jax.tree.map(lambda x: jax.numpy.asarray(x if seed_index == ENSEMBLE else x[seed_index]), stacked)
     if not all(bool(np.all(np.isfinite(leaf))) for leaf in jax.tree.leaves(params)):
         raise ValueError(f"{run_dir} (env step {step}, seed index {seed_index}) has non-finite parameters: "
                          "the run diverged")

@@ -34,6 +34,7 @@ SOURCES = {
     "test_log": "docs/test_split_log.jsonl",
     "trackers": "docs/tracker_tuning.json",
     "sensing": "docs/sensing/results.json",
+    "sensing_ensemble": "docs/sensing/ensemble/results.json",
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
@@ -627,8 +628,8 @@ def _learned(methods: dict) -> list[str]:
     return [label for label, m in methods.items() if "planner" not in m["source"]]
 
 
-def sensing_table(record: dict | None) -> str:
-    """Success % [95% interval] per sensing level, method and scenario."""
+def sensing_table(record: dict | None, source: str = "sensing") -> str:
+    """Success % [95% interval] per sensing level, method and scenario of `SOURCES[source]`."""
     if record is None:
         return "Not yet run (`python -m jaxplan.noise_study --split test` writes the record)."
     suite = record["scenarios"]
@@ -643,7 +644,7 @@ def sensing_table(record: dict | None) -> str:
             rows.append([level, label, m["reads"]] + [
                 f"{_pct(m['scenarios'][s]['success_rate'])} [{_pct(m['scenarios'][s]['success_ci95'][0])}, "
                 f"{_pct(m['scenarios'][s]['success_ci95'][1])}]" for s in suite])
-    return "\n".join([f"From `{SOURCES['sensing']}` ({where(record)}): the {record['split']} split (root seed "
+    return "\n".join([f"From `{SOURCES[source]}` ({where(record)}): the {record['split']} split (root seed "
                       f"{record['seed']}), {record['episodes']} episodes per scenario, the same episodes at every "
                       f"level. Levels (per step): {levels}. Success % [95% Wilson interval]:", "",
                       _table(["sensing", "method", "reads", *suite], rows)])
@@ -738,6 +739,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing"), load("results")),
     "sensing-cost": lambda: sensing_cost(load_if_made("sensing_cost")),
     "sensing-drops": lambda: sensing_drops(load_if_made("sensing")),
+    "sensing-ensemble": lambda: sensing_table(load_if_made("sensing_ensemble"), "sensing_ensemble"),
+    "sensing-ensemble-verdict": lambda: sensing_verdict(load_if_made("sensing_ensemble"), load("results")),
 }
 
 

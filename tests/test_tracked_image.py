@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from jaxplan import evaluate, noise_study
 from jaxplan.evaluation import planners, tracked_image, tracking
@@ -72,8 +73,22 @@ def test_a_missed_report_stays_in_the_image_of_the_tracks():
 
 
 def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
-    """A stand-in learned method (it brakes when its image shows an obstacle near the robot) through
+    """A stand-in learned method (`_stand_in`) through
     `study_scenario` at a noisy level; at "none" a +tracks column reads the truth, as the planners do."""
+    levels = list(sensing.LEVELS)
+    assert noise_study.levels_through_tracks("stand-in+tracks", levels) == ["low", "medium", "high"]
+    assert noise_study.levels_through_tracks("stand-in", levels) == []
+    learned = {"stand-in": _stand_in()}
+    results, reads = noise_study.study_scenario("stand-in" + noise_study.TRACKS_SUFFIX, learned, "crossing",
+                                                ["high"], 4, "validation")
+    assert reads == {"high": "80x80x3 image of the tracks"} and results["high"]["episodes"] == 4
+    assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == tracking.DEFAULT_GAINS
+    assert "tracker" not in noise_study._source("stand-in+tracks", "none", learned)
+    assert noise_study._label("stand-in+tracks", learned) == "stand-in+tracks"
+
+
+def _stand_in():
+    """A stand-in learned method: it brakes when its image shows an obstacle near the robot."""
     size = 80
 
     def make_policy(_, params):
@@ -82,13 +97,57 @@ def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
             return jnp.where(jnp.any(near > 0, axis=(1, 2)), 0, 4).astype(jnp.int32)
         return policy
 
-    levels = list(sensing.LEVELS)
-    assert noise_study.levels_through_tracks("stand-in+tracks", levels) == ["low", "medium", "high"]
-    assert noise_study.levels_through_tracks("stand-in", levels) == []
-    learned = {"stand-in": evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})}
-    results, reads = noise_study.study_scenario("stand-in" + noise_study.TRACKS_SUFFIX, learned, "crossing",
-                                                ["high"], 4, "validation")
-    assert reads == {"high": "80x80x3 image of the tracks"} and results["high"]["episodes"] == 4
-    assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == tracking.DEFAULT_GAINS
-    assert "tracker" not in noise_study._source("stand-in+tracks", "none", learned)
-    assert noise_study._label("stand-in+tracks", learned) == "stand-in+tracks"
+    return evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
+
+
+def test_tuning_the_learned_tracker_plays_the_studys_episodes_at_every_point():
+    from jaxplan import tune_learned_tracker
+
+    points = tune_learned_tracker.candidate_points()
+    assert points[0] == {k: float(v) for k, v in tracking.DEFAULT_GAINS.items()}
+    assert len({tuple(p.items()) for p in points}) == len(points)  # the defaults are not played twice
+    method = _stand_in()
+    chosen = [points[0], {**points[0], "alpha": 1.0, "beta": 1.0, "confirm_hits": 1.0}]
+    tuned = tune_learned_tracker.evaluate_points(method, chosen, "crossing", "high", 6)
+    assert tuned["success"].shape == tuned["deviation"].shape == (2,)
+    learned = {"stand-in": method}
+    for point, success in zip(chosen, tuned["success"]):
+        results, _ = noise_study.study_scenario("stand-in+tracks", learned, "crossing", ["high"], 6, "validation",
+                                                point)
+        assert results["high"]["success_rate"] == pytest.approx(float(success))
+        assert noise_study._source("stand-in+tracks", "high", learned, point)["tracker"] == point
+
+
+def test_the_learned_trackers_gains_are_checked_before_anything_runs(capsys):
+    from jaxplan import tune_learned_tracker
+
+    assert noise_study.build_parser().parse_args(["--tracker", "alpha=0.7,beta=0.3"]).tracker == {"alpha": 0.7,
+                                                                                                   "beta": 0.3}
+    for bad, says in (("alpha=2", "alpha must be in (0, 1]"), ("speed=1", "unknown tracker gain 'speed'"),
+                      ("beta=fast", "tracker gain beta must be a number")):
+        with pytest.raises(SystemExit):
+            noise_study.build_parser().parse_args(["--tracker", bad])
+        assert says in capsys.readouterr().err
+    for argv, says in ((["--policy", "potential_field"], "must be a run folder"),
+                       (["--policy", "x", "--level", "none"], "--level must be a noisy level"),
+                       (["--policy", "x", "--level", "loud"], "unknown sensing level 'loud'"),
+                       (["--policy", "x", "--episodes", "1"], "--episodes must be >= 2")):
+        assert tune_learned_tracker.main(argv) == 2
+        assert says in capsys.readouterr().err
+
+
+def test_the_test_looks_tracker_is_the_validation_records_choice():
+    # make noise-study-ensemble reads the learned policy whose tracker tuning had the highest mean success.
+    import json
+    import pathlib
+    import re
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    folder = root / "docs" / "ablations" / "ensemble_tracked_image" / "tracker"
+    records = {name: json.loads((folder / f"{name}.json").read_text()) for name in ("ensemble", "chosen")}
+    assert all(r["split"] == "validation" and r["level"] == "medium" for r in records.values())
+    best = max(records, key=lambda name: records[name]["chosen_mean_success"])
+    makefile = (root / "Makefile").read_text()
+    gains = dict(item.split("=") for item in re.search(r"^LEARNED_TRACKER := (\S+)$", makefile, re.M)[1].split(","))
+    assert {k: float(v) for k, v in gains.items()} == records[best]["chosen"]
+    assert re.search(rf"noise_study --split test --policy \$\(RERUN\) --seed-index {best} --tracks", makefile)

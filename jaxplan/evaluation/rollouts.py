@@ -265,3 +265,13 @@ def summarise_returns(returns: jax.Array, lengths: jax.Array) -> dict:
 def greedy_q_policy(network, network_params) -> Policy:
     """argmax_a Q(obs, a)."""
     return lambda keys, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)
+
+
+def ensemble_q_policy(network, stacked_params) -> Policy:
+    """argmax_a of the members' mean Q(obs, a), `stacked_params` leading with the members' axis: seeds trained
+    alike have Q values on one scale (the same rewards and discount), so their mean is a fair vote."""
+    def act(keys, obs, states):
+        q_members = jax.vmap(network.apply, in_axes=(0, None))(stacked_params, obs)
+        return jnp.argmax(q_members.mean(0), -1).astype(jnp.int32)
+
+    return act
