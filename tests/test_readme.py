@@ -264,3 +264,54 @@ def test_the_learned_policies_tracker_gains_are_the_ones_the_readme_names():
     gains = tracking.DEFAULT_GAINS
     assert (f"untuned defaults (`alpha` {gains['alpha']:g}, `beta` {gains['beta']:g}, `gate` {gains['gate']:g} m, "
             f"`confirm_hits` {gains['confirm_hits']:g})") in text
+
+
+def test_the_prose_on_the_second_sensing_look_equals_its_records():
+    # The figures of "A second look": the test look's file, the first look's, and the validation choice.
+    import json
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+    second = json.loads((docs / "sensing" / "ensemble" / "results.json").read_text())["results"]
+    first = json.loads((docs / "sensing" / "results.json").read_text())["results"]
+    chosen, old = "pqn:mixture-pqn-rerun/ensemble+tracks", "pqn:mixture-pqn/seed2+tracks"
+    cell = lambda study, level, label, s: study[level][label]["scenarios"][s]  # noqa: E731
+    pct = lambda study, level, label, s: _whole(cell(study, level, label, s)["success_rate"])  # noqa: E731
+    planners = [label for label, m in second["medium"].items() if "planner" in m["source"]]
+    shared = [(level, p, s) for level in second for p in planners for s in second[level][p]["scenarios"]]
+    assert len(shared) == 112 and all(cell(second, *c) == cell(first, *c) for c in shared)
+    assert "all 112 of their cells came out identical" in text
+    best = {s: max(planners, key=lambda p: cell(second, "medium", p, s)["success_rate"]) for s in
+            second["medium"][chosen]["scenarios"]}
+    reached = [s for s, p in best.items() if cell(second, "medium", chosen, s)["success_ci95"][1]
+               >= cell(second, "medium", p, s)["success_rate"]]
+    assert reached == ["crossing_angle", "overtaking", "circle_crossing", "random"]
+    assert best["circle_crossing"] == "potential_field" and best["random"] == "dynamic_window"
+    assert (f"(84% against the potential field's {pct(second, 'medium', 'potential_field', 'circle_crossing')}%)"
+            in text and pct(second, "medium", chosen, "circle_crossing") == "84")
+    assert (f"({pct(second, 'medium', chosen, 'random')}% against the dynamic window's "
+            f"{pct(second, 'medium', 'dynamic_window', 'random')}%)") in text
+    crossing = cell(second, "medium", chosen, "crossing")
+    assert round(crossing["collision_rate"] * crossing["episodes"]) == 6 and crossing["episodes"] == 200
+    assert (f"crossing ({pct(second, 'medium', chosen, 'crossing')}% against 100%: six collisions in 200), clutter "
+            f"(three failures in 200 against none) and the trap ({pct(second, 'medium', chosen, 'trap')}% against "
+            f"{pct(second, 'medium', best['trap'], 'trap')}%)") in text
+    clutter = cell(second, "medium", chosen, "clutter")
+    assert round((1 - clutter["success_rate"]) * clutter["episodes"]) == 3
+    assert cell(second, "medium", best["clutter"], "clutter")["success_rate"] == 1.0
+    assert ("(" + ", ".join(pct(first, "medium", old, s) for s in ("crossing", "clutter")) + " and "
+            + pct(first, "medium", old, "trap") + "%)") in text
+    assert (f"{pct(second, 'high', chosen, 'crossing')}% on crossing, where the first "
+            f"look's held {pct(first, 'high', old, 'crossing')}%") in text
+    trap = cell(second, "none", chosen, "trap")
+    assert trap["timeout_rate"] == pytest.approx(1 - trap["success_rate"])
+    assert f"in the trap ({pct(second, 'none', chosen, 'trap')}%, every failure a timeout)" in text
+    tracker = {n: json.loads((docs / "ablations" / "ensemble_tracked_image" / "tracker" / f"{n}.json").read_text())
+               for n in ("ensemble", "chosen")}
+    margin = 100 * (tracker["ensemble"]["chosen_mean_success"] - tracker["chosen"]["chosen_mean_success"])
+    assert round(margin, 1) == 0.1
+    assert (f"({_whole(tracker['ensemble']['chosen_mean_success'])}%, a tenth of a point above the run's own chosen "
+            "member") in text
+    assert second["high"][chosen]["source"]["tracker"] == tracker["ensemble"]["chosen"]
+    evaluation = json.loads((docs / "runs" / "mixture-pqn-rerun" / "eval.json").read_text())
+    assert f"`docs/runs/mixture-pqn-rerun/` with its final params, {evaluation['train_wall_s']:,.0f} s" in text
