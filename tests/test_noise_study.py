@@ -62,6 +62,6 @@ def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, caps
     with pytest.raises(SystemExit) as exited:
         noise_study.main(["--seed-index", "best", "--out", str(tmp_path)])
     assert exited.value.code == 2
-    assert "an integer >= 0 or chosen, got 'best'" in capsys.readouterr().err
+    assert "an integer >= 0, chosen or ensemble, got 'best'" in capsys.readouterr().err
     assert noise_study.main(["--policy", str(tmp_path / "nowhere"), "--out", str(tmp_path)]) == 2
     assert "is neither a planner" in capsys.readouterr().err  # a mistyped run, not a missing eval.json
