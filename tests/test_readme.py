@@ -270,6 +270,8 @@ def test_the_prose_on_the_second_sensing_look_equals_its_records():
     # The figures of "A second look": the test look's file, the first look's, and the validation choice.
     import json
 
+    from jaxplan.evaluation import tracking
+
     docs = README.parent / "docs"
     text = " ".join(README.read_text().split())
     second = json.loads((docs / "sensing" / "ensemble" / "results.json").read_text())["results"]
@@ -313,5 +315,11 @@ def test_the_prose_on_the_second_sensing_look_equals_its_records():
     assert (f"({_whole(tracker['ensemble']['chosen_mean_success'])}%, a tenth of a point above the run's own chosen "
             "member") in text
     assert second["high"][chosen]["source"]["tracker"] == tracker["ensemble"]["chosen"]
+    high = json.loads((docs / "ablations" / "ensemble_tracked_image" / "tracker" / "ensemble_high.json").read_text())
+    defaults = {k: float(v) for k, v in tracking.DEFAULT_GAINS.items()}
+    medium_gains = [p for p in high["points"] if {k: p[k] for k in defaults} == tracker["ensemble"]["chosen"]]
+    assert high["split"] == "validation" and high["level"] == "high" and high["chosen"] == defaults
+    assert (f"keeps the tracker's defaults, at {_whole(high['chosen_mean_success'])}% mean success against "
+            f"{_whole(medium_gains[0]['mean_success'])}% for the `medium` gains") in text
     evaluation = json.loads((docs / "runs" / "mixture-pqn-rerun" / "eval.json").read_text())
     assert f"`docs/runs/mixture-pqn-rerun/` with its final params, {evaluation['train_wall_s']:,.0f} s" in text
