@@ -45,7 +45,10 @@ TRACKS_SUFFIX = "+tracks"
 
 def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
     """Planner `name`'s tuned tracker gains at each level, stacked (the tracker's defaults where untuned)."""
-    chosen = [tracking.gains_for(name, level) for level in levels]
+    return _stacked([tracking.gains_for(name, level) for level in levels])
+
+
+def _stacked(chosen: list[dict[str, float]]) -> dict[str, jax.Array]:
     return {k: jnp.asarray([c[k] for c in chosen], jnp.float32) for k in GAIN_NAMES}
 
 
@@ -56,10 +59,11 @@ def _per_level(stats: rollouts.EpisodeStats, levels: list[str], dt: float) -> di
 
 
 def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str, levels: list[str], episodes: int,
-                   split: str, tracker_gains: dict[str, float] | None = None) -> tuple[dict[str, dict], dict[str, str]]:
+                   split: str, tracker_gains: dict[str, dict[str, float]] | None = None
+                   ) -> tuple[dict[str, dict], dict[str, str]]:
     """({level: summary}, {level: what the method reads}) of one method on one scenario, every noisy level
     in one vmapped program (and, for a planner, its true-state run at "none" apart). A +tracks spec reads the
-    tracks of an alpha-beta tracker with `tracker_gains` (tracking.DEFAULT_GAINS where None)."""
+    tracks of an alpha-beta tracker with `tracker_gains[level]` (tracking.DEFAULT_GAINS for what it omits)."""
     env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY)
     key = splits.scenario_key(split, scenario)
     results, reads = {}, {}
@@ -86,18 +90,20 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
         tracks_levels = levels_through_tracks(spec, levels)
         raw = [level for level in levels if level not in tracks_levels]
 
-        def run(policy_params, level_values, through_tracks: bool):
+        def run(policy_params, level_values, gains, through_tracks: bool):
             params = base.replace(**level_values)
             policy = method.make_policy(policy_params, params)
             if through_tracks:
                 policy = tracked_image.tracked_image_policy(policy, env.observe, params,
-                                                            _learned_tracker(tracker_gains))
+                                                            tracking.make_alpha_beta(**gains))
             return rollouts.rollout(env, params, policy, key, episodes)
 
         for chosen, through_tracks in ((raw, False), (tracks_levels, True)):
             if chosen:
-                stats = jax.jit(jax.vmap(functools.partial(run, through_tracks=through_tracks), in_axes=(None, 0)))(
-                    method.policy_params, sensing.stacked_levels(chosen))
+                gains = _stacked([_learned_gains(tracker_gains, level) for level in chosen])
+                stats = jax.jit(jax.vmap(functools.partial(run, through_tracks=through_tracks),
+                                         in_axes=(None, 0, 0)))(method.policy_params, sensing.stacked_levels(chosen),
+                                                                gains)
                 results.update(_per_level(stats, chosen, float(base.dt)))
                 reads.update(dict.fromkeys(chosen, method.reads + (" of the tracks" if through_tracks
                                                                    else " of the reports")))
@@ -110,13 +116,27 @@ def levels_through_tracks(spec: str, levels: list[str]) -> list[str]:
     return [level for level in levels if spec.endswith(TRACKS_SUFFIX) and level != "none"]
 
 
-def _learned_tracker(gains: dict[str, float] | None = None) -> tracking.Tracker:
-    """A learned policy's tracker: the defaults unless `--tracker` names other gains."""
-    return tracking.make_alpha_beta(**_learned_gains(gains))
+def _learned_gains(tracker_gains: dict[str, dict[str, float]] | None, level: str) -> dict[str, float]:
+    """A learned policy's tracker gains at `level`: the defaults, unless `--tracker` or `--tracker-from` name others."""
+    return {**tracking.DEFAULT_GAINS, **(tracker_gains or {}).get(level, {})}
 
 
-def _learned_gains(gains: dict[str, float] | None) -> dict[str, float]:
-    return {**tracking.DEFAULT_GAINS, **(gains or {})}
+def _tracker_choices(paths: list[str], labels: list[str]) -> dict[str, dict[str, float]]:
+    """{level: gains} from `jaxplan.tune_learned_tracker` records, each for one of the learned `labels`, on
+    validation, one record a level."""
+    choices = {}
+    for path in paths:
+        with open(path) as f:
+            record = json.load(f)
+        if record.get("split") != "validation" or "chosen" not in record or "level" not in record:
+            raise ValueError(f"--tracker-from: {path} is not a tune_learned_tracker record on validation")
+        if record.get("method") not in labels:
+            raise ValueError(f"--tracker-from: {path} tuned {record.get('method')!r}, which this study does not play "
+                             f"(its learned policies: {', '.join(labels) or 'none'})")
+        if record["level"] in choices:
+            raise ValueError(f"--tracker-from: two records for level {record['level']!r}")
+        choices[record["level"]] = {k: float(v) for k, v in record["chosen"].items()}
+    return choices
 
 
 def _tracker_gains(text: str) -> dict[str, float]:
@@ -138,11 +158,11 @@ def _tracker_gains(text: str) -> dict[str, float]:
 
 
 def _source(spec: str, level: str, learned: dict[str, evaluate.Method],
-            tracker_gains: dict[str, float] | None = None) -> dict:
+            tracker_gains: dict[str, dict[str, float]] | None = None) -> dict:
     if spec.endswith(TRACKS_SUFFIX):
         source = dict(learned[spec.removesuffix(TRACKS_SUFFIX)].source)
         if level != "none":
-            source["tracker"] = _learned_gains(tracker_gains)
+            source["tracker"] = _learned_gains(tracker_gains, level)
         return source
     if spec not in planners.PLANNERS:
         return learned[spec].source
@@ -251,7 +271,10 @@ def build_parser() -> OneLineParser:
                         help="also play each learned policy on the image of an alpha-beta tracker's tracks")
     parser.add_argument("--tracker", type=_tracker_gains, default={},
                         help="the learned policies' tracker gains for --tracks, e.g. alpha=0.4,beta=0.1 (default: "
-                             + ", ".join(f"{k} {v}" for k, v in tracking.DEFAULT_GAINS.items()) + ")")
+                             + ", ".join(f"{k} {v}" for k, v in tracking.DEFAULT_GAINS.items()) + "), at every level")
+    parser.add_argument("--tracker-from", action="append", default=[], metavar="FILE",
+                        help="a jaxplan.tune_learned_tracker record: its chosen gains at its level, over --tracker's "
+                             "(repeat for more levels)")
     parser.add_argument("--out", default="results/noise")
     return parser
 
@@ -270,12 +293,14 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         runs = [spec for spec in args.policy if spec not in planners.PLANNERS]
         learned = {spec: evaluate.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
+        chosen_gains = _tracker_choices(args.tracker_from, [m.label for m in learned.values()])
+        gains = {level: {**args.tracker, **chosen_gains.get(level, {})} for level in levels}
         runs += [spec + TRACKS_SUFFIX for spec in runs] if args.tracks else []
         specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
             looked = [evaluate.Method(_label(spec, learned), "", None, None,
-                                      _source(spec, levels[-1], learned, args.tracker)) for spec in specs]
+                                      _source(spec, levels[-1], learned, gains)) for spec in specs]
             evaluate.log_test_look(args.test_log, looked, suite, args.episodes, args.out)
     except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
@@ -289,12 +314,12 @@ def main(argv: list[str] | None = None) -> int:
     for spec in specs:
         label = _label(spec, learned)
         for level in levels:
-            results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned, args.tracker),
+            results["results"][level][label] = {"reads": None, "source": _source(spec, level, learned, gains),
                                                 "scenarios": {}}
         for scenario in suite:
             started = time.perf_counter()
             by_level, reads = study_scenario(spec, learned, scenario, levels, args.episodes, args.split,
-                                             args.tracker)
+                                             gains)
             for level, summary in by_level.items():
                 results["results"][level][label]["scenarios"][scenario] = summary
                 results["results"][level][label]["reads"] = reads[level]

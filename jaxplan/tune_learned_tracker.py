@@ -7,7 +7,8 @@ column (`jaxplan.noise_study --tracks`) reads the tracks of an alpha-beta tracke
 chance: every point of `GRID` (and the tracker's defaults) plays the same validation episodes of every suite
 scenario at one level, all points in one vmapped program per scenario, never the test split. The score is the
 mean success over scenarios, ties to the smaller mean deviation, as for the planners. Writes a JSON record
-(every point's per-scenario success) to --out; `noise_study --tracker` plays the chosen gains.
+(every point's per-scenario success) to --out; `noise_study --tracker-from` plays its choice at its level
+(`--tracker` names gains for every level).
 """
 
 from __future__ import annotations

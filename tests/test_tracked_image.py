@@ -1,5 +1,7 @@
 """A learned policy on the image of its tracks: the planners' perception pipeline, drawn for a network."""
 
+import json
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -106,16 +108,41 @@ def test_tuning_the_learned_tracker_plays_the_studys_episodes_at_every_point():
     points = tune_learned_tracker.candidate_points()
     assert points[0] == {k: float(v) for k, v in tracking.DEFAULT_GAINS.items()}
     assert len({tuple(p.items()) for p in points}) == len(points)  # the defaults are not played twice
-    method = _stand_in()
     chosen = [points[0], {**points[0], "alpha": 1.0, "beta": 1.0, "confirm_hits": 1.0}]
+
+    def make_policy(_, params):  # acts on how many pixels its tracks light, so other tracks steer it elsewhere
+        return lambda keys, images, states: (jnp.sum(images[..., 1] > 0, axis=(1, 2)) % 5).astype(jnp.int32)
+
+    method = evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
     tuned = tune_learned_tracker.evaluate_points(method, chosen, "crossing", "high", 6)
     assert tuned["success"].shape == tuned["deviation"].shape == (2,)
     learned = {"stand-in": method}
-    for point, success in zip(chosen, tuned["success"]):
-        results, _ = noise_study.study_scenario("stand-in+tracks", learned, "crossing", ["high"], 6, "validation",
-                                                point)
+    assert not np.array_equal(*tuned["success"]) or not np.array_equal(*tuned["deviation"])  # the gains matter
+    for point, success, deviation in zip(chosen, tuned["success"], tuned["deviation"]):
+        # two levels in one program, each with its own gains: the high one is the tuning's point
+        results, _ = noise_study.study_scenario("stand-in+tracks", learned, "crossing", ["low", "high"], 6,
+                                                "validation", {"high": point, "low": chosen[1]})
         assert results["high"]["success_rate"] == pytest.approx(float(success))
-        assert noise_study._source("stand-in+tracks", "high", learned, point)["tracker"] == point
+        assert results["high"]["deviation_mean_m"] == pytest.approx(float(deviation), abs=1e-5)
+        assert noise_study._source("stand-in+tracks", "high", learned, {"high": point})["tracker"] == point
+    assert noise_study._source("stand-in+tracks", "low", learned, {"high": chosen[1]})["tracker"] == points[0]
+
+
+def test_tracker_records_give_the_gains_of_their_level_and_nothing_else(tmp_path):
+    def record(name, **fields):
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps({"split": "validation", "level": "high", "method": "run/ensemble",
+                                    "chosen": {"alpha": 0.7, "beta": 0.3}, **fields}))
+        return str(path)
+
+    high, medium = record("high"), record("medium", level="medium", chosen={"gate": 1.5})
+    assert noise_study._tracker_choices([high, medium], ["run/ensemble"]) == {"high": {"alpha": 0.7, "beta": 0.3},
+                                                                              "medium": {"gate": 1.5}}
+    for paths, says in (([record("test", split="test")], "not a tune_learned_tracker record on validation"),
+                        ([record("other", method="run/seed0")], "tuned 'run/seed0', which this study does not play"),
+                        ([high, record("again")], "two records for level 'high'")):
+        with pytest.raises(ValueError, match=says):
+            noise_study._tracker_choices(paths, ["run/ensemble"])
 
 
 def test_the_learned_trackers_gains_are_checked_before_anything_runs(capsys):
