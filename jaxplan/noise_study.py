@@ -27,12 +27,12 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 
 from jaxplan import evaluate, provenance, report
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import planners, rollouts, splits, tracked_image, tracking
 from jaxplan.policy import ENSEMBLE
+from jaxplan.tune_planners import stack_points
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
 
@@ -45,11 +45,7 @@ TRACKS_SUFFIX = "+tracks"
 
 def _gains(name: str, levels: list[str]) -> dict[str, jax.Array]:
     """Planner `name`'s tuned tracker gains at each level, stacked (the tracker's defaults where untuned)."""
-    return _stacked([tracking.gains_for(name, level) for level in levels])
-
-
-def _stacked(chosen: list[dict[str, float]]) -> dict[str, jax.Array]:
-    return {k: jnp.asarray([c[k] for c in chosen], jnp.float32) for k in GAIN_NAMES}
+    return stack_points([tracking.gains_for(name, level) for level in levels])
 
 
 def _per_level(stats: rollouts.EpisodeStats, levels: list[str], dt: float) -> dict[str, dict]:
@@ -100,7 +96,7 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
 
         for chosen, through_tracks in ((raw, False), (tracks_levels, True)):
             if chosen:
-                gains = _stacked([_learned_gains(tracker_gains, level) for level in chosen])
+                gains = stack_points([_learned_gains(tracker_gains, level) for level in chosen])
                 stats = jax.jit(jax.vmap(functools.partial(run, through_tracks=through_tracks),
                                          in_axes=(None, 0, 0)))(method.policy_params, sensing.stacked_levels(chosen),
                                                                 gains)

@@ -25,7 +25,7 @@ import numpy as np
 from jaxplan import evaluate, noise_study, provenance
 from jaxplan.cli import OneLineParser
 from jaxplan.evaluation import rollouts, splits, tracked_image, tracking
-from jaxplan.tune_planners import grid_points
+from jaxplan.tune_planners import choose, grid_points, stack_points
 from jaxplan.world import sensing
 
 GRID: dict[str, tuple[float, ...]] = dict(alpha=(0.4, 0.7, 1.0), beta=(0.1, 0.3), gate=(0.5, 1.5),
@@ -45,7 +45,7 @@ def evaluate_points(method: evaluate.Method, points: list[dict[str, float]], sce
     """Success and mean deviation, each (len(points),), of `method` reading its tracks at every point."""
     env, base = evaluate.make_for(method, scenario, max_sensing_latency=sensing.MAX_LATENCY)
     params = base.replace(**jax.tree.map(lambda x: x[0], sensing.stacked_levels([level])))
-    stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
+    stacked = stack_points(points)
     key = splits.scenario_key("validation", scenario)
 
     def one(policy_params, gains):
@@ -90,21 +90,17 @@ def main(argv: list[str] | None = None) -> int:
         per_scenario[scenario] = evaluate_points(method, points, scenario, args.level, args.episodes)
         print(f"{method.label} {scenario}: success {[round(float(v), 3) for v in per_scenario[scenario]['success']]} "
               f"({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
-    success = np.mean([r["success"] for r in per_scenario.values()], 0)
-    deviation = np.mean([r["deviation"] for r in per_scenario.values()], 0)
-    best = int(np.lexsort((deviation, -success))[0])
+    choice = choose(points, per_scenario)
     record = {"split": "validation", "validation_seed": splits.VALIDATION_SEED, "episodes_per_scenario": args.episodes,
               "level": args.level, "level_values": sensing.LEVELS[args.level], "scenarios": list(evaluate.SUITE),
               "method": method.label, "source": method.source, "grid": GRID,
-              "chosen": points[best], "chosen_mean_success": round(float(success[best]), 4),
-              "points": [{**point, "mean_success": round(float(s), 4), "mean_deviation_m": round(float(d), 4),
-                          **{f"success_{k}": round(float(v["success"][i]), 4) for k, v in per_scenario.items()}}
-                         for i, (point, s, d) in enumerate(zip(points, success, deviation))],
-              "provenance": provenance.provenance()}
+              "chosen": choice["chosen"], "chosen_mean_success": choice["chosen_mean_success"],
+              "points": choice["grid"], "provenance": provenance.provenance()}
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(record, f, indent=1)
-    print(f"{method.label}: chosen {points[best]} (mean success {success[best]:.3f}; defaults {success[0]:.3f})")
+    print(f"{method.label}: chosen {choice['chosen']} (mean success {choice['chosen_mean_success']:.3f}; defaults "
+          f"{choice['grid'][0]['mean_success']:.3f})")
     return 0
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from jaxplan import provenance
 from jaxplan.evaluation import planners, rollouts, splits, tracking
-from jaxplan.tune_planners import grid_points, parse_tuning_args
+from jaxplan.tune_planners import choose, grid_points, parse_tuning_args, stack_points
 from jaxplan.world import sensing
 from jaxplan.world.registry import evaluation_suite, make
 
@@ -39,7 +39,7 @@ def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, epis
     """Success and mean deviation, each (levels, points), of planner `name` at every level and grid point."""
     env, base = make(scenario, max_sensing_latency=sensing.MAX_LATENCY)
     levels = sensing.stacked_levels(list(NOISY_LEVELS))
-    stacked = {k: jnp.asarray([p[k] for p in points], jnp.float32) for k in points[0]}
+    stacked = stack_points(points)
     planner = planners.PLANNERS[name]
     key = splits.scenario_key("validation", scenario)
 
@@ -57,17 +57,9 @@ def evaluate_grid(name: str, points: list[dict[str, float]], scenario: str, epis
 def tune(name: str, episodes: int) -> dict:
     points = grid_points(GRID)
     per_scenario = {scenario: evaluate_grid(name, points, scenario, episodes) for scenario in SCENARIOS}
-    chosen = {}
-    for index, level in enumerate(NOISY_LEVELS):
-        success = np.mean([r["success"][index] for r in per_scenario.values()], 0)
-        deviation = np.mean([r["deviation"][index] for r in per_scenario.values()], 0)
-        best = int(np.lexsort((deviation, -success))[0])
-        chosen[level] = {
-            "chosen": points[best], "chosen_mean_success": round(float(success[best]), 4),
-            "grid": [{**point, "mean_success": round(float(s), 4), "mean_deviation_m": round(float(d), 4),
-                      **{f"success_{k}": round(float(v["success"][index][i]), 4) for k, v in per_scenario.items()}}
-                     for i, (point, s, d) in enumerate(zip(points, success, deviation))]}
-    return chosen
+    return {level: choose(points, {scenario: {"success": r["success"][index], "deviation": r["deviation"][index]}
+                                   for scenario, r in per_scenario.items()})
+            for index, level in enumerate(NOISY_LEVELS)}
 
 
 def main(argv: list[str] | None = None) -> int:
