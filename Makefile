@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
-	noise-study-ensemble-validation \
+	noise-study-ensemble-validation train-tracks noise-study-tracks-validation noise-study-tracks \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -93,6 +93,22 @@ noise-study-ensemble: $(STAMP)
 		--tracker $(LEARNED_TRACKER) --out results/noise-test-ensemble
 	mkdir -p docs/sensing/ensemble && cp results/noise-test-ensemble/results.json \
 		results/noise-test-ensemble/results.md results/noise-test-ensemble/success_vs_noise.png docs/sensing/ensemble/
+
+# The mixture-pqn recipe trained on images of the tracks (the world's own tracker, sensing_tracker 1), under the
+# randomised noise of mixture-pqn-sensing; kept with its final params in docs/runs/mixture-pqn-tracks/. On
+# validation at `medium` its ensemble and its chosen member play against the previous look's choice (the rerun's
+# ensemble through a tracker with the gains above); the look is logged and copied to docs/sensing/tracks/.
+TRACKS := docs/runs/mixture-pqn-tracks
+train-tracks: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn-tracks --num-seeds 3 --run-dir runs/mixture-pqn-tracks
+	$(call record,mixture-pqn-tracks)
+	mkdir -p $(TRACKS)/params && cp runs/mixture-pqn-tracks/params/491520.msgpack* $(TRACKS)/params/
+
+noise-study-tracks-validation: $(STAMP)
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS) --seed-index ensemble --levels medium \
+		--out results/tracks-validation/ensemble
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS) --seed-index chosen --levels medium \
+		--policy potential_field --out results/tracks-validation/chosen
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

@@ -131,6 +131,13 @@ def test_the_truth_decides_collisions_whatever_is_perceived():
     ("sensing_false_positive_rate", 1.5, "sensing_false_positive_rate must be in [0, 1]"),
     ("sensing_latency", 1, "sensing_latency must be in [0, max_sensing_latency=0]"),
     ("sensing_randomise", 0.5, "sensing_randomise must be 0 or 1"),
+    ("sensing_tracker", 0.5, "sensing_tracker must be 0 or 1"),
+    ("tracker_alpha", 0.0, "tracker_alpha must be in (0, 1]"),
+    ("tracker_beta", 2.5, "tracker_beta must be in [0, 2]"),
+    ("tracker_gate", 0.0, "tracker_gate must be > 0 (m)"),
+    ("tracker_confirm_hits", 0, "tracker_confirm_hits must be >= 1"),
+    ("tracker_confirm_hits", 1.5, "tracker_confirm_hits must be a whole number"),
+    ("tracker_max_misses", -1, "tracker_max_misses must be >= 0"),
 ])
 def test_bad_sensing_params_name_the_field(field, value, needle):
     with pytest.raises(ValueError, match=re.escape(needle)):

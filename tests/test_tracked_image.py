@@ -178,3 +178,40 @@ def test_the_test_looks_tracker_is_the_validation_records_choice():
     gains = dict(item.split("=") for item in re.search(r"^LEARNED_TRACKER := (\S+)$", makefile, re.M)[1].split(","))
     assert {k: float(v) for k, v in gains.items()} == records[best]["chosen"]
     assert re.search(rf"noise_study --split test --policy \$\(RERUN\) --seed-index {best} --tracks", makefile)
+
+
+def test_the_worlds_own_tracker_draws_the_image_the_tracked_image_policy_draws():
+    """With `sensing_tracker` 1 the detector runs the tracker itself (`jaxplan.world.tracker`), so a policy can
+    train on the image of its tracks: at `medium`, step by step, the same tracks and frames as the evaluation's
+    pipeline (`tracked_image`) builds beside a raw world, and the same true episode."""
+    noise = sensing.level_overrides("medium")
+    gains = dict(tracker_alpha=0.7, tracker_beta=0.3, tracker_gate=1.5, tracker_confirm_hits=2, tracker_max_misses=3)
+    env, raw_params = make("circle_crossing", channels=MOTION, **noise)
+    _, world_params = make("circle_crossing", channels=MOTION, sensing_tracker=1.0, **gains, **noise)
+    tracker = tracking.make_alpha_beta(alpha=0.7, beta=0.3, gate=1.5, confirm_hits=2, max_misses=3)
+
+    @jax.jit
+    def frames(key):
+        raw, world = env.reset_env(key, raw_params), env.reset_env(key, world_params)
+        tracks = tracker.update(tracker.init(raw_params.max_obstacles), raw, raw_params)
+
+        def body(carry, t):
+            raw, world, tracks = carry
+            action = planners.reference_follower(key, raw, raw_params)
+            step_key = jax.random.fold_in(key, t)
+            raw, world = env.step_env(step_key, raw, action, raw_params), env.step_env(step_key, world, action,
+                                                                                       world_params)
+            tracks = tracker.update(tracks, raw, raw_params)
+            drawn = env.observe(tracked_image.drawn_state(raw, tracks, tracker.confirm_hits, raw_params), raw_params)
+            out = (drawn, env.observe(world, world_params), env.observe(raw, raw_params), world.robot_pos - raw.robot_pos,
+                   world.sensing.tracks.pos - tracks.pos, world.sensing.tracks.hits - tracks.hits)
+            return (raw, world, tracks), out
+
+        return jax.lax.scan(body, (raw, world, tracks), jnp.arange(30))[1]
+
+    drawn, seen, raw_frames, robot_gap, track_gap, hits_gap = jax.vmap(frames)(jax.random.split(jax.random.key(8), 6))
+    assert not np.any(np.asarray(robot_gap)) and not np.any(np.asarray(hits_gap))  # one truth, the same tracks
+    assert np.abs(np.asarray(track_gap)).max() < 1e-5
+    differing = np.sum(np.asarray(drawn) != np.asarray(seen), axis=(2, 3, 4))
+    assert differing.max() <= 6, differing.max()  # float rounding can move a disk's edge by a pixel, no more
+    assert np.sum(np.asarray(raw_frames) != np.asarray(seen)) > 1000  # and the raw reports draw another image

@@ -2,20 +2,10 @@
 
 The detector (`jaxplan.world.sensing`) reports positions only, noisy, sometimes late, sometimes
 missing, sometimes phantom. A robot's planner would not read those raw: it tracks each
-obstacle with a constant-velocity filter and plans on the estimates. Each slot is one track
-(association by slot, as a detector with identities gives it). Per report:
-
-- no track yet, or the report lies more than `gate` m from the prediction: start one there,
-  velocity zero;
-- the second report of a track: velocity from the two fixes;
-- later reports: predict with the velocity, correct by `alpha` of the residual in position
-  and `beta / dt` of it in velocity;
-- no report: coast on the prediction; after `max_misses` reports missed in a row, drop.
-
-A track is believed (planned around) once it has `confirm_hits` reports, which keeps one-off
-phantoms out. Its position is predicted forward over the sensor's latency, which the robot
-knows. `believed_state` is the true state with the robot's own estimate of its position and
-the tracks in place of the obstacles: the planners of `jaxplan.evaluation.planners` run on it unchanged.
+obstacle with a constant-velocity filter (`jaxplan.world.tracker`, whose docstring gives the
+rules) and plans on the estimates. `believed_state` is the true state with the robot's own
+estimate of its position and the confirmed tracks, predicted over the latency, in place of the
+obstacles: the planners of `jaxplan.evaluation.planners` run on it unchanged.
 """
 
 from __future__ import annotations
@@ -25,22 +15,15 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-from flax import struct
 
 from jaxplan.evaluation.rollouts import RecurrentPolicy
 from jaxplan.world import sensing
+from jaxplan.world import tracker as track_filter
 from jaxplan.world.params import EnvParams
-from jaxplan.world.state import EnvState
+from jaxplan.world.state import EnvState, Tracks, empty_tracks
 
-
-@struct.dataclass
-class Tracks:
-    """One track per obstacle slot."""
-
-    pos: jax.Array  # (N, 2) float32, m, estimate at the report's time
-    vel: jax.Array  # (N, 2) float32, m/s
-    hits: jax.Array  # (N,) int32, reports so far; 0 means no track
-    misses: jax.Array  # (N,) int32, reports missed in a row
+__all__ = ["DEFAULT_GAINS", "TUNED", "Tracker", "Tracks", "believed_state", "gains_for", "make_alpha_beta",
+           "tracked_policy"]
 
 
 class Tracker(NamedTuple):
@@ -66,30 +49,11 @@ def make_alpha_beta(alpha: float = 0.5, beta: float = 0.1, gate: float = 1.0, ma
         if not isinstance(value, jax.core.Tracer) and not ok(float(value)):
             raise ValueError(f"make_alpha_beta: {name} must be {allowed}, got {value!r}")
 
-    def init(count: int) -> Tracks:
-        return Tracks(pos=jnp.zeros((count, 2), jnp.float32), vel=jnp.zeros((count, 2), jnp.float32),
-                      hits=jnp.zeros(count, jnp.int32), misses=jnp.zeros(count, jnp.int32))
-
     def update(tracks: Tracks, state: EnvState, params: EnvParams) -> Tracks:
         report, seen = sensing.perceived_obstacles(state)
-        predicted = tracks.pos + tracks.vel * params.dt
-        residual = report - predicted
-        tracked = tracks.hits > 0
-        fresh = seen & (~tracked | (jnp.linalg.norm(residual, axis=-1) > gate))
-        second = seen & ~fresh & (tracks.hits == 1)
-        regular = seen & ~fresh & (tracks.hits >= 2)
-        pos = jnp.where(fresh[:, None] | second[:, None], report,
-                        jnp.where(regular[:, None], predicted + alpha * residual, predicted))
-        vel = jnp.where(fresh[:, None], 0.0,
-                        jnp.where(second[:, None], (report - tracks.pos) / params.dt,
-                                  jnp.where(regular[:, None], tracks.vel + beta / params.dt * residual, tracks.vel)))
-        misses = jnp.where(seen, 0, tracks.misses + tracked.astype(jnp.int32))
-        dropped = misses > max_misses
-        hits = jnp.where(dropped, 0, jnp.where(fresh, 1, tracks.hits + seen.astype(jnp.int32)))
-        return Tracks(pos=pos, vel=jnp.where(dropped[:, None], 0.0, vel), hits=hits,
-                      misses=jnp.where(dropped, 0, misses))
+        return track_filter.update(tracks, report, seen, params.dt, alpha, beta, gate, max_misses)
 
-    return Tracker(init=init, update=update, confirm_hits=confirm_hits)
+    return Tracker(init=empty_tracks, update=update, confirm_hits=confirm_hits)
 
 
 def tracked_policy(tracker: Tracker, params: EnvParams, act: Callable[[jax.Array, EnvState], jax.Array],
@@ -114,8 +78,9 @@ def believed_state(state: EnvState, tracks: Tracks, confirm_hits: int | jax.Arra
     """The world as the tracks describe it: the robot at its own estimate, the confirmed tracks as
     obstacles (predicted over the sensor's latency), the true radii of their slots."""
     lag = state.sensing.levels.latency.astype(jnp.float32) * params.dt
-    return state.replace(robot_pos=sensing.perceived_robot_pos(state), obstacle_pos=tracks.pos + tracks.vel * lag,
-                         obstacle_vel=tracks.vel, obstacle_active=tracks.hits.astype(jnp.float32) >= confirm_hits)
+    pos, confirmed = track_filter.believed(tracks, confirm_hits, lag)
+    return state.replace(robot_pos=sensing.perceived_robot_pos(state), obstacle_pos=pos, obstacle_vel=tracks.vel,
+                         obstacle_active=confirmed)
 
 
 TUNED: dict[str, dict[str, dict[str, float]]] = {

@@ -12,8 +12,10 @@ from flax import struct
 LAYERS = ("obstacles", "obstacles_prev", "obstacles_motion", "path", "goal", "outside")
 """What a sensor channel can draw; a channel spec joins layers with '+'."""
 
-SENSOR_FIELDS = ("image_size", "pixel_size", "path_width_px", "motion_steps", "channels")
-"""The fields that make a learned policy's image: part of the policy, not of the task it is evaluated on."""
+SENSOR_FIELDS = ("image_size", "pixel_size", "path_width_px", "motion_steps", "channels", "sensing_tracker",
+                 "tracker_alpha", "tracker_beta", "tracker_gate", "tracker_confirm_hits", "tracker_max_misses")
+"""The fields that make a learned policy's image (what it is drawn from, the tracker among them): part of the
+policy, not of the task it is evaluated on."""
 
 
 def traced(default: Any, help: str) -> Any:
@@ -93,6 +95,15 @@ class EnvParams:
     sensing_randomise: float = traced(0.0, "1: each episode draws its sensing levels uniformly below the values "
                                            "above (latency among 0..sensing_latency); 0: they are used as given")
     max_sensing_latency: int = static(0, "steps of position history kept for sensing_latency (the state's shape)")
+    # The robot's tracker (jaxplan.world.tracker), run over the reports in every step. With sensing_tracker 1 the
+    # image is drawn from its confirmed tracks instead of the raw reports: a policy trains on the tracks.
+    sensing_tracker: float = traced(0.0, "1: the image is drawn from the tracker's confirmed tracks, predicted over "
+                                         "the latency; 0: from the detector's reports")
+    tracker_alpha: float = traced(0.5, "share in (0, 1] of a report's residual the tracker adds to its position")
+    tracker_beta: float = traced(0.1, "share in [0, 2] of a report's residual, per dt, added to its velocity")
+    tracker_gate: float = traced(1.0, "m, a report farther than this from its track's prediction restarts it")
+    tracker_confirm_hits: int = traced(2, "reports before a track is believed (drawn), >= 1")
+    tracker_max_misses: int = traced(5, "reports missed in a row after which a track is dropped, >= 0")
 
     @property
     def num_actions(self) -> int:
@@ -137,7 +148,7 @@ def _validate(params: EnvParams) -> None:
     for field in dataclasses.fields(EnvParams):
         if field.metadata.get("pytree_node", True):  # every traced number: NaN or inf is never a setting
             _check(params, field.name, np.isfinite, f"finite ({field.metadata.get('help', '')})")
-    for name in ("max_steps", "num_obstacles", "sensing_latency"):
+    for name in ("max_steps", "num_obstacles", "sensing_latency", "tracker_confirm_hits", "tracker_max_misses"):
         _check(params, name, lambda v: v == np.floor(v), "a whole number")
     for name, unit in (
         ("arena_width", "m"), ("arena_height", "m"), ("dt", "s"), ("robot_radius", "m"),
@@ -165,6 +176,12 @@ def _validate(params: EnvParams) -> None:
     _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")
     _check(params, "sensing_false_positive_rate", lambda v: (v >= 0) & (v <= 1), "in [0, 1]")
     _check(params, "sensing_randomise", lambda v: (v == 0) | (v == 1), "0 or 1")
+    _check(params, "sensing_tracker", lambda v: (v == 0) | (v == 1), "0 or 1")
+    _check(params, "tracker_alpha", lambda v: (v > 0) & (v <= 1), "in (0, 1]")
+    _check(params, "tracker_beta", lambda v: (v >= 0) & (v <= 2), "in [0, 2]")
+    _check(params, "tracker_gate", lambda v: v > 0, "> 0 (m)")
+    _check(params, "tracker_confirm_hits", lambda v: v >= 1, ">= 1 (reports)")
+    _check(params, "tracker_max_misses", lambda v: v >= 0, ">= 0 (reports)")
     if params.max_sensing_latency < 0:
         raise ValueError(f"EnvParams.max_sensing_latency must be >= 0, got {params.max_sensing_latency}")
     _check(params, "sensing_latency", lambda v: (v >= 0) & (v <= params.max_sensing_latency),

@@ -4,7 +4,10 @@ A report of an active obstacle is its position `sensing_latency` steps ago plus 
 noise, or nothing with probability `sensing_miss_probability`; an empty slot reports a
 phantom disk somewhere in the sensor window with probability `sensing_false_positive_rate`;
 the robot's estimate of its own position carries `sensing_pose_noise`. Each step's draws are
-independent (a detector, not a tracker: filtering is the reader's job).
+independent: a detector, not a tracker. The robot's tracker (`jaxplan.world.tracker`) folds every
+report into `EnvState.sensing.tracks`; with `sensing_tracker` 1 what the robot perceives, and the
+image draws, is its confirmed tracks instead (each one step back along its filtered velocity as
+the previous frame), so a policy trains and plays on what a planner reads.
 
 The errors are kept in `EnvState.sensing`; `perceived_*` below turn them into what the robot
 sees. The image sensor draws only those, while collisions, rewards and metrics read the true
@@ -21,8 +24,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from jaxplan.world import tracker
 from jaxplan.world.params import EnvParams
-from jaxplan.world.state import EnvState, SensingLevels, SensingState
+from jaxplan.world.state import EnvState, SensingLevels, SensingState, empty_tracks
 
 SENSING_STREAM = 0x5E45  # folded into the world's keys for the detector's draws
 
@@ -68,9 +72,10 @@ def reset(key: jax.Array, state: EnvState, params: EnvParams) -> EnvState:
     levels = episode_levels(key_levels, params)
     history = jnp.broadcast_to(state.obstacle_pos, state.sensing.history.shape)
     offset, missed, phantom, robot_offset = _report(key_report, state, history, levels, params)
-    return state.replace(sensing=SensingState(
+    return _track(state.replace(sensing=SensingState(
         obstacle_offset=offset, missed=missed, phantom=phantom, prev_obstacle_offset=offset, prev_missed=missed,
-        prev_phantom=phantom, robot_offset=robot_offset, history=history, levels=levels))
+        prev_phantom=phantom, robot_offset=robot_offset, history=history, levels=levels,
+        tracks=empty_tracks(state.obstacle_pos.shape[0]))), params)
 
 
 def step(key: jax.Array, before: EnvState, after: EnvState, params: EnvParams) -> EnvState:
@@ -79,10 +84,27 @@ def step(key: jax.Array, before: EnvState, after: EnvState, params: EnvParams) -
     history = jnp.concatenate([before.obstacle_pos[None], old.history])[:old.history.shape[0]]
     offset, missed, phantom, robot_offset = _report(jax.random.fold_in(key, SENSING_STREAM), after, history,
                                                     old.levels, params)
-    return after.replace(sensing=SensingState(
+    return _track(after.replace(sensing=SensingState(
         obstacle_offset=offset, missed=missed, phantom=phantom, prev_obstacle_offset=old.obstacle_offset,
         prev_missed=old.missed, prev_phantom=old.phantom, robot_offset=robot_offset, history=history,
-        levels=old.levels))
+        levels=old.levels, tracks=old.tracks)), params)
+
+
+def _track(state: EnvState, params: EnvParams) -> EnvState:
+    """`state` (this step's raw reports, the tracks as they were) with the reports folded into the tracks and,
+    with `sensing_tracker` 1, the confirmed tracks as what is perceived, in both frames."""
+    raw = state.sensing
+    tracks = tracker.update(raw.tracks, *perceived_obstacles(state), params.dt, params.tracker_alpha,
+                            params.tracker_beta, params.tracker_gate, params.tracker_max_misses)
+    pos, believed = tracker.believed(tracks, params.tracker_confirm_hits,
+                                     raw.levels.latency.astype(jnp.float32) * params.dt)
+    not_there, there_not = state.obstacle_active & ~believed, ~state.obstacle_active & believed
+    tracked = raw.replace(obstacle_offset=pos - state.obstacle_pos, missed=not_there, phantom=there_not,
+                          prev_obstacle_offset=pos - tracks.vel * params.dt - state.obstacle_prev_pos,
+                          prev_missed=not_there, prev_phantom=there_not, tracks=tracks)
+    use_tracks = params.sensing_tracker > 0
+    return state.replace(sensing=jax.tree.map(lambda a, b: jnp.where(use_tracks, a, b), tracked,
+                                              raw.replace(tracks=tracks)))
 
 
 def perceived_robot_pos(state: EnvState) -> jax.Array:

@@ -21,6 +21,22 @@ class SensingLevels:
 
 
 @struct.dataclass
+class Tracks:
+    """One alpha-beta track per obstacle slot (`jaxplan.world.tracker`)."""
+
+    pos: jax.Array  # (N, 2) float32, m, estimate at the report's time
+    vel: jax.Array  # (N, 2) float32, m/s
+    hits: jax.Array  # (N,) int32, reports so far; 0 means no track
+    misses: jax.Array  # (N,) int32, reports missed in a row
+
+
+def empty_tracks(count: int) -> Tracks:
+    """No track in any of `count` slots."""
+    return Tracks(pos=jnp.zeros((count, 2), jnp.float32), vel=jnp.zeros((count, 2), jnp.float32),
+                  hits=jnp.zeros(count, jnp.int32), misses=jnp.zeros(count, jnp.int32))
+
+
+@struct.dataclass
 class SensingState:
     """How the robot's perception of this step differs from the truth (`jaxplan.world.sensing`).
 
@@ -38,6 +54,7 @@ class SensingState:
     history: jax.Array  # (L, N, 2) float32: true obstacle positions of the L previous steps, newest first;
     # L = max(max_sensing_latency, 1)
     levels: SensingLevels
+    tracks: Tracks  # the robot's tracker over the raw reports; what it perceives when EnvParams.sensing_tracker is 1
 
 
 @struct.dataclass
@@ -117,4 +134,4 @@ def exact_sensing(params: EnvParams, obstacle_pos: jax.Array) -> SensingState:
         prev_missed=no_flag, prev_phantom=no_flag, robot_offset=jnp.zeros(2, jnp.float32),
         # At least one entry: orbax refuses to checkpoint a zero-size array (with latency 0 it is never read).
         history=jnp.broadcast_to(obstacle_pos, (max(params.max_sensing_latency, 1), count, 2)).astype(jnp.float32),
-        levels=levels)
+        levels=levels, tracks=empty_tracks(count))
