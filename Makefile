@@ -96,8 +96,11 @@ noise-study-ensemble: $(STAMP)
 
 # The mixture-pqn recipe trained on images of the tracks (the world's own tracker, sensing_tracker 1), under the
 # randomised noise of mixture-pqn-sensing; kept with its final params in docs/runs/mixture-pqn-tracks/. On
-# validation at `medium` its ensemble and its chosen member play against the previous look's choice (the rerun's
-# ensemble through a tracker with the gains above); the look is logged and copied to docs/sensing/tracks/.
+# validation at `medium`, 200 episodes a scenario, three candidates: its ensemble, its member chosen on its own
+# check, and the previous look's policy (the rerun's ensemble through a tracker with the gains above). The rule,
+# fixed before any of them ran: the most scenarios on which the interval reaches every tracked planner's rate
+# (the planners of the first line's record), ties to mean success (tests/test_readme.py checks the choice). The
+# look is logged and copied to docs/sensing/tracks/.
 TRACKS := docs/runs/mixture-pqn-tracks
 train-tracks: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture-pqn-tracks --num-seeds 3 --run-dir runs/mixture-pqn-tracks
@@ -109,6 +112,8 @@ noise-study-tracks-validation: $(STAMP)
 		--out results/tracks-validation/ensemble
 	$(PY) -m jaxplan.noise_study --policy $(TRACKS) --seed-index chosen --levels medium \
 		--policy potential_field --out results/tracks-validation/chosen
+	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index ensemble --tracks --tracker $(LEARNED_TRACKER) \
+		--levels medium --policy potential_field --out results/tracks-validation/previous
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

@@ -88,6 +88,11 @@ def learned_method(run_dir: str, seed_index: int | str = 0, **network: str) -> M
                   sensor)
 
 
+def reads_tracks(method: Method) -> bool:
+    """Whether `method`'s own world draws its image from the robot's tracker (EnvParams.sensing_tracker 1)."""
+    return float(dict(method.sensor).get("sensing_tracker", 0.0)) > 0
+
+
 def parse_policies(spec: str, seed_index: int | str, **network: str) -> list[Method]:
     """`spec` as methods: a planner, or a run's member `seed_index` (every member for "all")."""
     if seed_index != "all":

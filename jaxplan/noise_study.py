@@ -6,8 +6,9 @@
 At level "none" the planners read the true state (the README's comparison); at every noisy
 level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alpha-beta tracker
 (`jaxplan.evaluation.tracking.TUNED`, chosen on validation), never the truth. A learned policy reads its
-image, drawn from the detector's reports; with `--tracks` each learned policy also plays a second column,
-"+tracks", whose image is drawn from an alpha-beta tracker's tracks at the noisy levels
+image, drawn from the detector's reports (or, for a run trained with `sensing_tracker` 1, from its world's
+own tracker, at every level "none" included); with `--tracks` each learned policy of the first kind also
+plays a second column, "+tracks", whose image is drawn from an alpha-beta tracker's tracks at the noisy levels
 (`jaxplan.evaluation.tracked_image`, the tracker's DEFAULT_GAINS unless `--tracker` names others) and from
 the truth at "none", as the planners read it. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
@@ -101,8 +102,8 @@ def study_scenario(spec: str, learned: dict[str, evaluate.Method], scenario: str
                                          in_axes=(None, 0, 0)))(method.policy_params, sensing.stacked_levels(chosen),
                                                                 gains)
                 results.update(_per_level(stats, chosen, float(base.dt)))
-                reads.update(dict.fromkeys(chosen, method.reads + (" of the tracks" if through_tracks
-                                                                   else " of the reports")))
+                drawn_from = " of the tracks" if through_tracks or evaluate.reads_tracks(method) else " of the reports"
+                reads.update(dict.fromkeys(chosen, method.reads + drawn_from))
     return {level: results[level] for level in levels}, reads
 
 
@@ -291,7 +292,9 @@ def main(argv: list[str] | None = None) -> int:
         learned = {spec: evaluate.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
         chosen_gains = _tracker_choices(args.tracker_from, [m.label for m in learned.values()])
         gains = {level: {**args.tracker, **chosen_gains.get(level, {})} for level in levels}
-        runs += [spec + TRACKS_SUFFIX for spec in runs] if args.tracks else []
+        # A run trained on its world's own tracks reads them in its own column; a second tracker would filter twice.
+        if args.tracks:
+            runs += [spec + TRACKS_SUFFIX for spec in runs if not evaluate.reads_tracks(learned[spec])]
         specs = runs + ([p for p in args.policy if p in planners.PLANNERS] or list(PLANNER_NAMES))
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":

@@ -35,6 +35,7 @@ SOURCES = {
     "trackers": "docs/tracker_tuning.json",
     "sensing": "docs/sensing/results.json",
     "sensing_ensemble": "docs/sensing/ensemble/results.json",
+    "sensing_tracks": "docs/sensing/tracks/results.json",
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
@@ -650,6 +651,22 @@ def sensing_table(record: dict | None, source: str = "sensing") -> str:
                       _table(["sensing", "method", "reads", *suite], rows)])
 
 
+def reaching(methods: dict, learned: str, scenarios: list[str]) -> tuple[list[str], list[str]]:
+    """(scenarios where `learned`'s 95% interval reaches every planner's rate, "scenario (rate against the best
+    planner's)" for the others), over one level's `methods` of a noise study (planners are those with a source)."""
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    reached, missed = [], []
+    for s in scenarios:
+        mine = methods[learned]["scenarios"][s]
+        best = max(planners, key=lambda p: methods[p]["scenarios"][s]["success_rate"])
+        rate = methods[best]["scenarios"][s]["success_rate"]
+        if mine["success_ci95"][1] >= rate:
+            reached.append(s)
+        else:
+            missed.append(f"{s} ({_pct(mine['success_rate'])} against {best}'s {_pct(rate)})")
+    return reached, missed
+
+
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
     """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
     learned policy's interval reaches every tracked planner's rate."""
@@ -671,17 +688,8 @@ def sensing_verdict(record: dict | None, comparison: dict) -> str:
                      f"the first) lies inside the study's 95% interval for {len(checked) - len(outside)}"
                      + (f"; outside for {', '.join(outside)}" if outside else "") + ".")
     for level, methods in record["results"].items():
-        planners = [label for label, m in methods.items() if "planner" in m["source"]]
         for learned in _learned(methods):
-            reached, missed = [], []
-            for s in record["scenarios"]:
-                mine = methods[learned]["scenarios"][s]
-                best = max(planners, key=lambda p: methods[p]["scenarios"][s]["success_rate"])
-                rate = methods[best]["scenarios"][s]["success_rate"]
-                if mine["success_ci95"][1] >= rate:
-                    reached.append(s)
-                else:
-                    missed.append(f"{s} ({_pct(mine['success_rate'])} against {best}'s {_pct(rate)})")
+            reached, missed = reaching(methods, learned, record["scenarios"])
             lines.append(f"- {level}, {learned}: reaches every planner on {len(reached)} of "
                          f"{len(record['scenarios'])} scenarios" + (f" ({', '.join(reached)})" if reached else "")
                          + (f"; behind on {'; '.join(missed)}" if missed else "") + ".")
@@ -741,6 +749,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-drops": lambda: sensing_drops(load_if_made("sensing")),
     "sensing-ensemble": lambda: sensing_table(load_if_made("sensing_ensemble"), "sensing_ensemble"),
     "sensing-ensemble-verdict": lambda: sensing_verdict(load_if_made("sensing_ensemble"), load("results")),
+    "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
+    "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
 }
 
 

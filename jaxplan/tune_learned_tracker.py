@@ -80,6 +80,9 @@ def main(argv: list[str] | None = None) -> int:
         method = evaluate.parse_policy(args.policy, noise_study._member_index(args.policy, args.seed_index))
         if "planner" in method.source:
             raise ValueError(f"--policy must be a run folder, got planner {args.policy!r}")
+        if evaluate.reads_tracks(method):
+            raise ValueError(f"--policy {args.policy} was trained on its world's own tracks (sensing_tracker 1): its "
+                             "tracker is part of the policy, set by the run's tracker_* fields, not a second filter")
     except (ValueError, OSError, json.JSONDecodeError) as error:
         sys.stderr.write(f"error: {error}\n")
         return 2

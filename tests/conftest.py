@@ -96,6 +96,7 @@ TINY_PQN_RUN = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4",
                 "--conv-features", "4,4,4", "--hidden", "8", "--eval-episodes", "8",
                 "--params-ema", "0.5",  # the average is checkpointed, saved and resumed too
                 "--env-param", "pixel_size=0.12",  # an image of its own, which evaluation must draw,
+                "--env-param", "sensing_tracker=1",  # drawn from its world's own tracker, which checkpoints carry,
                 "--env-param", "time_weight=0.5"]  # and a reward of its own, which evaluation leaves to the task
 
 

@@ -203,8 +203,9 @@ def test_the_worlds_own_tracker_draws_the_image_the_tracked_image_policy_draws()
                                                                                        world_params)
             tracks = tracker.update(tracks, raw, raw_params)
             drawn = env.observe(tracked_image.drawn_state(raw, tracks, tracker.confirm_hits, raw_params), raw_params)
-            out = (drawn, env.observe(world, world_params), env.observe(raw, raw_params), world.robot_pos - raw.robot_pos,
-                   world.sensing.tracks.pos - tracks.pos, world.sensing.tracks.hits - tracks.hits)
+            out = (drawn, env.observe(world, world_params), env.observe(raw, raw_params),
+                   world.robot_pos - raw.robot_pos, world.sensing.tracks.pos - tracks.pos,
+                   world.sensing.tracks.hits - tracks.hits)
             return (raw, world, tracks), out
 
         return jax.lax.scan(body, (raw, world, tracks), jnp.arange(30))[1]

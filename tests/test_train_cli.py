@@ -136,7 +136,8 @@ def test_evaluation_draws_the_image_the_run_was_trained_on(finished_pqn_run, mon
     from jaxplan import evaluate
 
     method = evaluate.learned_method(finished_pqn_run)
-    assert method.sensor == (("pixel_size", 0.12),) and method.source["sensor"] == {"pixel_size": 0.12}
+    assert method.sensor == (("pixel_size", 0.12), ("sensing_tracker", 1))
+    assert method.source["sensor"] == {"pixel_size": 0.12, "sensing_tracker": 1} and evaluate.reads_tracks(method)
     played = []
     rollout_fn = evaluate._rollout_fn
     monkeypatch.setattr(evaluate, "_rollout_fn", lambda method, env, params, episodes: played.append(params) or
@@ -148,6 +149,24 @@ def test_evaluation_draws_the_image_the_run_was_trained_on(finished_pqn_run, mon
     assert set(mine) == set(own) and mine["mean_return"] != own["mean_return"]
     assert {k: v for k, v in mine.items() if k != "mean_return"} == {k: v for k, v in own.items()
                                                                     if k != "mean_return"}
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
+def test_a_run_trained_on_its_worlds_tracks_reads_them_in_the_noise_study_and_no_second_tracker(finished_pqn_run,
+                                                                                                 tmp_path, capsys):
+    from jaxplan import noise_study, tune_learned_tracker
+
+    out = tmp_path / "study"
+    assert noise_study.main(["--policy", finished_pqn_run, "--policy", "potential_field", "--tracks", "--levels",
+                             "none,medium", "--scenarios", "crossing", "--episodes", "4", "--out", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())["results"]
+    for level in ("none", "medium"):  # one column for the run, the tracks it was trained on at every level
+        assert {label: entry["reads"] for label, entry in results[level].items()} == {
+            "pqn:" + os.path.basename(finished_pqn_run): "80x80x3 image of the tracks",
+            "potential_field": "true state" if level == "none" else "tracked detections"}
+    capsys.readouterr()
+    assert tune_learned_tracker.main(["--policy", finished_pqn_run, "--episodes", "4"]) == 2
+    assert "trained on its world's own tracks (sensing_tracker 1)" in capsys.readouterr().err
 
 
 @pytest.mark.xdist_group("finished_pqn_run")

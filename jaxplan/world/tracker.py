@@ -39,11 +39,11 @@ def update(tracks: Tracks, report: jax.Array, seen: jax.Array, dt: jax.Array | f
                     jnp.where(second[:, None], (report - tracks.pos) / dt,
                               jnp.where(regular[:, None], tracks.vel + beta / dt * residual, tracks.vel)))
     misses = jnp.where(seen, 0, tracks.misses + tracked.astype(jnp.int32))
-    dropped = misses > max_misses
+    dropped = misses.astype(jnp.float32) > jnp.asarray(max_misses, jnp.float32)  # a gain may be traced, int or float
     hits = jnp.where(dropped, 0, jnp.where(fresh, 1, tracks.hits + seen.astype(jnp.int32)))
     return Tracks(pos=pos, vel=jnp.where(dropped[:, None], 0.0, vel), hits=hits, misses=jnp.where(dropped, 0, misses))
 
 
 def believed(tracks: Tracks, confirm_hits: jax.Array | int, lag: jax.Array | float) -> tuple[jax.Array, jax.Array]:
     """Where the confirmed tracks are now, `lag` s after their reports: positions (N, 2) and which are believed (N,)."""
-    return tracks.pos + tracks.vel * lag, tracks.hits.astype(jnp.float32) >= confirm_hits
+    return tracks.pos + tracks.vel * lag, tracks.hits.astype(jnp.float32) >= jnp.asarray(confirm_hits, jnp.float32)
