@@ -7,6 +7,7 @@ STAMP := $(VENV)/.installed
 .PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
 	noise-study-ensemble-validation train-tracks noise-study-tracks-validation noise-study-tracks \
+	train-tracks-medium noise-study-tracks-medium-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -114,6 +115,20 @@ noise-study-tracks-validation: $(STAMP)
 		--policy potential_field --out results/tracks-validation/chosen
 	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index ensemble --tracks --tracker $(LEARNED_TRACKER) \
 		--levels medium --policy potential_field --out results/tracks-validation/previous
+
+# The same recipe on tracks with the noise drawn below `medium`, after the run above lost on validation; its
+# ensemble and chosen member against the best candidate so far, by the same rule.
+TRACKS_MEDIUM := docs/runs/mixture-pqn-tracks-medium
+train-tracks-medium: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn-tracks-medium --num-seeds 3 --run-dir runs/mixture-pqn-tracks-medium
+	$(call record,mixture-pqn-tracks-medium)
+	mkdir -p $(TRACKS_MEDIUM)/params && cp runs/mixture-pqn-tracks-medium/params/491520.msgpack* $(TRACKS_MEDIUM)/params/
+
+noise-study-tracks-medium-validation: $(STAMP)
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index ensemble --levels medium \
+		--policy potential_field --out results/tracks-validation/medium-ensemble
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index chosen --levels medium \
+		--policy potential_field --out results/tracks-validation/medium-chosen
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

@@ -169,6 +169,22 @@ PRESETS: dict[str, dict] = {
                                               ("sensing_false_positive_rate", 0.02), ("sensing_latency", 2),
                                               ("sensing_pose_noise", 0.05), ("max_sensing_latency", 2),
                                               ("sensing_randomise", 1.0), ("sensing_tracker", 1.0))),
+    # The same on tracks, with the noise drawn below the comparison's "medium" level instead of "high": chosen after
+    # mixture-pqn-tracks lost to the noiseless policy reading its tracks on validation at medium (the dense scenes
+    # above all), as the noiseless policy's lead suggests that cleaner training images carry further.
+    "mixture-pqn-tracks-medium": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
+                                      num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
+                                      conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
+                                      total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800,
+                                      eval_episodes=200,
+                                      env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside",
+                                                                   "path+goal")),
+                                                     ("time_weight", 1.0), ("deviation_weight", 0.2),
+                                                     ("proximity_weight", 4.0), ("sensing_position_noise", 0.06),
+                                                     ("sensing_miss_probability", 0.1),
+                                                     ("sensing_false_positive_rate", 0.01), ("sensing_latency", 1),
+                                                     ("sensing_pose_noise", 0.02), ("max_sensing_latency", 2),
+                                                     ("sensing_randomise", 1.0), ("sensing_tracker", 1.0))),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,
