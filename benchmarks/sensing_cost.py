@@ -3,7 +3,8 @@
 Run: `make bench-sensing` (or `python benchmarks/sensing_cost.py --quick`). Times `env.step` over a
 vmapped batch in one scan, as benchmarks/env_throughput.py does, for three worlds side by side in one
 run: the detector replaced by the truth (the world before jaxplan.world.sensing existed), the detector at
-zero noise (the default), and the detector at the `high` level. Same steps, repeats and median for
+zero noise (the default), the detector at the `high` level, and the same with the image drawn from the
+robot's own tracker (`sensing_tracker` 1; the tracker runs in every step either way). Same steps, repeats and median for
 each. Writes benchmarks/results/sensing_cost.json.
 """
 
@@ -34,10 +35,12 @@ def main() -> None:
     steps = 10 if args.quick else 40
     env, params = jaxplan.make("random", num_obstacles=8, max_obstacles=8, max_sensing_latency=sensing.MAX_LATENCY)
     _, high = jaxplan.make("random", num_obstacles=8, max_obstacles=8, **sensing.level_overrides("high"))
+    tracked = high.replace(sensing_tracker=1.0)
     rows = []
     for world, world_env, world_params in (("truth (no detector)", dataclasses.replace(env, detector=TRUTH), params),
                                            ("detector, zero noise", env, params),
-                                           ("detector, high", env, high)):
+                                           ("detector, high", env, high),
+                                           ("detector, high, image of the tracks", env, tracked)):
         measured = jax_steps(world_env, world_params, args.envs, steps, repeats)
         rows.append({"world": world, "num_envs": args.envs, "steps": steps, **measured})
         print(f"{world}: {measured['steps_per_s']:,.0f} env steps/s", flush=True)

@@ -36,6 +36,7 @@ SOURCES = {
     "sensing": "docs/sensing/results.json",
     "sensing_ensemble": "docs/sensing/ensemble/results.json",
     "sensing_tracks": "docs/sensing/tracks/results.json",
+    "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
 DOCUMENTS = ("README.md", "docs/update_speed.md", "docs/compute_per_step.md")
@@ -667,6 +668,60 @@ def reaching(methods: dict, learned: str, scenarios: list[str]) -> tuple[list[st
     return reached, missed
 
 
+def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]:
+    """Every learned column that reads its tracks in the validation studies under `folder` (SOURCES's
+    tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
+    interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
+    folder = folder or os.path.join(REPO, SOURCES["tracks_validation"])
+    studies = {}
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name, "results.json")) as f:
+            studies[name] = json.load(f)
+    assert all(r["split"] == "validation" for r in studies.values()), "validation studies only"
+    planners: dict[str, dict] = {}
+    for name, record in studies.items():
+        for label, m in record["results"][level].items():
+            if "planner" in m["source"]:
+                # The studies share their episodes, so a planner played twice must have played the same.
+                assert planners.setdefault(label, m)["scenarios"] == m["scenarios"], f"{label} differs in {name}"
+    rows = []
+    for name, record in studies.items():
+        for label in _learned(record["results"][level]):
+            entry = record["results"][level][label]
+            if not entry["reads"].endswith("of the tracks"):
+                continue
+            reached, _ = reaching({**planners, label: entry}, label, record["scenarios"])
+            rates = [entry["scenarios"][s]["success_rate"] for s in record["scenarios"]]
+            rows.append({"label": label, "study": name, "reached": reached, "mean_success": sum(rates) / len(rates),
+                         "rates": dict(zip(record["scenarios"], rates)), "episodes": record["episodes"],
+                         "provenance": record["provenance"]})
+    return sorted(rows, key=lambda r: (-len(r["reached"]), -r["mean_success"]))
+
+
+def tracks_validation() -> str:
+    """The candidates for a look at a policy trained on tracks, scored by the rule the Makefile states."""
+    folder = os.path.join(REPO, SOURCES["tracks_validation"])
+    if not os.path.isdir(folder):
+        return "Not yet run (`make noise-study-tracks-validation` writes the records)."
+    rows = validation_candidates(folder)
+    scenarios = list(rows[0]["rates"])
+    planners = {}
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name, "results.json")) as f:
+            planners.update({label: m for label, m in json.load(f)["results"]["medium"].items()
+                             if "planner" in m["source"]})
+    best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
+    table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
+                                             for p, s in zip(best, scenarios)] + ["", ""]]
+    table += [[("**" + r["label"] + "** (chosen)") if i == 0 else r["label"], f"`{r['study']}`"]
+             + [_pct(r["rates"][s]) + (" *" if s in r["reached"] else "") for s in scenarios]
+             + [str(len(r["reached"])), _pct(r["mean_success"])] for i, r in enumerate(rows)]
+    return "\n".join([f"From `{SOURCES['tracks_validation']}/*/results.json` (the chosen candidate's: "
+                      f"{where(rows[0])}): the validation split at `medium`, {rows[0]['episodes']} episodes "
+                      "per scenario. Success %, * where the 95% interval reaches every tracked planner's rate:", "",
+                      _table(["candidate", "study", *scenarios, "scenarios reached", "mean success %"], table)])
+
+
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
     """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
     learned policy's interval reaches every tracked planner's rate."""
@@ -749,6 +804,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-drops": lambda: sensing_drops(load_if_made("sensing")),
     "sensing-ensemble": lambda: sensing_table(load_if_made("sensing_ensemble"), "sensing_ensemble"),
     "sensing-ensemble-verdict": lambda: sensing_verdict(load_if_made("sensing_ensemble"), load("results")),
+    "tracks-validation": tracks_validation,
     "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
     "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
 }
