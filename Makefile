@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
-	noise-study-ensemble-validation train-tracks noise-study-tracks-validation noise-study-tracks \
+	noise-study-ensemble-validation train-tracks noise-study-tracks-validation \
 	train-tracks-medium noise-study-tracks-medium-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
@@ -101,7 +101,7 @@ noise-study-ensemble: $(STAMP)
 # check, and the previous look's policy (the rerun's ensemble through a tracker with the gains above). The rule,
 # fixed before any of them ran: the most scenarios on which the interval reaches every tracked planner's rate
 # (the planners of the first line's record), ties to mean success (tests/test_readme.py checks the choice). The
-# look is logged and copied to docs/sensing/tracks/.
+# records are copied to docs/ablations/tracks_training/; a winner would get its test look, logged, like the above.
 TRACKS := docs/runs/mixture-pqn-tracks
 train-tracks: $(STAMP)
 	$(PY) -m jaxplan.train --preset mixture-pqn-tracks --num-seeds 3 --run-dir runs/mixture-pqn-tracks
@@ -115,6 +115,8 @@ noise-study-tracks-validation: $(STAMP)
 		--policy potential_field --out results/tracks-validation/chosen
 	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index ensemble --tracks --tracker $(LEARNED_TRACKER) \
 		--levels medium --policy potential_field --out results/tracks-validation/previous
+	for d in ensemble chosen previous; do mkdir -p docs/ablations/tracks_training/$$d && \
+		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
 
 # The same recipe on tracks with the noise drawn below `medium`, after the run above lost on validation; its
 # ensemble and chosen member against the best candidate so far, by the same rule.
@@ -129,6 +131,8 @@ noise-study-tracks-medium-validation: $(STAMP)
 		--policy potential_field --out results/tracks-validation/medium-ensemble
 	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index chosen --levels medium \
 		--policy potential_field --out results/tracks-validation/medium-chosen
+	for d in medium-ensemble medium-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
+		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

@@ -323,3 +323,43 @@ def test_the_prose_on_the_second_sensing_look_equals_its_records():
             f"{_whole(medium_gains[0]['mean_success'])}% for the `medium` gains") in text
     evaluation = json.loads((docs / "runs" / "mixture-pqn-rerun" / "eval.json").read_text())
     assert f"`docs/runs/mixture-pqn-rerun/` with its final params, {evaluation['train_wall_s']:,.0f} s" in text
+
+
+def test_the_prose_on_training_on_the_tracks_equals_its_records():
+    # "A third design": the runs' wall clocks and own checks, and the validation choice by the Makefile's rule.
+    import json
+    import re
+
+    from jaxplan import report
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+
+    def check(run):
+        evaluation = json.loads((docs / "runs" / run / "eval.json").read_text())
+        means = {seed: np.mean([r["success_rate"] for r in evaluation[seed].values()])
+                 for seed in evaluation if seed.startswith("seed_")}
+        return evaluation, means
+
+    tracks, tracks_means = check("mixture-pqn-tracks")
+    medium, _ = check("mixture-pqn-tracks-medium")
+    _, raw_means = check("mixture-pqn-sensing")
+    assert f"`docs/runs/mixture-pqn-tracks/`, {tracks['train_wall_s']:,.0f} s on the AMD EPYC host" in text
+    assert f"`docs/runs/mixture-pqn-tracks-medium/`, {medium['train_wall_s']:,.0f} s)" in text
+    best = max(tracks_means, key=tracks_means.get)
+    assert (f"the first reached {_whole(tracks_means[best])}% mean success (seed {best[-1]}), where "
+            f"`mixture-pqn-sensing`, trained on the raw reports, reached {_whole(max(raw_means.values()))}%") in text
+    rows = report.validation_candidates()
+    assert rows[0]["label"] == "pqn:mixture-pqn-rerun/ensemble+tracks"  # the policy the second look played
+    assert not any("tracks" in row["label"].split("/")[0] and len(row["reached"]) >= len(rows[0]["reached"])
+                   and row["mean_success"] >= rows[0]["mean_success"] for row in rows[1:])
+    first = [row for row in rows if row["label"].startswith("pqn:mixture-pqn-tracks/")]
+    assert len(first) == 2 and all(row["rates"][s] > rows[0]["rates"][s] for row in first for s in ("crossing", "trap"))
+    assert all(row["rates"][s] < rows[0]["rates"][s] for row in first for s in ("circle_crossing", "random"))
+    assert max(first, key=lambda row: row["mean_success"])["rates"]["trap"] == 1.0
+    medium_rows = [row for row in rows if row["label"].startswith("pqn:mixture-pqn-tracks-medium/")]
+    assert len(medium_rows) == 2 and max(r["mean_success"] for r in medium_rows) < max(r["mean_success"] for r in first)
+    # The rule the README and the Makefile state is the one the block applies.
+    makefile = (README.parent / "Makefile").read_text()
+    assert re.search(r"most scenarios on which the interval reaches every tracked planner's rate\s*#?\s*"
+                     r"\(the planners of the first line's record\), ties to mean success", makefile)
