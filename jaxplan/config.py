@@ -99,6 +99,25 @@ class TrainConfig:
         return max(1, self.env_steps_per_update // self.num_envs)
 
 
+_MIXTURE_PQN = dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1, num_minibatches=32,
+                    q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2, conv_features=(16, 32, 32),
+                    hidden=256, total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800, eval_episodes=200)
+"""The mixture-pqn recipe's learner and budget, shared by its presets under noise."""
+_MIXTURE_PQN_ENV = (("channels", ("obstacles+outside", "obstacles_motion+outside", "path+goal")),
+                    ("time_weight", 1.0), ("deviation_weight", 0.2), ("proximity_weight", 4.0))
+# The comparison's "medium" and "high" sensing levels (jaxplan.world.sensing.LEVELS, which a test keeps equal:
+# this module imports nothing of the project).
+_MEDIUM = (("sensing_position_noise", 0.06), ("sensing_miss_probability", 0.1), ("sensing_false_positive_rate", 0.01),
+           ("sensing_latency", 1), ("sensing_pose_noise", 0.02))
+_HIGH = (("sensing_position_noise", 0.12), ("sensing_miss_probability", 0.2), ("sensing_false_positive_rate", 0.02),
+         ("sensing_latency", 2), ("sensing_pose_noise", 0.05))
+
+
+def _noise_below(level: tuple) -> tuple:
+    """env_overrides drawing each episode's sensing levels uniformly below `level`'s."""
+    return level + (("max_sensing_latency", 2), ("sensing_randomise", 1.0))
+
+
 PRESETS: dict[str, dict] = {
     "default": {},
     # The paper's figures: batch 32, replay 200,000, 6,000,000 updates of plain SGD on the squared TD
@@ -128,63 +147,24 @@ PRESETS: dict[str, dict] = {
     # time cost of 1 per s, a deviation weight of 0.2 and a price on close passes (proximity_weight 4). Each
     # chosen on validation (docs/ablations/README.md; the last two in one program against its unpriced twin:
     # mean greedy success over the suite 94.1% against 79.6%, one seed each).
-    "mixture-pqn": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
-                        num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99, epsilon_fraction=0.2,
-                        conv_features=(16, 32, 32), hidden=256, total_env_steps=491_520, log_every=20_480,
-                        checkpoint_every=204_800, eval_episodes=200,
-                        env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside", "path+goal")),
-                                       ("time_weight", 1.0), ("deviation_weight", 0.2), ("proximity_weight", 4.0))),
+    "mixture-pqn": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV),
     # The mixture under noisy sensing (jaxplan.world.sensing): each episode draws its sensing levels uniformly below
     # the comparison's "high" level, so one policy covers none to high. The mixture-pqn recipe above as it was
     # chosen on noiseless validation (motion channel, time cost, deviation weight, proximity price), three seeds
     # in one program (make train-sensing); the first sensing run, before that recipe, used the small torso and
     # time_weight 1.0 alone for 983,040 steps of one seed (README, "Sensing noise").
-    "mixture-pqn-sensing": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
-                                num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
-                                conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
-                                total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800,
-                                eval_episodes=200,
-                                env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside",
-                                                             "path+goal")),
-                                               ("time_weight", 1.0), ("deviation_weight", 0.2),
-                                               ("proximity_weight", 4.0), ("sensing_position_noise", 0.12),
-                                               ("sensing_miss_probability", 0.2),
-                                               ("sensing_false_positive_rate", 0.02), ("sensing_latency", 2),
-                                               ("sensing_pose_noise", 0.05), ("max_sensing_latency", 2),
-                                               ("sensing_randomise", 1.0))),
+    "mixture-pqn-sensing": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)),
     # The mixture-pqn recipe under the same randomised noise, trained on images of the tracks: the world runs the
     # robot's alpha-beta tracker over the reports (jaxplan.world.tracker; the untuned defaults, fixed before any
     # policy met noise) and the image is drawn from its confirmed tracks, as the planners read them (README,
     # "Sensing noise"). Three seeds in one program (make train-tracks).
-    "mixture-pqn-tracks": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
-                               num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
-                               conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
-                               total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800,
-                               eval_episodes=200,
-                               env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside",
-                                                            "path+goal")),
-                                              ("time_weight", 1.0), ("deviation_weight", 0.2),
-                                              ("proximity_weight", 4.0), ("sensing_position_noise", 0.12),
-                                              ("sensing_miss_probability", 0.2),
-                                              ("sensing_false_positive_rate", 0.02), ("sensing_latency", 2),
-                                              ("sensing_pose_noise", 0.05), ("max_sensing_latency", 2),
-                                              ("sensing_randomise", 1.0), ("sensing_tracker", 1.0))),
+    "mixture-pqn-tracks": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
+                               + (("sensing_tracker", 1.0),)),
     # The same on tracks, with the noise drawn below the comparison's "medium" level instead of "high": chosen after
     # mixture-pqn-tracks lost to the noiseless policy reading its tracks on validation at medium (the dense scenes
     # above all), as the noiseless policy's lead suggests that cleaner training images carry further.
-    "mixture-pqn-tracks-medium": dict(env="mixture", algorithm="pqn", num_envs=64, rollout_steps=16, num_epochs=1,
-                                      num_minibatches=32, q_lambda=0.65, layer_norm=True, gamma=0.99,
-                                      conv_features=(16, 32, 32), hidden=256, epsilon_fraction=0.2,
-                                      total_env_steps=491_520, log_every=20_480, checkpoint_every=204_800,
-                                      eval_episodes=200,
-                                      env_overrides=(("channels", ("obstacles+outside", "obstacles_motion+outside",
-                                                                   "path+goal")),
-                                                     ("time_weight", 1.0), ("deviation_weight", 0.2),
-                                                     ("proximity_weight", 4.0), ("sensing_position_noise", 0.06),
-                                                     ("sensing_miss_probability", 0.1),
-                                                     ("sensing_false_positive_rate", 0.01), ("sensing_latency", 1),
-                                                     ("sensing_pose_noise", 0.02), ("max_sensing_latency", 2),
-                                                     ("sensing_randomise", 1.0), ("sensing_tracker", 1.0))),
+    "mixture-pqn-tracks-medium": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_MEDIUM)
+                                      + (("sensing_tracker", 1.0),)),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,

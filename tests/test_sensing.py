@@ -149,3 +149,28 @@ def test_levels_are_valid_params_and_unknown_levels_are_refused():
         make("random", **sensing.level_overrides(level))
     with pytest.raises(ValueError, match="unknown sensing level 'loud'"):
         sensing.level_overrides("loud")
+
+
+def test_the_presets_noise_ranges_are_the_comparisons_levels():
+    # jaxplan.config imports nothing of the project, so it spells the levels out; they must stay the study's.
+    from jaxplan import config
+
+    assert dict(config._MEDIUM) == sensing.LEVELS["medium"] and dict(config._HIGH) == sensing.LEVELS["high"]
+    for preset, level in (("mixture-pqn-sensing", "high"), ("mixture-pqn-tracks", "high"),
+                          ("mixture-pqn-tracks-medium", "medium")):
+        overrides = dict(config.PRESETS[preset]["env_overrides"])
+        assert {k: overrides[k] for k in sensing.LEVELS[level]} == sensing.LEVELS[level]
+        assert overrides["sensing_randomise"] == 1.0 and overrides["max_sensing_latency"] == sensing.MAX_LATENCY
+
+
+def test_the_worlds_tracker_defaults_are_the_evaluation_trackers():
+    import inspect
+
+    from jaxplan.evaluation import tracking
+
+    defaults = EnvParams()
+    signature = inspect.signature(tracking.make_alpha_beta).parameters
+    for name in ("alpha", "beta", "gate", "confirm_hits", "max_misses"):
+        assert getattr(defaults, f"tracker_{name}") == signature[name].default
+    assert all(getattr(defaults, f"tracker_{k}") == v for k, v in tracking.DEFAULT_GAINS.items())
+    assert defaults.sensing_tracker == 0.0  # off: the image is drawn from the reports, as before the tracker
