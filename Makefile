@@ -7,7 +7,8 @@ STAMP := $(VENV)/.installed
 .PHONY: install test lint train train-default train-mixture train-mixture-pqn tune-planners evaluate evaluate-mixture-pqn evaluate-validation readme \
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
 	noise-study-ensemble-validation train-tracks noise-study-tracks-validation \
-	train-tracks-medium noise-study-tracks-medium-validation \
+	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
+	noise-study-tracks-finetune-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -132,6 +133,21 @@ noise-study-tracks-medium-validation: $(STAMP)
 	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index chosen --levels medium \
 		--policy potential_field --out results/tracks-validation/medium-chosen
 	for d in medium-ensemble medium-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
+		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+
+# The rerun's members fine-tuned on the tracks (init_params), after both runs from scratch lost; the same rule.
+TRACKS_FINETUNE := docs/runs/mixture-pqn-tracks-finetune
+train-tracks-finetune: $(STAMP)
+	$(PY) -m jaxplan.train --preset mixture-pqn-tracks-finetune --num-seeds 3 --run-dir runs/mixture-pqn-tracks-finetune
+	$(call record,mixture-pqn-tracks-finetune)
+	mkdir -p $(TRACKS_FINETUNE)/params && cp runs/mixture-pqn-tracks-finetune/params/245760.msgpack* $(TRACKS_FINETUNE)/params/
+
+noise-study-tracks-finetune-validation: $(STAMP)
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index ensemble --levels medium \
+		--policy potential_field --out results/tracks-validation/finetune-ensemble
+	$(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index chosen --levels medium \
+		--policy potential_field --out results/tracks-validation/finetune-chosen
+	for d in finetune-ensemble finetune-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
 		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained

@@ -71,6 +71,9 @@ class TrainConfig:
     checkpoint_every: int = knob(50_000, "env steps; a multiple of log_every")
     keep_params: int = knob(3, "params files kept (the newest) beside the 3 checkpoints; 0 keeps every save, "
                                "so a save can be chosen on validation (python -m jaxplan.greedy_curve)")
+    init_params: str = knob("", "a run folder whose latest parameters start the network, member for member (a "
+                                "fine-tune: the same torso and member count; the optimiser starts fresh); empty: a "
+                                "fresh init")
     eval_episodes: int = knob(1_000, "greedy validation episodes per scenario at the end (jaxplan.evaluation.splits)")
     run_dir: str = knob("", "empty: runs/<env>-<time>")
 
@@ -165,6 +168,14 @@ PRESETS: dict[str, dict] = {
     # above all), as the noiseless policy's lead suggests that cleaner training images carry further.
     "mixture-pqn-tracks-medium": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_MEDIUM)
                                       + (("sensing_tracker", 1.0),)),
+    # The noiseless policy closest to the bar, fine-tuned on the tracks: the rerun's three members start the three
+    # seeds (init_params), exploration starts at 0.1, half the budget, noise below "high" as in mixture-pqn-tracks.
+    # Chosen after both runs trained on tracks from scratch lost on validation on the dense scenes, where the
+    # noiseless policy keeps its lead (README, "Sensing noise").
+    "mixture-pqn-tracks-finetune": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760, "checkpoint_every": 245_760},
+                                        init_params="docs/runs/mixture-pqn-rerun", epsilon_start=0.1,
+                                        env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
+                                        + (("sensing_tracker", 1.0),)),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,

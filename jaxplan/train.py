@@ -297,6 +297,34 @@ def _evaluate_returns(trainer: Trainer, params: Any, episodes: int, results: dic
     return results
 
 
+def initial_params(trainer: Trainer, run_dir: str, members: int) -> Any:
+    """`run_dir`'s latest parameters, every member stacked, checked against `members` members of `trainer`'s
+    network (TrainConfig.init_params); ValueError naming the field otherwise."""
+    from jaxplan import policy
+
+    run = policy.load(run_dir, policy.ENSEMBLE)
+    if run.members != members:
+        raise ValueError(f"init_params: {run_dir} has {run.members} member(s), this run trains {members}")
+    like = jax.eval_shape(trainer.network.init, jax.random.key(0), policy._example_obs(trainer))
+    if (jax.tree.structure(like) != jax.tree.structure(run.params)
+            or any(a.shape != b.shape[1:] for a, b in zip(jax.tree.leaves(like), jax.tree.leaves(run.params)))):
+        raise ValueError(f"init_params: {run_dir}'s network differs from this run's (torso, head or image); "
+                         "a fine-tune needs the same one")
+    return run.params
+
+
+def start_from(trainer: Trainer, state: Any, run_dir: str) -> Any:
+    """`state` (stacked over members) with its network's parameters, and their average and target where it keeps
+    them, those of `run_dir`'s latest save, member for member, and a fresh optimiser state for them."""
+    loaded = initial_params(trainer, run_dir, jax.tree.leaves(state.params)[0].shape[0])
+    params = jax.tree.map(lambda new, old: jax.device_put(np.asarray(new, old.dtype), old.sharding), loaded,
+                          state.params)
+    opt_state = jax.tree.map(lambda new, old: jax.device_put(new, old.sharding),
+                             jax.jit(jax.vmap(trainer.optimizer.init))(params), state.opt_state)
+    same = {name: params for name in ("ema_params", "target_params") if getattr(state, name, None) is not None}
+    return state.replace(params=params, opt_state=opt_state, **same)
+
+
 def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trainer | None = None,
           keys: jax.Array | None = None, hypers: Hyperparams | None = None, mesh: Mesh | None = None,
           log: tuple[str, ...] = (), stop_on_divergence: bool = True) -> dict:
@@ -323,6 +351,8 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     hypers = None if hypers is None else jax.tree.map(np.asarray, hypers)
     seeds = keys.shape[0]
     state = distributed.sharded_init(trainer, mesh, keys, hypers)
+    if config.init_params and not resume:
+        state = start_from(trainer, state, config.init_params)
     run = distributed.sharded_run(trainer, mesh, state, config.chunk_iterations, hypers is not None)
     ckpt_dir = os.path.join(run_dir, "checkpoints")
     iteration, rows, wall_before = 0, [], 0.0
@@ -480,6 +510,8 @@ def main(argv: list[str] | None = None) -> int:
         mesh = join_devices(args)
         trainer = distributed.sharded_trainer(config, mesh)
         check_memory(trainer, config, mesh)
+        if config.init_params and not args.resume:
+            initial_params(trainer, config.init_params, config.num_seeds)
         if not args.resume and jax.process_index() == 0:
             write_config(run_dir, config)
     except (ValueError, OSError) as error:

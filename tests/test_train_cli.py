@@ -170,6 +170,31 @@ def test_a_run_trained_on_its_worlds_tracks_reads_them_in_the_noise_study_and_no
 
 
 @pytest.mark.xdist_group("finished_pqn_run")
+def test_a_fine_tune_starts_from_the_runs_parameters_member_for_member(finished_pqn_run, tmp_path, capsys):
+    from conftest import TINY_PQN_RUN
+
+    from jaxplan import policy
+
+    start = [train.read_config(finished_pqn_run)]  # the same network; a fresh optimiser, a fresh start
+    trainer = make_train(start[0])
+    state = train.distributed.sharded_init(trainer, train.distributed.make_mesh(), np.asarray(
+        jax.random.key_data(train.seed_keys(start[0]))))
+    started = train.start_from(trainer, state, finished_pqn_run)
+    loaded = policy.load(finished_pqn_run, policy.ENSEMBLE)
+    for new, saved, fresh in zip(*(jax.tree.leaves(t) for t in (started.params, loaded.params, state.params))):
+        np.testing.assert_array_equal(new, saved)
+        assert not np.array_equal(new, fresh)  # trained parameters, not the init
+    for name in ("ema_params",):  # the average starts at the loaded parameters too
+        for new, saved in zip(jax.tree.leaves(getattr(started, name)), jax.tree.leaves(loaded.params)):
+            np.testing.assert_array_equal(new, saved)
+    for new, fresh in zip(jax.tree.leaves(started.opt_state), jax.tree.leaves(state.opt_state)):
+        np.testing.assert_array_equal(new, fresh)  # zero moments and count: the optimiser starts over
+    out = str(tmp_path / "tuned")
+    assert train.main(TINY_PQN_RUN + ["--init-params", finished_pqn_run, "--num-seeds", "2", "--run-dir", out]) == 2
+    assert f"init_params: {finished_pqn_run} has 1 member(s), this run trains 2" in capsys.readouterr().err
+
+
+@pytest.mark.xdist_group("finished_pqn_run")
 def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
     import jax
 
