@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
 	noise-study-ensemble-validation train-tracks noise-study-tracks-validation \
 	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
-	noise-study-tracks-finetune-validation \
+	noise-study-tracks-finetune-validation noise-study-tracks \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -149,6 +149,14 @@ noise-study-tracks-finetune-validation: $(STAMP)
 		--policy potential_field --out results/tracks-validation/finetune-chosen
 	for d in finetune-ensemble finetune-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
 		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+
+# The third look: the candidate the rule chose on validation (report.validation_candidates' first; a test keeps the
+# two equal), at every level on the test split, logged, copied to docs/sensing/tracks/.
+TRACKS_LOOK := --policy $(TRACKS_FINETUNE) --seed-index ensemble
+noise-study-tracks: $(STAMP)
+	$(PY) -m jaxplan.noise_study --split test $(TRACKS_LOOK) --out results/noise-test-tracks
+	mkdir -p docs/sensing/tracks && cp results/noise-test-tracks/results.json results/noise-test-tracks/results.md \
+		results/noise-test-tracks/success_vs_noise.png docs/sensing/tracks/
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;
