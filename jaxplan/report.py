@@ -35,6 +35,7 @@ SOURCES = {
     "trackers": "docs/tracker_tuning.json",
     "sensing": "docs/sensing/results.json",
     "sensing_ensemble": "docs/sensing/ensemble/results.json",
+    "sensing_tracks": "docs/sensing/tracks/results.json",
     "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
@@ -804,6 +805,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-ensemble": lambda: sensing_table(load_if_made("sensing_ensemble"), "sensing_ensemble"),
     "sensing-ensemble-verdict": lambda: sensing_verdict(load_if_made("sensing_ensemble"), load("results")),
     "tracks-validation": tracks_validation,
+    "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
+    "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
 
 }
 

@@ -343,23 +343,80 @@ def test_the_prose_on_training_on_the_tracks_equals_its_records():
 
     tracks, tracks_means = check("mixture-pqn-tracks")
     medium, _ = check("mixture-pqn-tracks-medium")
+    finetune, _ = check("mixture-pqn-tracks-finetune")
     _, raw_means = check("mixture-pqn-sensing")
     assert f"`docs/runs/mixture-pqn-tracks/`, {tracks['train_wall_s']:,.0f} s on the AMD EPYC host" in text
     assert f"`docs/runs/mixture-pqn-tracks-medium/`, {medium['train_wall_s']:,.0f} s)" in text
+    assert f"`docs/runs/mixture-pqn-tracks-finetune/`, {finetune['train_wall_s']:,.0f} s)" in text
+    assert "(`--init-params`, exploration from 0.1, half the budget" in text
+    config = json.loads((docs / "runs" / "mixture-pqn-tracks-finetune" / "config.json").read_text())
+    assert (config["init_params"] == "docs/runs/mixture-pqn-rerun" and config["epsilon_start"] == 0.1
+            and config["total_env_steps"] * 2
+            == json.loads((docs / "runs" / "mixture-pqn-tracks" / "config.json").read_text())["total_env_steps"])
     best = max(tracks_means, key=tracks_means.get)
     assert (f"the first reached {_whole(tracks_means[best])}% mean success (seed {best[-1]}), where "
             f"`mixture-pqn-sensing`, trained on the raw reports, reached {_whole(max(raw_means.values()))}%") in text
     rows = report.validation_candidates()
-    assert rows[0]["label"] == "pqn:mixture-pqn-rerun/ensemble+tracks"  # the policy the second look played
-    assert not any("tracks" in row["label"].split("/")[0] and len(row["reached"]) >= len(rows[0]["reached"])
-                   and row["mean_success"] >= rows[0]["mean_success"] for row in rows[1:])
-    first = [row for row in rows if row["label"].startswith("pqn:mixture-pqn-tracks/")]
-    assert len(first) == 2 and all(row["rates"][s] > rows[0]["rates"][s] for row in first for s in ("crossing", "trap"))
-    assert all(row["rates"][s] < rows[0]["rates"][s] for row in first for s in ("circle_crossing", "random"))
+    by_label = {row["label"]: row for row in rows}
+    previous = by_label["pqn:mixture-pqn-rerun/ensemble+tracks"]  # the policy the second look played
+    scratch = [row for row in rows if row["label"].split("/")[0] in ("pqn:mixture-pqn-tracks",
+                                                                       "pqn:mixture-pqn-tracks-medium")]
+    score = lambda row: (len(row["reached"]), row["mean_success"])  # noqa: E731 (the rule's order)
+    assert len(scratch) == 4 and all(score(r) < score(previous) for r in scratch)
+    first = [row for row in scratch if row["label"].startswith("pqn:mixture-pqn-tracks/")]
+    assert all(row["rates"][s] > previous["rates"][s] for row in first for s in ("crossing", "trap"))
+    assert all(row["rates"][s] < previous["rates"][s] for row in first for s in ("circle_crossing", "random"))
     assert max(first, key=lambda row: row["mean_success"])["rates"]["trap"] == 1.0
-    medium_rows = [row for row in rows if row["label"].startswith("pqn:mixture-pqn-tracks-medium/")]
-    assert len(medium_rows) == 2 and max(r["mean_success"] for r in medium_rows) < max(r["mean_success"] for r in first)
-    # The rule the README and the Makefile state is the one the block applies.
+    assert max(r["mean_success"] for r in scratch if r not in first) < max(r["mean_success"] for r in first)
+    chosen = rows[0]
+    assert chosen["label"] == "pqn:mixture-pqn-tracks-finetune/ensemble"
+    assert len(chosen["reached"]) == 6 and "trap" not in chosen["reached"]
+    assert "its ensemble reaches every tracked planner on six scenarios of seven on validation, all but the trap" \
+        in text
+    # The rule the README and the Makefile state is the one the block applies, and the look plays its choice.
     makefile = (README.parent / "Makefile").read_text()
     assert re.search(r"most scenarios on which the interval reaches every tracked planner's rate\s*#?\s*"
                      r"\(the planners of the first line's record\), ties to mean success", makefile)
+    assert "TRACKS_FINETUNE := docs/runs/mixture-pqn-tracks-finetune" in makefile
+    assert "TRACKS_LOOK := --policy $(TRACKS_FINETUNE) --seed-index ensemble" in makefile
+
+
+def test_the_prose_on_the_third_sensing_look_equals_its_records():
+    import json
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+    third = json.loads((docs / "sensing" / "tracks" / "results.json").read_text())
+    second = json.loads((docs / "sensing" / "ensemble" / "results.json").read_text())["results"]
+    assert third["split"] == "test"
+    third = third["results"]
+    mine = "pqn:mixture-pqn-tracks-finetune/ensemble"
+    cell = lambda study, level, label, s: study[level][label]["scenarios"][s]  # noqa: E731
+    pct = lambda study, level, label, s: _whole(cell(study, level, label, s)["success_rate"])  # noqa: E731
+    planners = [label for label, m in third["medium"].items() if "planner" in m["source"]]
+    shared = [(level, p, s) for level in third for p in planners for s in third[level][p]["scenarios"]]
+    assert len(shared) == 112 and all(cell(third, *c) == cell(second, *c) for c in shared)
+    best = {s: max(planners, key=lambda p: cell(third, "medium", p, s)["success_rate"]) for s in
+            third["medium"][mine]["scenarios"]}
+    reached = [s for s, p in best.items() if cell(third, "medium", mine, s)["success_ci95"][1]
+               >= cell(third, "medium", p, s)["success_rate"]]
+    assert reached == ["crossing", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter"]
+    assert all(cell(third, "medium", mine, s)["success_rate"] == 1.0
+               for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    for scenario, planner, name in (("circle_crossing", "potential_field", "potential field"),
+                                    ("random", "dynamic_window", "dynamic window"),
+                                    ("trap", "vortex_field", "vortex field")):
+        assert best[scenario] == planner
+        assert (f"({pct(third, 'medium', mine, scenario)}% against the {name}'s "
+                f"{pct(third, 'medium', planner, scenario)}%)") in text
+    for level in ("none", "medium"):
+        trap = cell(third, level, mine, "trap")
+        assert trap["timeout_rate"] == pytest.approx(1 - trap["success_rate"])  # every failure a stall
+    assert "(70% at `none`, every failure a timeout)" in text and pct(third, "none", mine, "trap") == "70"
+    assert f"did in the second look ({pct(second, 'none', 'pqn:mixture-pqn-rerun/ensemble+tracks', 'trap')}%)" in text
+    assert ("(" + ", ".join(pct(third, lv, mine, "trap") for lv in ("low", "medium")) + " and "
+            + pct(third, "high", mine, "trap") + "% from `low` to `high`)") in text
+    failed = [round((1 - cell(third, "high", mine, s)["success_rate"]) * 200) for s in ("crossing", "overtaking",
+                                                                                        "clutter")]
+    assert min(failed) == 2 and max(failed) == 7
+    assert "on crossing, overtaking and clutter by two to seven episodes in 200" in text
