@@ -103,11 +103,19 @@ noise-study-ensemble: $(STAMP)
 # fixed before any of them ran: the most scenarios on which the interval reaches every tracked planner's rate
 # (the planners of the first line's record), ties to mean success (tests/test_readme.py checks the choice). The
 # records are copied to docs/ablations/tracks_training/; a winner would get its test look, logged, like the above.
+# train_kept: preset $(1) trained in three seeds into runs/$(1), its record and its final params (env step $(2))
+# kept in docs/runs/$(1)/. validate_tracks: kept run $(1)'s ensemble and chosen member at `medium` on validation,
+# into results/tracks-validation/$(2)<member>, copied to docs/ablations/tracks_training/.
+train_kept = $(PY) -m jaxplan.train --preset $(1) --num-seeds 3 --run-dir runs/$(1) && $(call record,$(1)) && \
+	mkdir -p docs/runs/$(1)/params && cp runs/$(1)/params/$(2).msgpack* docs/runs/$(1)/params/
+keep_validation = for d in $(1); do mkdir -p docs/ablations/tracks_training/$$d && cp results/tracks-validation/$$d/results.json \
+	results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+validate_tracks = for member in ensemble chosen; do $(PY) -m jaxplan.noise_study --policy $(1) --seed-index $$member \
+	--levels medium --policy potential_field --out results/tracks-validation/$(2)$$member || exit 1; done && \
+	$(call keep_validation,$(2)ensemble $(2)chosen)
 TRACKS := docs/runs/mixture-pqn-tracks
 train-tracks: $(STAMP)
-	$(PY) -m jaxplan.train --preset mixture-pqn-tracks --num-seeds 3 --run-dir runs/mixture-pqn-tracks
-	$(call record,mixture-pqn-tracks)
-	mkdir -p $(TRACKS)/params && cp runs/mixture-pqn-tracks/params/491520.msgpack* $(TRACKS)/params/
+	$(call train_kept,mixture-pqn-tracks,491520)
 
 noise-study-tracks-validation: $(STAMP)
 	$(PY) -m jaxplan.noise_study --policy $(TRACKS) --seed-index ensemble --levels medium \
@@ -116,39 +124,24 @@ noise-study-tracks-validation: $(STAMP)
 		--policy potential_field --out results/tracks-validation/chosen
 	$(PY) -m jaxplan.noise_study --policy $(RERUN) --seed-index ensemble --tracks --tracker $(LEARNED_TRACKER) \
 		--levels medium --policy potential_field --out results/tracks-validation/previous
-	for d in ensemble chosen previous; do mkdir -p docs/ablations/tracks_training/$$d && \
-		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+	$(call keep_validation,ensemble chosen previous)
 
 # The same recipe on tracks with the noise drawn below `medium`, after the run above lost on validation; its
 # ensemble and chosen member against the best candidate so far, by the same rule.
 TRACKS_MEDIUM := docs/runs/mixture-pqn-tracks-medium
 train-tracks-medium: $(STAMP)
-	$(PY) -m jaxplan.train --preset mixture-pqn-tracks-medium --num-seeds 3 --run-dir runs/mixture-pqn-tracks-medium
-	$(call record,mixture-pqn-tracks-medium)
-	mkdir -p $(TRACKS_MEDIUM)/params && cp runs/mixture-pqn-tracks-medium/params/491520.msgpack* $(TRACKS_MEDIUM)/params/
+	$(call train_kept,mixture-pqn-tracks-medium,491520)
 
 noise-study-tracks-medium-validation: $(STAMP)
-	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index ensemble --levels medium \
-		--policy potential_field --out results/tracks-validation/medium-ensemble
-	$(PY) -m jaxplan.noise_study --policy $(TRACKS_MEDIUM) --seed-index chosen --levels medium \
-		--policy potential_field --out results/tracks-validation/medium-chosen
-	for d in medium-ensemble medium-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
-		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+	$(call validate_tracks,$(TRACKS_MEDIUM),medium-)
 
 # The rerun's members fine-tuned on the tracks (init_params), after both runs from scratch lost; the same rule.
 TRACKS_FINETUNE := docs/runs/mixture-pqn-tracks-finetune
 train-tracks-finetune: $(STAMP)
-	$(PY) -m jaxplan.train --preset mixture-pqn-tracks-finetune --num-seeds 3 --run-dir runs/mixture-pqn-tracks-finetune
-	$(call record,mixture-pqn-tracks-finetune)
-	mkdir -p $(TRACKS_FINETUNE)/params && cp runs/mixture-pqn-tracks-finetune/params/245760.msgpack* $(TRACKS_FINETUNE)/params/
+	$(call train_kept,mixture-pqn-tracks-finetune,245760)
 
 noise-study-tracks-finetune-validation: $(STAMP)
-	$(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index ensemble --levels medium \
-		--policy potential_field --out results/tracks-validation/finetune-ensemble
-	$(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index chosen --levels medium \
-		--policy potential_field --out results/tracks-validation/finetune-chosen
-	for d in finetune-ensemble finetune-chosen; do mkdir -p docs/ablations/tracks_training/$$d && \
-		cp results/tracks-validation/$$d/results.json results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+	$(call validate_tracks,$(TRACKS_FINETUNE),finetune-)
 
 # The third look: the candidate the rule chose on validation (report.validation_candidates' first; a test keeps the
 # two equal), at every level on the test split, logged, copied to docs/sensing/tracks/.
