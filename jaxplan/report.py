@@ -668,11 +668,8 @@ def reaching(methods: dict, learned: str, scenarios: list[str]) -> tuple[list[st
     return reached, missed
 
 
-def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]:
-    """Every learned column that reads its tracks in the validation studies under `folder` (SOURCES's
-    tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
-    interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
-    folder = folder or os.path.join(REPO, SOURCES["tracks_validation"])
+def _validation_studies(folder: str, level: str) -> tuple[dict[str, dict], dict[str, dict]]:
+    """({name: record} of the noise studies under `folder`, {planner: its entry at `level`} over all of them)."""
     studies = {}
     for name in sorted(os.listdir(folder)):
         with open(os.path.join(folder, name, "results.json")) as f:
@@ -684,6 +681,14 @@ def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]
             if "planner" in m["source"]:
                 # The studies share their episodes, so a planner played twice must have played the same.
                 assert planners.setdefault(label, m)["scenarios"] == m["scenarios"], f"{label} differs in {name}"
+    return studies, planners
+
+
+def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]:
+    """Every learned column that reads its tracks in the validation studies under `folder` (SOURCES's
+    tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
+    interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
+    studies, planners = _validation_studies(folder or os.path.join(REPO, SOURCES["tracks_validation"]), level)
     rows = []
     for name, record in studies.items():
         for label in _learned(record["results"][level]):
@@ -705,11 +710,7 @@ def tracks_validation() -> str:
         return "Not yet run (`make noise-study-tracks-validation` writes the records)."
     rows = validation_candidates(folder)
     scenarios = list(rows[0]["rates"])
-    planners = {}
-    for name in sorted(os.listdir(folder)):
-        with open(os.path.join(folder, name, "results.json")) as f:
-            planners.update({label: m for label, m in json.load(f)["results"]["medium"].items()
-                             if "planner" in m["source"]})
+    _, planners = _validation_studies(folder, "medium")
     best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
     table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
                                              for p, s in zip(best, scenarios)] + ["", ""]]
@@ -807,7 +808,6 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "tracks-validation": tracks_validation,
     "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
     "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
-
 }
 
 

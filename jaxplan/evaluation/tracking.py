@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from jaxplan.evaluation.rollouts import RecurrentPolicy
 from jaxplan.world import sensing
 from jaxplan.world import tracker as track_filter
-from jaxplan.world.params import EnvParams
+from jaxplan.world.params import TRACKER_GAINS, EnvParams
 from jaxplan.world.state import EnvState, Tracks, empty_tracks
 
 __all__ = ["DEFAULT_GAINS", "TUNED", "Tracker", "Tracks", "believed_state", "gains_for", "make_alpha_beta",
@@ -41,13 +41,10 @@ DEFAULT_GAINS = dict(alpha=0.5, beta=0.1, gate=1.0, confirm_hits=2)
 def make_alpha_beta(alpha: float = 0.5, beta: float = 0.1, gate: float = 1.0, max_misses: int = 5,
                     confirm_hits: int = 2) -> Tracker:
     """The tracker of the module docstring. Arguments may be traced (a tuning grid vmaps over them)."""
-    for name, value, ok, allowed in (("alpha", alpha, lambda v: 0 < v <= 1, "in (0, 1]"),
-                                     ("beta", beta, lambda v: 0 <= v <= 2, "in [0, 2]"),
-                                     ("gate", gate, lambda v: v > 0, "> 0 (m)"),
-                                     ("max_misses", max_misses, lambda v: v >= 0, ">= 0"),
-                                     ("confirm_hits", confirm_hits, lambda v: v >= 1, ">= 1")):
-        if not isinstance(value, jax.core.Tracer) and not ok(float(value)):
-            raise ValueError(f"make_alpha_beta: {name} must be {allowed}, got {value!r}")
+    values = dict(alpha=alpha, beta=beta, gate=gate, confirm_hits=confirm_hits, max_misses=max_misses)
+    for name, (ok, allowed) in TRACKER_GAINS.items():
+        if not isinstance(values[name], jax.core.Tracer) and not ok(float(values[name])):
+            raise ValueError(f"make_alpha_beta: {name} must be {allowed}, got {values[name]!r}")
 
     def update(tracks: Tracks, state: EnvState, params: EnvParams) -> Tracks:
         report, seen = sensing.perceived_obstacles(state)

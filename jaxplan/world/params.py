@@ -18,6 +18,17 @@ SENSOR_FIELDS = ("image_size", "pixel_size", "path_width_px", "motion_steps", "c
 policy, not of the task it is evaluated on."""
 
 
+TRACKER_GAINS = {
+    "alpha": (lambda v: (v > 0) & (v <= 1), "in (0, 1]"),
+    "beta": (lambda v: (v >= 0) & (v <= 2), "in [0, 2]"),
+    "gate": (lambda v: v > 0, "> 0 (m)"),
+    "confirm_hits": (lambda v: v >= 1, ">= 1 (reports)"),
+    "max_misses": (lambda v: v >= 0, ">= 0 (reports)"),
+}
+"""The alpha-beta tracker's gains, each with (check, allowed range): the world's tracker_* fields and
+`jaxplan.evaluation.tracking.make_alpha_beta` are validated from this one table."""
+
+
 def traced(default: Any, help: str) -> Any:
     """A field that is a traced input (it may differ across a vmapped batch), with its help text and unit."""
     return struct.field(default=default, metadata={"help": help})
@@ -177,11 +188,8 @@ def _validate(params: EnvParams) -> None:
     _check(params, "sensing_false_positive_rate", lambda v: (v >= 0) & (v <= 1), "in [0, 1]")
     _check(params, "sensing_randomise", lambda v: (v == 0) | (v == 1), "0 or 1")
     _check(params, "sensing_tracker", lambda v: (v == 0) | (v == 1), "0 or 1")
-    _check(params, "tracker_alpha", lambda v: (v > 0) & (v <= 1), "in (0, 1]")
-    _check(params, "tracker_beta", lambda v: (v >= 0) & (v <= 2), "in [0, 2]")
-    _check(params, "tracker_gate", lambda v: v > 0, "> 0 (m)")
-    _check(params, "tracker_confirm_hits", lambda v: v >= 1, ">= 1 (reports)")
-    _check(params, "tracker_max_misses", lambda v: v >= 0, ">= 0 (reports)")
+    for name, (ok, allowed) in TRACKER_GAINS.items():
+        _check(params, f"tracker_{name}", ok, allowed)
     if params.max_sensing_latency < 0:
         raise ValueError(f"EnvParams.max_sensing_latency must be >= 0, got {params.max_sensing_latency}")
     _check(params, "sensing_latency", lambda v: (v >= 0) & (v <= params.max_sensing_latency),
