@@ -83,6 +83,8 @@ def test_paper_replay_takes_the_readmes_157_6_megabytes():
     # 788 bytes a step with 8 obstacle slots, as the README says: 344 for the world, 444 for what the robot
     # perceives of it (jaxplan.world.sensing: 252 of errors, 192 of tracks), which the image is redrawn from.
     assert replay_bytes == 200_000 * 788 == 157.6e6
+    sensed = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state.replay.items["final_state"].sensing))
+    assert sensed == 200_000 * 444
     assert 200_000 * 80 * 80 * 3 == 3.84e9  # what frames (and no next frames) would take
 
 
