@@ -8,7 +8,8 @@ STAMP := $(VENV)/.installed
 	tune-trackers train-sensing noise-study noise-study-validation train-mixture-pqn-rerun noise-study-ensemble \
 	noise-study-ensemble-validation train-tracks noise-study-tracks-validation \
 	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
-	noise-study-tracks-finetune-validation noise-study-tracks \
+	noise-study-tracks-finetune-validation noise-study-tracks train-tracks-finetune-more \
+	noise-study-tracks-finetune-more-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -142,6 +143,15 @@ train-tracks-finetune: $(STAMP)
 
 noise-study-tracks-finetune-validation: $(STAMP)
 	$(call validate_tracks,$(TRACKS_FINETUNE),finetune-)
+
+# The fine-tune continued for another budget (init_params the fine-tune), after the fine-tune's ensemble missed only
+# the trap on validation; its ensemble and chosen member against the candidates above, by the same rule.
+TRACKS_MORE := docs/runs/mixture-pqn-tracks-finetune-more
+train-tracks-finetune-more: $(STAMP)
+	$(call train_kept,mixture-pqn-tracks-finetune-more,245760)
+
+noise-study-tracks-finetune-more-validation: $(STAMP)
+	$(call validate_tracks,$(TRACKS_MORE),finetune-more-)
 
 # The third look: the candidate the rule chose on validation (report.validation_candidates' first; a test keeps the
 # two equal), at every level on the test split, logged, copied to docs/sensing/tracks/.

@@ -176,6 +176,15 @@ PRESETS: dict[str, dict] = {
                                         init_params="docs/runs/mixture-pqn-rerun", epsilon_start=0.1,
                                         env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
                                         + (("sensing_tracker", 1.0),)),
+    # The fine-tune continued for a second budget of its own: its three members start the three seeds, exploration
+    # again from 0.1, the same noise. Chosen after the fine-tune's ensemble missed only the trap on validation at
+    # medium, stalling between two opposite headings where its members disagree (one member stalls alone in half
+    # of the trap's episodes, the others in under 4%), as a longer fine-tune may settle that member.
+    "mixture-pqn-tracks-finetune-more": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760,
+                                                "checkpoint_every": 245_760},
+                                             init_params="docs/runs/mixture-pqn-tracks-finetune", epsilon_start=0.1,
+                                             env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
+                                             + (("sensing_tracker", 1.0),)),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,
