@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 	noise-study-ensemble-validation train-tracks noise-study-tracks-validation \
 	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
 	noise-study-tracks-finetune-validation noise-study-tracks train-tracks-finetune-more \
-	noise-study-tracks-finetune-more-validation \
+	noise-study-tracks-finetune-more-validation train-tracks-finetune-third noise-study-tracks-finetune-third-validation \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -152,6 +152,15 @@ train-tracks-finetune-more: $(STAMP)
 
 noise-study-tracks-finetune-more-validation: $(STAMP)
 	$(call validate_tracks,$(TRACKS_MORE),finetune-more-)
+
+# A third budget from the continued fine-tune, after its ensemble still stalled in 3% of the trap's validation
+# episodes; the same rule.
+TRACKS_THIRD := docs/runs/mixture-pqn-tracks-finetune-third
+train-tracks-finetune-third: $(STAMP)
+	$(call train_kept,mixture-pqn-tracks-finetune-third,245760)
+
+noise-study-tracks-finetune-third-validation: $(STAMP)
+	$(call validate_tracks,$(TRACKS_THIRD),finetune-third-)
 
 # The third look: the candidate the rule chose on validation (report.validation_candidates' first; a test keeps the
 # two equal), at every level on the test split, logged, copied to docs/sensing/tracks/.

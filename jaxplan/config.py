@@ -185,6 +185,14 @@ PRESETS: dict[str, dict] = {
                                              init_params="docs/runs/mixture-pqn-tracks-finetune", epsilon_start=0.1,
                                              env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
                                              + (("sensing_tracker", 1.0),)),
+    # A third budget of the same, from the continued fine-tune: chosen after that one's ensemble reached the same six
+    # scenarios on validation with its trap stall down from 12% of the episodes to 3%, the same two-step cycle
+    # between opposite headings, now in the members themselves.
+    "mixture-pqn-tracks-finetune-third": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760,
+                                                 "checkpoint_every": 245_760},
+                                              init_params="docs/runs/mixture-pqn-tracks-finetune-more",
+                                              epsilon_start=0.1, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
+                                              + (("sensing_tracker", 1.0),)),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,
