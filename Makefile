@@ -154,7 +154,8 @@ noise-study-tracks-finetune-more-validation: $(STAMP)
 	$(call validate_tracks,$(TRACKS_MORE),finetune-more-)
 
 # A third budget from the continued fine-tune, after its ensemble still stalled in 3% of the trap's validation
-# episodes; the same rule.
+# episodes; the same rule. From here on a candidate gets a test look only if it reaches every tracked planner on
+# all seven scenarios on validation: the third look already showed what six of seven gives on test.
 TRACKS_THIRD := docs/runs/mixture-pqn-tracks-finetune-third
 train-tracks-finetune-third: $(STAMP)
 	$(call train_kept,mixture-pqn-tracks-finetune-third,245760)
