@@ -10,6 +10,7 @@ STAMP := $(VENV)/.installed
 	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
 	noise-study-tracks-finetune-validation noise-study-tracks train-tracks-finetune-more \
 	noise-study-tracks-finetune-more-validation train-tracks-finetune-third noise-study-tracks-finetune-third-validation \
+	noise-study-tracks-third \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -170,6 +171,15 @@ noise-study-tracks: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test $(TRACKS_LOOK) --out results/noise-test-tracks
 	mkdir -p docs/sensing/tracks && cp results/noise-test-tracks/results.json results/noise-test-tracks/results.md \
 		results/noise-test-tracks/success_vs_noise.png docs/sensing/tracks/
+
+# The fourth look: the first candidate to reach every tracked planner on all seven scenarios on validation, the
+# third budget's member chosen on its own check (report.validation_candidates' first), at every level on the test
+# split, logged, copied to docs/sensing/third/.
+THIRD_LOOK := --policy $(TRACKS_THIRD) --seed-index chosen
+noise-study-tracks-third: $(STAMP)
+	$(PY) -m jaxplan.noise_study --split test $(THIRD_LOOK) --out results/noise-test-third
+	mkdir -p docs/sensing/third && cp results/noise-test-third/results.json results/noise-test-third/results.md \
+		results/noise-test-third/success_vs_noise.png docs/sensing/third/
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;
