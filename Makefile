@@ -10,7 +10,7 @@ STAMP := $(VENV)/.installed
 	train-tracks-medium noise-study-tracks-medium-validation train-tracks-finetune \
 	noise-study-tracks-finetune-validation noise-study-tracks train-tracks-finetune-more \
 	noise-study-tracks-finetune-more-validation train-tracks-finetune-third noise-study-tracks-finetune-third-validation \
-	noise-study-tracks-third \
+	noise-study-tracks-third noise-study-tracks-finetune-members noise-study-tracks-third-confirm \
 	bench-env bench-train bench-update bench-threshold bench-scaling bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -154,6 +154,14 @@ train-tracks-finetune-more: $(STAMP)
 noise-study-tracks-finetune-more-validation: $(STAMP)
 	$(call validate_tracks,$(TRACKS_MORE),finetune-more-)
 
+# Why the fine-tune's ensemble stalls in the trap: each of its members alone there, at `medium` on validation, into
+# docs/ablations/tracks_members/ (not candidates: the trap only).
+noise-study-tracks-finetune-members: $(STAMP)
+	for member in 0 1 2; do $(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index $$member \
+		--scenarios trap --levels medium --policy vortex_field --out results/tracks-members/seed$$member || exit 1; \
+		mkdir -p docs/ablations/tracks_members/seed$$member && cp results/tracks-members/seed$$member/results.json \
+		results/tracks-members/seed$$member/results.md docs/ablations/tracks_members/seed$$member/; done
+
 # A third budget from the continued fine-tune, after its ensemble still stalled in 3% of the trap's validation
 # episodes; the same rule. From here on a candidate gets a test look only if it reaches every tracked planner on
 # all seven scenarios on validation: the third look already showed what six of seven gives on test.
@@ -180,6 +188,15 @@ noise-study-tracks-third: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test $(THIRD_LOOK) --out results/noise-test-third
 	mkdir -p docs/sensing/third && cp results/noise-test-third/results.json results/noise-test-third/results.md \
 		results/noise-test-third/success_vs_noise.png docs/sensing/third/
+
+# A confirmation of the fourth look, declared before it ran: the same policy and the planners at `medium` only, on
+# 500 test episodes a scenario, the look's 200 and 300 more that no sensing look has played; logged, copied to
+# docs/sensing/third/confirm/.
+noise-study-tracks-third-confirm: $(STAMP)
+	$(PY) -m jaxplan.noise_study --split test $(THIRD_LOOK) --levels medium --episodes 500 \
+		--out results/noise-test-third-confirm
+	mkdir -p docs/sensing/third/confirm && cp results/noise-test-third-confirm/results.json \
+		results/noise-test-third-confirm/results.md docs/sensing/third/confirm/
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

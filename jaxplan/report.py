@@ -36,6 +36,7 @@ SOURCES = {
     "sensing": "docs/sensing/results.json",
     "sensing_ensemble": "docs/sensing/ensemble/results.json",
     "sensing_tracks": "docs/sensing/tracks/results.json",
+    "sensing_third": "docs/sensing/third/results.json",
     "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
@@ -808,6 +809,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "tracks-validation": tracks_validation,
     "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
     "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
+    "sensing-third": lambda: sensing_table(load_if_made("sensing_third"), "sensing_third"),
+    "sensing-third-verdict": lambda: sensing_verdict(load_if_made("sensing_third"), load("results")),
 }
 
 
