@@ -37,6 +37,8 @@ SOURCES = {
     "sensing_ensemble": "docs/sensing/ensemble/results.json",
     "sensing_tracks": "docs/sensing/tracks/results.json",
     "sensing_third": "docs/sensing/third/results.json",
+    "sensing_third_confirm": "docs/sensing/third/confirm/results.json",
+    "tracks_members": "docs/ablations/tracks_members",  # a folder: one member of the fine-tune alone in the trap
     "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
 }
@@ -724,6 +726,24 @@ def tracks_validation() -> str:
                       _table(["candidate", "study", *scenarios, "scenarios reached", "mean success %"], table)])
 
 
+def tracks_members() -> str:
+    """The first fine-tune's members, each alone, in the trap at `medium` on validation."""
+    folder = os.path.join(REPO, SOURCES["tracks_members"])
+    if not os.path.isdir(folder):
+        return "Not yet run (`make noise-study-tracks-finetune-members` writes the records)."
+    studies, _ = _validation_studies(folder, "medium")
+    rows = []
+    for record in studies.values():
+        for label in _learned(record["results"]["medium"]):
+            trap = record["results"]["medium"][label]["scenarios"]["trap"]
+            rows.append([label, f"{_pct(trap['success_rate'])} [{_pct(trap['success_ci95'][0])}, "
+                                f"{_pct(trap['success_ci95'][1])}]", _pct(trap["timeout_rate"])])
+    first = next(iter(studies.values()))
+    return "\n".join([f"From `{SOURCES['tracks_members']}/*/results.json` ({where(first)}): the trap at `medium`, "
+                      f"{first['episodes']} validation episodes, each member greedy on its own:", "",
+                      _table(["member", "success % [95% interval]", "timeouts %"], rows)])
+
+
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
     """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
     learned policy's interval reaches every tracked planner's rate."""
@@ -811,6 +831,10 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
     "sensing-third": lambda: sensing_table(load_if_made("sensing_third"), "sensing_third"),
     "sensing-third-verdict": lambda: sensing_verdict(load_if_made("sensing_third"), load("results")),
+    "tracks-members": tracks_members,
+    "sensing-third-confirm": lambda: (sensing_table(load_if_made("sensing_third_confirm"), "sensing_third_confirm")
+                                      + "\n\n" + sensing_verdict(load_if_made("sensing_third_confirm"),
+                                                                  load("results"))),
 }
 
 

@@ -356,7 +356,8 @@ def test_the_prose_on_training_on_the_tracks_equals_its_records():
     best = max(tracks_means, key=tracks_means.get)
     assert (f"the first reached {_whole(tracks_means[best])}% mean success (seed {best[-1]}), where "
             f"`mixture-pqn-sensing`, trained on the raw reports, reached {_whole(max(raw_means.values()))}%") in text
-    rows = report.validation_candidates()
+    later = ("finetune-more-", "finetune-third-")  # the fourth look's candidates, added after the third look
+    rows = [row for row in report.validation_candidates() if not row["study"].startswith(later)]
     by_label = {row["label"]: row for row in rows}
     previous = by_label["pqn:mixture-pqn-rerun/ensemble+tracks"]  # the policy the second look played
     scratch = [row for row in rows if row["label"].split("/")[0] in ("pqn:mixture-pqn-tracks",
@@ -379,6 +380,87 @@ def test_the_prose_on_training_on_the_tracks_equals_its_records():
                      r"\(the planners of the first line's record\), ties to mean success", makefile)
     assert "TRACKS_FINETUNE := docs/runs/mixture-pqn-tracks-finetune" in makefile
     assert "TRACKS_LOOK := --policy $(TRACKS_FINETUNE) --seed-index ensemble" in makefile
+
+
+def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
+    # "A fourth look": the two further budgets, the rule's choice among every candidate, and the look's verdict.
+    import json
+    import re
+
+    from jaxplan import report
+
+    docs = README.parent / "docs"
+    text = " ".join(README.read_text().split())
+    makefile = (README.parent / "Makefile").read_text()
+    chain = {"mixture-pqn-tracks-finetune-more": "docs/runs/mixture-pqn-tracks-finetune",
+             "mixture-pqn-tracks-finetune-third": "docs/runs/mixture-pqn-tracks-finetune-more"}
+    first = json.loads((docs / "runs" / "mixture-pqn-tracks-finetune" / "config.json").read_text())
+    for run, source in chain.items():
+        config = json.loads((docs / "runs" / run / "config.json").read_text())
+        assert config["init_params"] == source and config["epsilon_start"] == 0.1
+        assert {k: v for k, v in config.items() if k not in ("init_params", "run_dir")} == \
+            {k: v for k, v in first.items() if k not in ("init_params", "run_dir")}  # the same recipe again
+        wall = json.loads((docs / "runs" / run / "eval.json").read_text())["train_wall_s"]
+        assert f"`docs/runs/{run}/`, {wall:,.0f} s)" in text
+    rows = report.validation_candidates()
+    chosen = rows[0]
+    assert chosen["label"] == "pqn:mixture-pqn-tracks-finetune-third/seed1" and len(chosen["reached"]) == 7
+    assert all(len(row["reached"]) < 7 for row in rows[1:])
+    assert chosen["rates"]["trap"] == 1.0 and "with every trap episode a success" in text
+    ensemble = next(row for row in rows if row["label"] == "pqn:mixture-pqn-tracks-finetune-third/ensemble")
+    assert len(ensemble["reached"]) == 6 and "trap" not in ensemble["reached"]
+    assert "THIRD_LOOK := --policy $(TRACKS_THIRD) --seed-index chosen" in makefile
+    assert "TRACKS_THIRD := docs/runs/mixture-pqn-tracks-finetune-third" in makefile
+    assert re.search(r"a candidate gets a test look only if it reaches every tracked planner on\s*#?\s*all seven "
+                     r"scenarios on validation", makefile)
+    # The members alone in the trap: the chosen member's record agrees with its validation study's.
+    members = {}
+    for seed in range(3):
+        record = json.loads((docs / "ablations" / "tracks_members" / f"seed{seed}" / "results.json").read_text())
+        assert record["split"] == "validation" and record["scenarios"] == ["trap"]
+        members[seed] = record["results"]["medium"][f"pqn:mixture-pqn-tracks-finetune/seed{seed}"]["scenarios"]["trap"]
+    study = json.loads((docs / "ablations" / "tracks_training" / "finetune-chosen" / "results.json").read_text())
+    assert members[1] == study["results"]["medium"]["pqn:mixture-pqn-tracks-finetune/seed1"]["scenarios"]["trap"]
+    # The look: every planner cell as in the third look, and the bar's level reached on every scenario.
+    look = json.loads((docs / "sensing" / "third" / "results.json").read_text())
+    third = json.loads((docs / "sensing" / "tracks" / "results.json").read_text())["results"]
+    assert look["split"] == "test" and look["episodes"] == 200
+    look = look["results"]
+    mine = "pqn:mixture-pqn-tracks-finetune-third/seed1"
+    planners = [label for label, m in look["medium"].items() if "planner" in m["source"]]
+    assert len(planners) == 4 and all(look[lv][p]["scenarios"] == third[lv][p]["scenarios"]
+                                      for lv in look for p in planners)
+    reached, _ = report.reaching(look["medium"], mine, list(look["medium"][mine]["scenarios"]))
+    assert len(reached) == 7
+    pct = lambda level, label, s: _whole(look[level][label]["scenarios"][s]["success_rate"])  # noqa: E731
+    best = lambda level, s: max(planners, key=lambda p: look[level][p]["scenarios"][s]["success_rate"])  # noqa: E731
+    assert all(look["medium"][mine]["scenarios"][s]["success_rate"] == 1.0
+               for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    assert best("medium", "circle_crossing") == "potential_field" and best("medium", "random") == "dynamic_window"
+    assert (f"(85% against the potential field's {pct('medium', 'potential_field', 'circle_crossing')}%)" in text
+            and pct("medium", mine, "circle_crossing") == "85")
+    assert (f"({pct('medium', mine, 'random')}% against the dynamic window's "
+            f"{pct('medium', 'dynamic_window', 'random')}%, its interval reaching it)") in text
+    trap = {p: look["medium"][p]["scenarios"]["trap"]["success_rate"] for p in (mine, "vortex_field", "dynamic_window")}
+    assert round(trap[mine] * 200) == 199 and trap["vortex_field"] == trap["dynamic_window"] == max(
+        look["medium"][p]["scenarios"]["trap"]["success_rate"] for p in planners)
+    assert f"(100% against the vortex field's and the dynamic window's {_whole(trap['vortex_field'])}%)" in text
+    none_trap = look["none"][mine]["scenarios"]["trap"]
+    assert none_trap["timeout_rate"] == pytest.approx(1 - none_trap["success_rate"])
+    assert f"({pct('none', mine, 'trap')}% at `none`, every failure a timeout" in text
+    behind = [round((1 - look["high"][mine]["scenarios"][s]["success_rate"]) * 200)
+              for s in ("crossing", "overtaking", "clutter")]
+    assert (min(behind), max(behind)) == (1, 6) and all(best("high", s) == "vortex_field"
+                                                        for s in ("crossing", "overtaking", "clutter"))
+    assert "by one to six episodes in 200 on crossing, overtaking and clutter" in text
+    # The confirmation: 500 episodes at medium, the same policy, at or above every planner everywhere.
+    confirm = json.loads((docs / "sensing" / "third" / "confirm" / "results.json").read_text())
+    assert confirm["split"] == "test" and confirm["episodes"] == 500 and list(confirm["results"]) == ["medium"]
+    medium = confirm["results"]["medium"]
+    assert len(report.reaching(medium, mine, confirm["scenarios"])[0]) == 7
+    assert all(medium[mine]["scenarios"][s]["success_rate"] >= medium[p]["scenarios"][s]["success_rate"]
+               for p in planners for s in confirm["scenarios"])
+    assert "now at or above each one's rate on every scenario" in text
 
 
 def test_the_prose_on_the_third_sensing_look_equals_its_records():
