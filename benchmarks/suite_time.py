@@ -42,7 +42,9 @@ def main() -> int:
     if args.output:
         with open(args.output, "w") as f:
             f.write(done.stdout + done.stderr)
-    tail = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+    # pytest's summary line, the last one that names a count: run under make, a "Leaving directory" line follows it.
+    lines = done.stdout.strip().splitlines()
+    tail = next((line for line in reversed(lines) if re.search(r"\d+ (passed|failed)", line)), "")
     match = re.search(r"(\d+) passed.* in ([\d.]+)s", tail)
     if done.returncode or not match or "failed" in tail:
         print(done.stdout[-3000:], done.stderr[-3000:], sep="\n", file=sys.stderr)
