@@ -453,6 +453,12 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
     assert (min(behind), max(behind)) == (1, 6) and all(best("high", s) == "vortex_field"
                                                         for s in ("crossing", "overtaking", "clutter"))
     assert "by one to six episodes in 200 on crossing, overtaking and clutter" in text
+    low = look["low"]
+    assert round((1 - low[mine]["scenarios"]["trap"]["success_rate"]) * 200) == 3 and best("low", "trap") == \
+        "dynamic_window" and report.reaching(low, mine, ["random", "trap"])[0] == []
+    assert all(low[mine]["scenarios"]["random"]["success_ci95"][1] < low[p]["scenarios"]["random"]["success_rate"]
+               for p in ("velocity_obstacle", "dynamic_window"))  # its interval reaches neither
+    assert "at `low` it trails both on random and the dynamic window, by three episodes in 200, in the trap" in text
     # The confirmation: 500 episodes at medium, the same policy, at or above every planner everywhere.
     confirm = json.loads((docs / "sensing" / "third" / "confirm" / "results.json").read_text())
     assert confirm["split"] == "test" and confirm["episodes"] == 500 and list(confirm["results"]) == ["medium"]
