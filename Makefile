@@ -66,11 +66,12 @@ noise-study-validation: $(STAMP)
 	$(PY) -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --tracks \
 		--out results/noise-validation
 
+# keep_study: a study's results.json and results.md in folder $(1), and its files $(3) there, copied to folder $(2).
+keep_study = mkdir -p $(2) && cp $(addprefix $(1)/,results.json results.md $(3)) $(2)/
 noise-study: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --policy runs/mixture-pqn --tracks \
 		--out results/noise-test
-	mkdir -p docs/sensing && cp results/noise-test/results.json results/noise-test/results.md \
-		results/noise-test/success_vs_noise.png docs/sensing/
+	$(call keep_study,results/noise-test,docs/sensing,success_vs_noise.png)
 
 # The mixture-pqn recipe trained again (three new seeds; its config, check, curves and final params are kept in
 # docs/runs/mixture-pqn-rerun/, so the looks below need no retraining), read through its tracks at `medium` on
@@ -95,8 +96,7 @@ noise-study-ensemble-validation: $(STAMP)
 noise-study-ensemble: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test --policy $(RERUN) --seed-index ensemble --tracks \
 		--tracker $(LEARNED_TRACKER) --out results/noise-test-ensemble
-	mkdir -p docs/sensing/ensemble && cp results/noise-test-ensemble/results.json \
-		results/noise-test-ensemble/results.md results/noise-test-ensemble/success_vs_noise.png docs/sensing/ensemble/
+	$(call keep_study,results/noise-test-ensemble,docs/sensing/ensemble,success_vs_noise.png)
 
 # The mixture-pqn recipe trained on images of the tracks (the world's own tracker, sensing_tracker 1), under the
 # randomised noise of mixture-pqn-sensing; kept with its final params in docs/runs/mixture-pqn-tracks/. On
@@ -110,8 +110,8 @@ noise-study-ensemble: $(STAMP)
 # into results/tracks-validation/$(2)<member>, copied to docs/ablations/tracks_training/.
 train_kept = $(PY) -m jaxplan.train --preset $(1) --num-seeds 3 --run-dir runs/$(1) && $(call record,$(1)) && \
 	mkdir -p docs/runs/$(1)/params && cp runs/$(1)/params/$(2).msgpack* docs/runs/$(1)/params/
-keep_validation = for d in $(1); do mkdir -p docs/ablations/tracks_training/$$d && cp results/tracks-validation/$$d/results.json \
-	results/tracks-validation/$$d/results.md docs/ablations/tracks_training/$$d/; done
+keep_validation = for d in $(1); do $(call keep_study,results/tracks-validation/$$d,docs/ablations/tracks_training/$$d); \
+	done
 validate_tracks = for member in ensemble chosen; do $(PY) -m jaxplan.noise_study --policy $(1) --seed-index $$member \
 	--levels medium --policy potential_field --out results/tracks-validation/$(2)$$member || exit 1; done && \
 	$(call keep_validation,$(2)ensemble $(2)chosen)
@@ -159,8 +159,7 @@ noise-study-tracks-finetune-more-validation: $(STAMP)
 noise-study-tracks-finetune-members: $(STAMP)
 	for member in 0 1 2; do $(PY) -m jaxplan.noise_study --policy $(TRACKS_FINETUNE) --seed-index $$member \
 		--scenarios trap --levels medium --policy vortex_field --out results/tracks-members/seed$$member || exit 1; \
-		mkdir -p docs/ablations/tracks_members/seed$$member && cp results/tracks-members/seed$$member/results.json \
-		results/tracks-members/seed$$member/results.md docs/ablations/tracks_members/seed$$member/; done
+		$(call keep_study,results/tracks-members/seed$$member,docs/ablations/tracks_members/seed$$member); done
 
 # A third budget from the continued fine-tune, after its ensemble still stalled in 3% of the trap's validation
 # episodes; the same rule. From here on a candidate gets a test look only if it reaches every tracked planner on
@@ -177,8 +176,7 @@ noise-study-tracks-finetune-third-validation: $(STAMP)
 TRACKS_LOOK := --policy $(TRACKS_FINETUNE) --seed-index ensemble
 noise-study-tracks: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test $(TRACKS_LOOK) --out results/noise-test-tracks
-	mkdir -p docs/sensing/tracks && cp results/noise-test-tracks/results.json results/noise-test-tracks/results.md \
-		results/noise-test-tracks/success_vs_noise.png docs/sensing/tracks/
+	$(call keep_study,results/noise-test-tracks,docs/sensing/tracks,success_vs_noise.png)
 
 # The fourth look: the first candidate to reach every tracked planner on all seven scenarios on validation, the
 # third budget's member chosen on its own check (report.validation_candidates' first), at every level on the test
@@ -186,8 +184,7 @@ noise-study-tracks: $(STAMP)
 THIRD_LOOK := --policy $(TRACKS_THIRD) --seed-index chosen
 noise-study-tracks-third: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test $(THIRD_LOOK) --out results/noise-test-third
-	mkdir -p docs/sensing/third && cp results/noise-test-third/results.json results/noise-test-third/results.md \
-		results/noise-test-third/success_vs_noise.png docs/sensing/third/
+	$(call keep_study,results/noise-test-third,docs/sensing/third,success_vs_noise.png)
 
 # A confirmation of the fourth look, declared before it ran: the same policy and the planners at `medium` only, on
 # 500 test episodes a scenario, the look's 200 and 300 more that no sensing look has played; logged, copied to
@@ -195,8 +192,7 @@ noise-study-tracks-third: $(STAMP)
 noise-study-tracks-third-confirm: $(STAMP)
 	$(PY) -m jaxplan.noise_study --split test $(THIRD_LOOK) --levels medium --episodes 500 \
 		--out results/noise-test-third-confirm
-	mkdir -p docs/sensing/third/confirm && cp results/noise-test-third-confirm/results.json \
-		results/noise-test-third-confirm/results.md docs/sensing/third/confirm/
+	$(call keep_study,results/noise-test-third-confirm,docs/sensing/third/confirm)
 
 # The README's comparison, on the test split (the run is logged in docs/test_split_log.jsonl): every trained
 # policy (each seed of a multi-seed run its own column) and every planner on 500 episodes per suite scenario;

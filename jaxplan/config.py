@@ -121,6 +121,17 @@ def _noise_below(level: tuple) -> tuple:
     return level + (("max_sensing_latency", 2), ("sensing_randomise", 1.0))
 
 
+_TRACKS_ENV = _MIXTURE_PQN_ENV + _noise_below(_HIGH) + (("sensing_tracker", 1.0),)
+"""The mixture-pqn recipe's world under noise below "high", its image drawn from the robot's own tracks."""
+
+
+def _finetune(source: str) -> dict:
+    """The mixture-pqn recipe on the tracks for half its budget, starting from run folder `source`'s members,
+    exploration from 0.1."""
+    return dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760, "checkpoint_every": 245_760}, init_params=source,
+                epsilon_start=0.1, env_overrides=_TRACKS_ENV)
+
+
 PRESETS: dict[str, dict] = {
     "default": {},
     # The paper's figures: batch 32, replay 200,000, 6,000,000 updates of plain SGD on the squared TD
@@ -161,8 +172,7 @@ PRESETS: dict[str, dict] = {
     # robot's alpha-beta tracker over the reports (jaxplan.world.tracker; the untuned defaults, fixed before any
     # policy met noise) and the image is drawn from its confirmed tracks, as the planners read them (README,
     # "Sensing noise"). Three seeds in one program (make train-tracks).
-    "mixture-pqn-tracks": dict(**_MIXTURE_PQN, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
-                               + (("sensing_tracker", 1.0),)),
+    "mixture-pqn-tracks": dict(**_MIXTURE_PQN, env_overrides=_TRACKS_ENV),
     # The same on tracks, with the noise drawn below the comparison's "medium" level instead of "high": chosen after
     # mixture-pqn-tracks lost to the noiseless policy reading its tracks on validation at medium (the dense scenes
     # above all), as the noiseless policy's lead suggests that cleaner training images carry further.
@@ -172,27 +182,16 @@ PRESETS: dict[str, dict] = {
     # seeds (init_params), exploration starts at 0.1, half the budget, noise below "high" as in mixture-pqn-tracks.
     # Chosen after both runs trained on tracks from scratch lost on validation on the dense scenes, where the
     # noiseless policy keeps its lead (README, "Sensing noise").
-    "mixture-pqn-tracks-finetune": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760, "checkpoint_every": 245_760},
-                                        init_params="docs/runs/mixture-pqn-rerun", epsilon_start=0.1,
-                                        env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
-                                        + (("sensing_tracker", 1.0),)),
+    "mixture-pqn-tracks-finetune": _finetune("docs/runs/mixture-pqn-rerun"),
     # The fine-tune continued for a second budget of its own: its three members start the three seeds, exploration
     # again from 0.1, the same noise. Chosen after the fine-tune's ensemble missed only the trap on validation at
     # medium, stalling between two opposite headings where its members disagree (one member stalls alone in half
     # of the trap's episodes, the others in under 4%), as a longer fine-tune may settle that member.
-    "mixture-pqn-tracks-finetune-more": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760,
-                                                "checkpoint_every": 245_760},
-                                             init_params="docs/runs/mixture-pqn-tracks-finetune", epsilon_start=0.1,
-                                             env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
-                                             + (("sensing_tracker", 1.0),)),
+    "mixture-pqn-tracks-finetune-more": _finetune("docs/runs/mixture-pqn-tracks-finetune"),
     # A third budget of the same, from the continued fine-tune: chosen after that one's ensemble reached the same six
     # scenarios on validation with its trap stall down from 12% of the episodes to 3%, the same two-step cycle
     # between opposite headings, now in the members themselves.
-    "mixture-pqn-tracks-finetune-third": dict(**{**_MIXTURE_PQN, "total_env_steps": 245_760,
-                                                 "checkpoint_every": 245_760},
-                                              init_params="docs/runs/mixture-pqn-tracks-finetune-more",
-                                              epsilon_start=0.1, env_overrides=_MIXTURE_PQN_ENV + _noise_below(_HIGH)
-                                              + (("sensing_tracker", 1.0),)),
+    "mixture-pqn-tracks-finetune-third": _finetune("docs/runs/mixture-pqn-tracks-finetune-more"),
     # gymnax's CartPole-v1 with PQN, as in rejax's CartPole setting (16 envs x 128 steps, 5 epochs) with a 64x64
     # LayerNorm MLP; reaches a greedy 500 on every validation episode in seconds (benchmarks/compat_runs.py).
     "cartpole-pqn": dict(env="gymnax:CartPole-v1", algorithm="pqn", mlp_features=(64, 64), layer_norm=True,

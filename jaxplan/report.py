@@ -692,6 +692,11 @@ def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]
     tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
     interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
     studies, planners = _validation_studies(folder or os.path.join(REPO, SOURCES["tracks_validation"]), level)
+    return _ranked(studies, planners, level)
+
+
+def _ranked(studies: dict[str, dict], planners: dict[str, dict], level: str) -> list[dict]:
+    """validation_candidates' rows for studies and planners already loaded by _validation_studies."""
     rows = []
     for name, record in studies.items():
         for label in _learned(record["results"][level]):
@@ -711,9 +716,9 @@ def tracks_validation() -> str:
     folder = os.path.join(REPO, SOURCES["tracks_validation"])
     if not os.path.isdir(folder):
         return "Not yet run (`make noise-study-tracks-validation` writes the records)."
-    rows = validation_candidates(folder)
+    studies, planners = _validation_studies(folder, "medium")
+    rows = _ranked(studies, planners, "medium")
     scenarios = list(rows[0]["rates"])
-    _, planners = _validation_studies(folder, "medium")
     best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
     table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
                                              for p, s in zip(best, scenarios)] + ["", ""]]
@@ -742,6 +747,12 @@ def tracks_members() -> str:
     return "\n".join([f"From `{SOURCES['tracks_members']}/*/results.json` ({where(first)}): the trap at `medium`, "
                       f"{first['episodes']} validation episodes, each member greedy on its own:", "",
                       _table(["member", "success % [95% interval]", "timeouts %"], rows)])
+
+
+def sensing_table_and_verdict(source: str) -> str:
+    """`SOURCES[source]`'s noise study as its table and, below it, its verdict."""
+    record = load_if_made(source)
+    return sensing_table(record, source) + "\n\n" + sensing_verdict(record, load("results"))
 
 
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
@@ -832,9 +843,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-third": lambda: sensing_table(load_if_made("sensing_third"), "sensing_third"),
     "sensing-third-verdict": lambda: sensing_verdict(load_if_made("sensing_third"), load("results")),
     "tracks-members": tracks_members,
-    "sensing-third-confirm": lambda: (sensing_table(load_if_made("sensing_third_confirm"), "sensing_third_confirm")
-                                      + "\n\n" + sensing_verdict(load_if_made("sensing_third_confirm"),
-                                                                  load("results"))),
+    "sensing-third-confirm": lambda: sensing_table_and_verdict("sensing_third_confirm"),
 }
 
 
