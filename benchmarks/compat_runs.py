@@ -34,11 +34,12 @@ sys.path.insert(0, os.path.dirname(__file__))
 from timing import write_record  # noqa: E402
 
 import jaxplan  # noqa: E402
-from jaxplan import report, train  # noqa: E402
+from jaxplan.agents.config import read_config  # noqa: E402
+from jaxplan.cli import train as train_cli  # noqa: E402
 from jaxplan.compat.gymnax import LegacyStep  # noqa: E402
-from jaxplan.config import read_config  # noqa: E402
 from jaxplan.evaluation import rollouts, splits
 from jaxplan.world import features
+from studies import report  # noqa: E402
 
 
 def cartpole(mlp: str, quick: bool) -> dict:
@@ -48,7 +49,7 @@ def cartpole(mlp: str, quick: bool) -> dict:
         flags += ["--total-env-steps", "65536"]
     with tempfile.TemporaryDirectory() as run_dir:
         start = time.perf_counter()
-        assert train.main(flags + ["--run-dir", run_dir]) == 0
+        assert train_cli.main(flags + ["--run-dir", run_dir]) == 0
         seconds = time.perf_counter() - start
         config = read_config(run_dir)
         with open(os.path.join(run_dir, "eval.json")) as f:

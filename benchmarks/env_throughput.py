@@ -116,7 +116,7 @@ def main() -> None:
                   f"(compile {row['jax_compile_s']:.1f} s, sensor {100 * row['jax_sensor_share']:.0f}%), numpy "
                   f"{row['numpy_steps_per_s']:9.0f} steps/s (sensor {100 * row['numpy_sensor_share']:.0f}%), "
                   f"x{row['speedup_vs_numpy']:.1f}", flush=True)
-    from jaxplan import report
+    from studies import report
 
     write_record(args.out, "make bench-env", args.quick, repeats, report.env_throughput,
                  write_bandwidth_bytes_per_s=bandwidth, observation_bytes=obs_bytes, scenario="random", rows=rows)

@@ -7,7 +7,7 @@ learner spends on each env step it collects.
 
 from __future__ import annotations
 
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 
 KERNELS, STRIDES = (8, 4, 3), (4, 2, 1)  # the torso's, as jaxplan.agents.networks.QNetwork builds it
 

@@ -31,8 +31,10 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.dirname(__file__))
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
-from jaxplan import distributed, report  # noqa: E402
-from jaxplan.config import PRESETS, TrainConfig  # noqa: E402
+from jaxplan.agents.config import TrainConfig  # noqa: E402
+from jaxplan.agents.presets import PRESETS  # noqa: E402
+from jaxplan.training import distributed  # noqa: E402
+from studies import report  # noqa: E402
 
 # Each preset with a chunk of a few seconds; DQN learns from the first chunk on, so every timed one updates.
 LEARNERS = {

@@ -44,7 +44,7 @@ def main() -> None:
         measured = jax_steps(world_env, world_params, args.envs, steps, repeats)
         rows.append({"world": world, "num_envs": args.envs, "steps": steps, **measured})
         print(f"{world}: {measured['steps_per_s']:,.0f} env steps/s", flush=True)
-    from jaxplan import report
+    from studies import report
     write_record(args.out, "make bench-sensing", args.quick, repeats, report.sensing_cost, scenario="random",
                  obstacles=8, max_sensing_latency=sensing.MAX_LATENCY, rows=rows)
 

@@ -31,12 +31,14 @@ sys.path.insert(0, os.path.dirname(__file__))
 import flops  # noqa: E402
 from timing import REPEATS, write_record  # noqa: E402
 
-from jaxplan import distributed, report  # noqa: E402
-from jaxplan.config import PRESETS, TrainConfig  # noqa: E402
+from jaxplan.agents.config import TrainConfig  # noqa: E402
+from jaxplan.agents.presets import PRESETS  # noqa: E402
 from jaxplan.evaluation import (
     rollouts,
     splits,  # noqa: E402
 )
+from jaxplan.training import distributed  # noqa: E402
+from studies import report  # noqa: E402
 
 # Each learner's preset, checked about as often: every 4,000 env steps for DQN (its default logs every
 # 10,000), every 5,120 (10 rollouts) for PQN. Checkpoints are not written here. Each algorithm runs with the

@@ -28,7 +28,7 @@ import flops  # noqa: E402
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
 from jaxplan.agents import common, dqn  # noqa: E402
-from jaxplan.config import TrainConfig  # noqa: E402
+from jaxplan.agents.config import TrainConfig  # noqa: E402
 
 PAPER = TrainConfig(num_envs=1, batch_size=32, env_steps_per_update=4, buffer_size=20_000, learning_starts=0,
                     total_env_steps=1_000_000, log_every=1_000, checkpoint_every=1_000, double_dqn=False)
@@ -155,7 +155,7 @@ def main() -> None:
               f"steps/s; fused JAX at the paper's settings x{results['fused_over_torch']:.2f}")
     except ImportError as error:
         print(f"PyTorch comparison skipped: {error}")
-    from jaxplan import report
+    from studies import report
 
     write_record(args.out, "make bench-train", args.quick, repeats, report.train_throughput, **results)
 

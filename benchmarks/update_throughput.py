@@ -136,7 +136,7 @@ def main() -> None:
         rows += torch_rows(repeats, train_batches, act_batches)
     except ImportError as error:
         print(f"PyTorch rows skipped: {error}")
-    from jaxplan import report
+    from studies import report
 
     write_record(args.out, "make bench-update", args.quick, repeats, report.update_throughput,
                  matmul_gflop_per_s=matmul_rates(repeats),

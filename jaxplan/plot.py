@@ -1,85 +1,8 @@
-"""`python -m jaxplan.plot RUN_DIR`: training curves as PNG (the paper's figures 2 and 3 and more).
+"""`python -m jaxplan.plot`: the same program as `jaxplan plot` (`jaxplan.cli.plot`)."""
 
-Writes loss.png (figure 2), mean_q.png (figure 3, average max-Q of the sampled batches)
-and curves.png (loss, Q, episode return, success and collision rates) into RUN_DIR.
-Needs matplotlib (`pip install jaxplan[plot]`).
-"""
-
-from __future__ import annotations
-
-import json
-import os
 import sys
 
-from jaxplan.cli import OneLineParser
-
-PANELS = (("loss", "TD loss"), ("mean_q", "average max Q"), ("episode_return", "episode return"),
-          ("success_rate", "success rate (training)"), ("collision_rate", "collision rate (training)"))
-
-
-def load_rows(run_dir: str) -> list[dict]:
-    with open(os.path.join(run_dir, "metrics.jsonl")) as f:
-        return [json.loads(line) for line in f if line.strip()]
-
-
-def plot_run(run_dir: str) -> list[str]:
-    """Write the PNGs; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import FuncFormatter
-
-    thousands = FuncFormatter(lambda x, _: f"{x / 1000:g}k")
-    rows = load_rows(run_dir)
-    seeds = sorted({r["seed"] for r in rows})
-
-    def series(name):
-        for seed in seeds:
-            # None: no update (or episode) yet; NaN: older runs' rows for the same
-            mine = [r for r in rows if r["seed"] == seed and r[name] is not None and r[name] == r[name]]
-            yield seed, [r["env_steps"] for r in mine], [r[name] for r in mine]
-
-    written = []
-    for name, title in PANELS[:2]:
-        fig, ax = plt.subplots(figsize=(5, 3.2))
-        for seed, x, y in series(name):
-            ax.plot(x, y, label=f"seed {seed}")
-        ax.set(xlabel="environment steps", ylabel=title, title=title)
-        ax.xaxis.set_major_formatter(thousands)
-        ax.grid(alpha=0.3)
-        if len(seeds) > 1:
-            ax.legend()
-        fig.tight_layout()
-        path = os.path.join(run_dir, f"{name}.png")
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4 * len(PANELS), 3.2))
-    for ax, (name, title) in zip(axes, PANELS):
-        for seed, x, y in series(name):
-            ax.plot(x, y, label=f"seed {seed}")
-        ax.set(xlabel="environment steps", title=title)
-        ax.xaxis.set_major_formatter(thousands)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = os.path.join(run_dir, "curves.png")
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return written + [path]
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m jaxplan.plot", description=__doc__.splitlines()[0])
-    parser.add_argument("run_dir")
-    args = parser.parse_args(argv)
-    if not os.path.exists(os.path.join(args.run_dir, "metrics.jsonl")):
-        sys.stderr.write(f"error: no metrics.jsonl in {args.run_dir}\n")
-        return 2
-    for path in plot_run(args.run_dir):
-        print(path)
-    return 0
-
+from jaxplan.cli.plot import main
 
 if __name__ == "__main__":
     sys.exit(main())

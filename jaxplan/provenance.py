@@ -8,7 +8,7 @@ import os
 import platform
 import subprocess
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # the checkout, where jaxplan is one
 PACKAGES = ("jax", "jaxlib", "flax", "optax", "chex", "numpy", "orbax-checkpoint", "torch")
 
 
@@ -38,15 +38,14 @@ def _version(package: str) -> str | None:
         return None
 
 
-RECORDS = ("docs", "benchmarks/results", "README.md")
-"""Where results and their write-ups live: changes there leave the code as committed, so they do not count as dirty."""
+CODE = ("*.py", "*.yaml", "pyproject.toml", "Makefile")
+"""What counts as code for `dirty`: results and write-ups (JSON, Markdown, pictures) leave the code as committed."""
 
 
 def commit(repo: str = REPO) -> dict:
     """The checkout's commit and whether tracked code differs from it (None outside a git checkout)."""
     sha = _git(repo, "rev-parse", "HEAD")
-    status = _git(repo, "status", "--porcelain", "--untracked-files=no", "--", ".",
-                  *(f":(exclude){path}" for path in RECORDS))
+    status = _git(repo, "status", "--porcelain", "--untracked-files=no", "--", *CODE)
     return {"commit": sha, "dirty": bool(status) if status is not None else None}
 
 

@@ -84,10 +84,10 @@ TINY_RUN = ["--num-envs", "4", "--total-env-steps", "96", "--log-every", "32", "
 @pytest.fixture(scope="session")
 def finished_run(tmp_path_factory):
     """A tiny finished `python -m jaxplan.train` run folder, shared by the CLI tests."""
-    from jaxplan import train
+    from jaxplan.cli import train as train_cli
 
     run_dir = str(tmp_path_factory.mktemp("run"))
-    assert train.main(TINY_RUN + ["--run-dir", run_dir, "--log", "tensorboard"]) == 0
+    assert train_cli.main(TINY_RUN + ["--run-dir", run_dir, "--log", "tensorboard"]) == 0
     return run_dir
 
 
@@ -103,8 +103,8 @@ TINY_PQN_RUN = ["--algorithm", "pqn", "--num-envs", "4", "--rollout-steps", "4",
 @pytest.fixture(scope="session")
 def finished_pqn_run(tmp_path_factory):
     """The same for PQN, through the same CLI."""
-    from jaxplan import train
+    from jaxplan.cli import train as train_cli
 
     run_dir = str(tmp_path_factory.mktemp("pqn_run"))
-    assert train.main(TINY_PQN_RUN + ["--run-dir", run_dir]) == 0
+    assert train_cli.main(TINY_PQN_RUN + ["--run-dir", run_dir]) == 0
     return run_dir

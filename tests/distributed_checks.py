@@ -30,8 +30,8 @@ CONFIGS = {
 
 
 def _train(config, devices: int):
-    from jaxplan import distributed
     from jaxplan.agents import seed_keys
+    from jaxplan.training import distributed
 
     mesh = distributed.make_mesh(devices)
     trainer = distributed.sharded_trainer(config, mesh)
@@ -46,7 +46,7 @@ def _train(config, devices: int):
 
 
 def equal(algorithm: str) -> dict:
-    from jaxplan.config import TrainConfig
+    from jaxplan.agents.config import TrainConfig
 
     out = {}
     for name, fields in ((algorithm, CONFIGS[algorithm]),):
@@ -71,8 +71,8 @@ def equal(algorithm: str) -> dict:
 
 
 def process(port: int, index: int) -> dict:
-    from jaxplan import checkpoint, distributed
-    from jaxplan.config import TrainConfig
+    from jaxplan.agents.config import TrainConfig
+    from jaxplan.training import checkpoint, distributed
 
     distributed.initialize(f"127.0.0.1:{port}", 2, index)
     config = TrainConfig(**CONFIGS["pqn"])

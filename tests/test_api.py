@@ -12,7 +12,7 @@ def test_every_exported_name_resolves_and_help_lists_the_trainer_side():
     for name in jaxplan.__all__:
         assert getattr(jaxplan, name) is not None, name
     assert jaxplan.make_train is importlib.import_module("jaxplan.agents").make_train
-    assert jaxplan.TrainConfig is importlib.import_module("jaxplan.config").TrainConfig
+    assert jaxplan.TrainConfig is importlib.import_module("jaxplan.agents.config").TrainConfig
     text = pydoc.render_doc(jaxplan)
     for name in ("TrainConfig", "make_train", "make_replay_buffer", "QNetwork", "planners", "rollout", "compat"):
         assert name in text, name
@@ -34,7 +34,7 @@ def test_the_config_is_a_leaf_that_imports_nothing_of_the_project():
     # Late imports inside functions count too: the whole module's syntax tree is searched.
     import ast
 
-    with open(importlib.import_module("jaxplan.config").__file__) as f:
+    with open(importlib.import_module("jaxplan.agents.config").__file__) as f:
         tree = ast.parse(f.read())
     imported = [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names]
     imported += [node.module or "" for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import checkpoint
+from jaxplan.training import checkpoint
 
 
 def _layers(names_and_shapes, seed=0):

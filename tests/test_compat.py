@@ -14,7 +14,7 @@ from gymnax.wrappers.purerl import FlattenObservationWrapper, StickyActionWrappe
 
 import jaxplan
 from jaxplan.compat import gymnax as gymnax_compat
-from jaxplan.compat.gymnasium import GymnasiumVectorEnv, register_envs
+from jaxplan.compat.gymnasium import GymnasiumEnv, GymnasiumVectorEnv, register_envs
 from jaxplan.world import spaces
 
 
@@ -87,6 +87,20 @@ def test_gymnasium_env_passes_the_checker_and_ends_on_the_terminal_frame():
                                                    "clearance"}
     with pytest.raises(ValueError, match=r"actions must be integers in \[0, 8\]"):
         inner.step(9)
+
+
+def test_gymnasium_envs_of_one_scenario_compile_once():
+    """Eight instances, made as SB3's make_vec_env makes them (each its own `make`, one with other params), share
+    one compiled step: the jitted program is the same object and holds one compiled version after all have run."""
+    envs = [GymnasiumEnv(*jaxplan.make("crossing")) for _ in range(7)]
+    envs.append(GymnasiumEnv(*jaxplan.make("crossing", robot_speed=0.8)))
+    for index, env in enumerate(envs):
+        env.reset(seed=index)
+        env.step(index % 9)
+    steps = {id(env._step) for env in envs}
+    assert len(steps) == 1 and envs[0]._step._cache_size() == 1
+    other = GymnasiumEnv(*jaxplan.make("circle_crossing"))  # another scenario: a program of its own
+    assert other._step is not envs[0]._step
 
 
 def test_vector_env_resets_in_the_step_and_hands_back_the_terminal_frame(crossing):

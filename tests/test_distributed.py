@@ -127,13 +127,13 @@ BAD_DEVICE_FLAGS = [
 # flag set, its exit code and what it wrote to stderr.
 _REFUSE_ALL = """
 import contextlib, io, json, sys
-from jaxplan import train
+from jaxplan.cli import train as train_cli
 results = []
 for flags in json.loads(sys.argv[1]):
     err = io.StringIO()
     with contextlib.redirect_stderr(err):
         try:
-            code = train.main(flags)
+            code = train_cli.main(flags)
         except SystemExit as exit:
             code = exit.code
     results.append([code, err.getvalue()])

@@ -12,7 +12,7 @@ from probes import Probe
 
 import jaxplan
 from jaxplan.agents import dqn
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 
 # Off-policy learning from uniform behaviour (epsilon 1) trains every action's Q evenly.
 PROBE_CONFIG = TrainConfig(num_envs=4, total_env_steps=3_000, log_every=3_000, checkpoint_every=3_000,
@@ -86,15 +86,15 @@ def test_seeds_differ_and_scan_compiles_once(small_trainer):
 
 
 def test_the_clis_memory_check_and_the_init_share_one_trace(small_trainer, monkeypatch):
-    from jaxplan import distributed, train
     from jaxplan.agents import seed_keys
+    from jaxplan.training import distributed, memory
 
     trainer = dataclasses.replace(small_trainer)  # a new instance: nothing of it traced yet
     traced = []
     init_state = dqn.init_state
     monkeypatch.setattr(dqn, "init_state", lambda *args: traced.append(1) or init_state(*args))
     mesh = distributed.make_mesh()
-    train.check_memory(trainer, trainer.config, mesh)
+    memory.check_memory(trainer, trainer.config, mesh)
     state = distributed.sharded_init(trainer, mesh, np.asarray(jax.random.key_data(seed_keys(trainer.config))))
     assert len(traced) == 1 and int(state.updates[0]) == 0
     assert distributed.member_init(trainer, False) is distributed.member_init(trainer, False)

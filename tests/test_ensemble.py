@@ -6,8 +6,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import evaluate, noise_study, policy
-from jaxplan.evaluation import rollouts
+from jaxplan.cli import evaluate
+from jaxplan.deploy import methods
+from jaxplan.deploy import run_policy as policy
+from jaxplan.evaluation import rollouts, suite
+from studies.sensing import noise_study
 
 
 def _members(count: int):
@@ -33,13 +36,13 @@ def test_the_ensemble_acts_on_the_members_mean_q(jit):
 
 
 def test_an_ensemble_of_one_is_its_member(finished_run):
-    single = evaluate.learned_method(finished_run)
-    ensemble = evaluate.learned_method(finished_run, policy.ENSEMBLE)
+    single = methods.learned_method(finished_run)
+    ensemble = methods.learned_method(finished_run, policy.ENSEMBLE)
     leaves = zip(jax.tree.leaves(single.policy_params), jax.tree.leaves(ensemble.policy_params))
     for one, stacked in leaves:
         assert stacked.shape == (1, *one.shape)
         np.testing.assert_array_equal(stacked[0], one)
-    env, params = evaluate.make_for(single, "crossing")
+    env, params = suite.make_for(single, "crossing")
     obs = jax.vmap(lambda k: env.reset(k, params)[0])(jax.random.split(jax.random.key(3), 8))
     np.testing.assert_array_equal(ensemble.make_policy(ensemble.policy_params, params)(None, obs, None),
                                   single.make_policy(single.policy_params, params)(None, obs, None))

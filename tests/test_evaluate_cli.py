@@ -13,8 +13,10 @@ import pytest
 from PIL import Image
 
 import jaxplan
-from jaxplan import evaluate, policy
-from jaxplan.evaluation import planners, rollouts, splits
+from jaxplan.cli import evaluate
+from jaxplan.deploy import methods
+from jaxplan.deploy import run_policy as policy
+from jaxplan.evaluation import planners, rollouts, splits, suite
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -49,7 +51,7 @@ def test_both_methods_side_by_side_with_the_deterministic_cases(results_dir, fin
         assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
         low, high = r["success_ci95"]
         assert low <= r["success_rate"] <= high
-        assert len(method["head_on_grid"]) == len(evaluate.HEAD_ON_SPEEDS) * len(evaluate.HEAD_ON_DELAYS)
+        assert len(method["head_on_grid"]) == len(suite.HEAD_ON_SPEEDS) * len(suite.HEAD_ON_DELAYS)
     # No avoidance: the follower meets every exactly head-on ball.
     follower = results["methods"]["reference_follower"]
     assert {c["outcome"] for c in follower["head_on_grid"]} == {"collision"}
@@ -94,11 +96,11 @@ def test_the_same_episodes_give_the_same_table(results_dir, tmp_path):
 def test_a_cpu_checkpoint_evaluates_with_xla_convolutions_and_bfloat16(finished_run, tmp_path):
     # The params come from the params file and, for a run without one, from the whole checkpoint;
     # each is read into the tree of the network built here, which fails if the trees differ.
-    patches = evaluate.learned_method(finished_run, conv_impl="patches")
+    patches = methods.learned_method(finished_run, conv_impl="patches")
     checkpoint_only = str(tmp_path / "checkpoint_only")
     shutil.copytree(finished_run, checkpoint_only, ignore=shutil.ignore_patterns("params"))
     chex.assert_trees_all_equal(policy.load(checkpoint_only, conv_impl="xla").params, patches.policy_params)
-    chex.assert_trees_all_equal(evaluate.learned_method(finished_run, conv_impl="xla").policy_params,
+    chex.assert_trees_all_equal(methods.learned_method(finished_run, conv_impl="xla").policy_params,
                                 patches.policy_params)
     env = jaxplan.make("crossing")[0]
     obs = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 4))[0]
@@ -118,6 +120,7 @@ def test_test_split_only_when_asked_and_every_look_logged(monkeypatch, tmp_path,
         split) or {"success_rate": 0.0, "collision_rate": 0.0})
     monkeypatch.setattr(evaluate, "head_on_grid", lambda method: [])
     monkeypatch.setattr(evaluate, "markdown", lambda results: "")
+    monkeypatch.setattr(suite, "markdown", lambda results: "")
     log = str(tmp_path / "log.jsonl")
     common = ["--policy", "reference_follower", "--scenarios", "crossing,trap", "--episodes", "3", "--test-log", log]
     assert evaluate.main(common + ["--out", str(tmp_path / "validation")]) == 0
@@ -151,6 +154,7 @@ def test_every_member_of_a_multi_seed_run_is_its_own_column(monkeypatch, tmp_pat
         "success_rate": method.source.get("seed_index", 0) / 4, "collision_rate": 0.0})
     monkeypatch.setattr(evaluate, "head_on_grid", lambda method: [])
     monkeypatch.setattr(evaluate, "markdown", lambda results: "")
+    monkeypatch.setattr(suite, "markdown", lambda results: "")
     out = str(tmp_path / "seeds")
     assert evaluate.main(["--policy", finished_run, "--policy", "reference_follower", "--seed-index", "all",
                           "--scenarios", "crossing", "--episodes", "3", "--out", out]) == 0
@@ -184,7 +188,7 @@ def test_a_bad_seed_index_is_refused(seed_index, capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["--policy", "nowhere"], "neither a planner"),
+    (["--policy", "nowhere"], "is not a run folder (no config.json), a planner"),
     (["--policy", "reference_follower", "--scenarios", "moon"], "--scenarios"),
     (["--policy", "reference_follower", "--scenarios", "head_on_exact"], "--scenarios"),  # deterministic: the grid
     (["--policy", "reference_follower", "--episodes", "0"], "--episodes"),
@@ -209,7 +213,8 @@ def test_a_bad_flag_value_is_one_line_exit_2(capsys):
 
 
 def test_greedy_curve_plays_every_save_and_its_last_point_is_the_runs_own_check(finished_run, tmp_path, capsys):
-    from jaxplan import checkpoint, greedy_curve
+    from jaxplan.training import checkpoint
+    from studies.ablations import greedy_curve
 
     out = str(tmp_path / "curve.json")
     assert greedy_curve.main([finished_run, "--episodes", EPISODES, "--out", out]) == 0

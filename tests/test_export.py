@@ -11,14 +11,24 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import checkpoint, export, policy
+from jaxplan.cli import export as export_cli
+from jaxplan.deploy import export
+from jaxplan.deploy import run_policy as policy
+from jaxplan.training import checkpoint
 from jaxplan.world.registry import make
 
 pytestmark = pytest.mark.xdist_group("finished_run")
 
-# Runs in a fresh interpreter: the loader alone, then a check that nothing of jaxplan's stack came with it.
+# The loader's stated requirements (jaxplan/deploy/loader.py): jax with what jax itself imports, and flatbuffers for
+# jax.export's deserialisation.
+LOADER_NEEDS = ("jax", "jaxlib", "numpy", "ml_dtypes", "opt_einsum", "scipy", "flatbuffers")
+
+# Runs in a fresh interpreter without site-packages (-I -S): only the standard library and a folder that links the
+# loader's requirements alone (sys.argv[3]) can be imported.
 JAX_ONLY = """
-import json, sys
+import sys
+sys.path.insert(0, sys.argv[3])
+import json
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 import load_policy
@@ -33,6 +43,17 @@ print(json.dumps({"images": policy.act_on_images(cases["images"]).tolist(),
 """
 
 
+def only_requirements(folder) -> str:
+    """A folder of links to the site-packages entries of LOADER_NEEDS alone (packages, metadata, bundled libraries)."""
+    site = os.path.dirname(os.path.dirname(np.__file__))
+    folder.mkdir()
+    for entry in os.listdir(site):
+        name = entry.split("-")[0].removesuffix(".libs").removesuffix(".py").lower()
+        if name in LOADER_NEEDS:
+            os.symlink(os.path.join(site, entry), folder / entry)
+    return str(folder)
+
+
 def _read_json(path):
     with open(path) as f:
         return json.load(f)
@@ -40,7 +61,7 @@ def _read_json(path):
 
 def test_exported_programs_give_the_trainers_actions_with_only_jax(finished_run, tmp_path, reset_episodes):
     out = str(tmp_path / "export")
-    assert export.main([finished_run, "--out", out]) == 0
+    assert export_cli.main([finished_run, "--out", out]) == 0
     assert sorted(os.listdir(out)) == ["example_action.json", "example_state.npz", "images.jaxexport",
                                        "load_policy.py", "policy.json", "state.jaxexport"]
     meta = _read_json(os.path.join(out, "policy.json"))
@@ -53,14 +74,39 @@ def test_exported_programs_give_the_trainers_actions_with_only_jax(finished_run,
     expected = np.asarray(jnp.argmax(jax.jit(run.trainer.network.apply)(run.params, images), -1))
     inputs = {f"state_{k}": np.asarray(v) for k, v in export.state_inputs(states).items()}
     np.savez(tmp_path / "cases.npz", images=images, **inputs)
-    done = subprocess.run([sys.executable, "-c", JAX_ONLY, out, str(tmp_path / "cases.npz")],
-                          capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    done = subprocess.run([sys.executable, "-I", "-S", "-c", JAX_ONLY, out, str(tmp_path / "cases.npz"),
+                           only_requirements(tmp_path / "site")], capture_output=True, text=True, timeout=300,
+                          cwd=str(tmp_path))
     assert done.returncode == 0, done.stderr
     got = json.loads(done.stdout)
     assert got["imported"] == []
     assert got["images"] == got["states"] == expected.tolist()
     np.testing.assert_allclose(got["velocity"], [0.0, 1.0], atol=1e-6)  # action 3: a quarter turn, full speed
     assert _read_json(os.path.join(out, "example_action.json"))["action"] in range(9)
+
+
+def test_the_refusing_interpreter_refuses_what_the_loader_does_not_need(tmp_path):
+    """The fresh interpreter above really is bare: jax imports there, flax and jaxplan do not."""
+    script = JAX_ONLY.split("import json")[0] + "import jax\nimport flax\n"
+    done = subprocess.run([sys.executable, "-I", "-S", "-c", script, "", "", only_requirements(tmp_path / "site")],
+                          capture_output=True, text=True, timeout=120, cwd=str(tmp_path))
+    assert done.returncode != 0 and "No module named 'flax'" in done.stderr, done.stderr
+    done = subprocess.run([sys.executable, "-I", "-S", "-c", "import jaxplan"], capture_output=True, text=True,
+                          timeout=60, cwd=str(tmp_path))
+    assert "No module named 'jaxplan'" in done.stderr
+
+
+@pytest.mark.slow
+def test_export_takes_the_chosen_member_of_a_pretrained_policy_and_says_which(tmp_path, capsys):
+    out = str(tmp_path / "export")
+    assert export_cli.main(["pretrained:mixture-clean", "--seed-index", "chosen", "--out", out]) == 0
+    said = capsys.readouterr().out
+    assert "exported pretrained:mixture-clean member 0 of 1 (env step 491520)" in said
+    assert _read_json(os.path.join(out, "policy.json"))["source"]["seed_index"] == 0
+    assert export_cli.main(["pretrained:mixture-clean", "--seed-index", "1", "--out", out]) == 2
+    assert "seed index must be in [0, 1)" in capsys.readouterr().err
+    assert export_cli.main(["pretrained:mixture-clean", "--platforms", "foo", "--out", out]) == 2
+    assert "--platforms must be among cpu, cuda, rocm, tpu, got foo" in capsys.readouterr().err
 
 
 def test_params_files_sit_beside_the_checkpoints_and_load_alone(finished_run):
@@ -82,7 +128,7 @@ def test_params_files_sit_beside_the_checkpoints_and_load_alone(finished_run):
 
 
 def test_export_refuses_what_it_cannot_serve(tmp_path, capsys):
-    assert export.main([str(tmp_path)]) == 2
+    assert export_cli.main([str(tmp_path)]) == 2
     assert "not a run folder" in capsys.readouterr().err
 
 

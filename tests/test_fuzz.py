@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import jaxplan
 from jaxplan.agents import make_train
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 
 FLOAT_FIELDS = [f.name for f in dataclasses.fields(jaxplan.EnvParams)
                 if f.metadata.get("pytree_node", True) and isinstance(f.default, float)]

@@ -9,8 +9,9 @@ import numpy as np
 
 import jaxplan
 from jaxplan.agents import dqn
+from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.networks import CONV_IMPLS, Conv, QNetwork
-from jaxplan.config import PRESETS, TrainConfig
+from jaxplan.agents.presets import PRESETS
 
 
 def test_patch_convolution_matches_xla_convolution_with_one_parameter_tree():

@@ -7,10 +7,10 @@ import jax
 import numpy as np
 import pytest
 
-from jaxplan import noise_study
 from jaxplan.evaluation import splits
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
+from studies.sensing import noise_study
 
 
 def test_the_study_writes_every_level_and_logs_a_test_look(tmp_path, capsys):
@@ -62,6 +62,7 @@ def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, caps
     with pytest.raises(SystemExit) as exited:
         noise_study.main(["--seed-index", "best", "--out", str(tmp_path)])
     assert exited.value.code == 2
-    assert "an integer >= 0, chosen or ensemble, got 'best'" in capsys.readouterr().err
+    assert "an integer >= 0 or one of chosen, ensemble, got 'best'" in capsys.readouterr().err
     assert noise_study.main(["--policy", str(tmp_path / "nowhere"), "--out", str(tmp_path)]) == 2
-    assert "is neither a planner" in capsys.readouterr().err  # a mistyped run, not a missing eval.json
+    # a mistyped run, not a missing eval.json
+    assert "is not a run folder (no config.json), a planner" in capsys.readouterr().err

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from jaxplan import plot
+from jaxplan.cli import plot
 
 pytest.importorskip("matplotlib")
 

@@ -9,7 +9,7 @@ import pytest
 from probes import Probe, ProbeParams
 
 from jaxplan.agents import common, make_train, pqn
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 
 # Uniform behaviour (epsilon 1) and actions that do not matter: Peng's Q(lambda) targets are then
 # unbiased for Q*, whatever lambda, so the probes' known values are the bar.

@@ -151,26 +151,28 @@ def test_levels_are_valid_params_and_unknown_levels_are_refused():
         sensing.level_overrides("loud")
 
 
-def test_the_presets_noise_ranges_are_the_comparisons_levels():
-    # jaxplan.config imports nothing of the project, so it spells the levels out; they must stay the study's.
-    from jaxplan import config
+def test_the_study_configs_noise_ranges_are_the_comparisons_levels():
+    # The sensing study's configs (YAML beside the package) spell the levels out; they must stay the world's.
+    import pathlib
 
-    assert dict(config._MEDIUM) == sensing.LEVELS["medium"] and dict(config._HIGH) == sensing.LEVELS["high"]
-    for preset, level in (("mixture-pqn-sensing", "high"), ("mixture-pqn-tracks", "high"),
-                          ("mixture-pqn-tracks-medium", "medium")):
-        overrides = dict(config.PRESETS[preset]["env_overrides"])
-        assert {k: overrides[k] for k in sensing.LEVELS[level]} == sensing.LEVELS[level]
+    import yaml
+
+    configs = pathlib.Path(__file__).resolve().parents[1] / "studies" / "sensing" / "configs"
+    for name, level in (("mixture-pqn-sensing", "high"), ("mixture-pqn-tracks", "high"),
+                        ("mixture-pqn-tracks-medium", "medium"), ("mixture-pqn-tracks-finetune-third", "high")):
+        overrides = dict((k, v) for k, v in yaml.safe_load((configs / f"{name}.yaml").read_text())["env_overrides"])
+        assert {k: overrides[k] for k in sensing.LEVELS[level]} == sensing.LEVELS[level], name
         assert overrides["sensing_randomise"] == 1.0 and overrides["max_sensing_latency"] == sensing.MAX_LATENCY
 
 
 def test_the_worlds_tracker_defaults_are_the_evaluation_trackers():
     import inspect
 
-    from jaxplan.evaluation import tracking
+    from jaxplan.evaluation import perception
 
     defaults = EnvParams()
-    signature = inspect.signature(tracking.make_alpha_beta).parameters
+    signature = inspect.signature(perception.make_alpha_beta).parameters
     for name in ("alpha", "beta", "gate", "confirm_hits", "max_misses"):
         assert getattr(defaults, f"tracker_{name}") == signature[name].default
-    assert all(getattr(defaults, f"tracker_{k}") == v for k, v in tracking.DEFAULT_GAINS.items())
+    assert all(getattr(defaults, f"tracker_{k}") == v for k, v in perception.DEFAULT_GAINS.items())
     assert defaults.sensing_tracker == 0.0  # off: the image is drawn from the reports, as before the tracker

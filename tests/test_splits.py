@@ -9,7 +9,7 @@ import pytest
 
 import jaxplan
 from jaxplan.agents import common, dqn, seed_keys
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 from jaxplan.evaluation import splits
 from jaxplan.world import registry, scenarios
 

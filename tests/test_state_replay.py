@@ -16,7 +16,7 @@ import pytest
 
 import jaxplan
 from jaxplan.agents import dqn, losses
-from jaxplan.config import TrainConfig
+from jaxplan.agents.config import TrainConfig
 from jaxplan.world import scenarios
 
 NUM_ENVS, SLOTS, N_STEP, GAMMA = 4, 10, 3, 0.9

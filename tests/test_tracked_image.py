@@ -7,10 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxplan import evaluate, noise_study
-from jaxplan.evaluation import planners, tracked_image, tracking
+from jaxplan.evaluation import perception, planners, suite
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
+from studies.sensing import noise_study
 
 MOTION = ("obstacles+outside", "obstacles_motion+outside", "path+goal")
 
@@ -28,9 +28,9 @@ def _episode(env, params, steps: int):
 
 def test_with_exact_fixes_and_no_filtering_the_image_of_the_tracks_is_the_true_image():
     env, params = make("circle_crossing", channels=MOTION)
-    tracker = tracking.make_alpha_beta(alpha=1.0, beta=1.0, gate=10.0, confirm_hits=1)
+    tracker = perception.make_alpha_beta(alpha=1.0, beta=1.0, gate=10.0, confirm_hits=1)
     update = jax.jit(lambda tracks, state: tracker.update(tracks, state, params))
-    drawn = jax.jit(lambda state, tracks: tracked_image.drawn_state(state, tracks, tracker.confirm_hits, params))
+    drawn = jax.jit(lambda state, tracks: perception.drawn_state(state, tracks, tracker.confirm_hits, params))
     observe = jax.jit(lambda state: env.observe(state, params))
     tracks = tracker.init(params.max_obstacles)
     differing, shown = [], []
@@ -54,7 +54,7 @@ def test_with_exact_fixes_and_no_filtering_the_image_of_the_tracks_is_the_true_i
 def test_a_missed_report_stays_in_the_image_of_the_tracks():
     env, params = make("crossing", max_obstacles=1, channels=MOTION)
     base = _episode(env, params, 0)[0]
-    tracker = tracking.make_alpha_beta(**tracking.DEFAULT_GAINS)
+    tracker = perception.make_alpha_beta(**perception.DEFAULT_GAINS)
     velocity = jnp.asarray([0.0, 0.5])
     start = base.robot_pos + jnp.asarray([0.8, -0.5])
     update = jax.jit(lambda tracks, state: tracker.update(tracks, state, params))
@@ -67,7 +67,7 @@ def test_a_missed_report_stays_in_the_image_of_the_tracks():
                              sensing=base.sensing.replace(missed=jnp.asarray([not seen])))
         tracks = update(tracks, state)
     raw = np.asarray(observe(state))[..., 0]
-    tracked = np.asarray(observe(tracked_image.drawn_state(state, tracks, tracker.confirm_hits, params)))
+    tracked = np.asarray(observe(perception.drawn_state(state, tracks, tracker.confirm_hits, params)))
     outside = np.asarray(observe(state.replace(obstacle_active=jnp.zeros(1, bool))))[..., 0]
     assert np.array_equal(raw, outside)  # the detector missed it: the raw image has no obstacle
     assert np.sum(tracked[..., 0] > outside) > 20  # the track coasts, so the network still sees it
@@ -84,7 +84,7 @@ def test_the_study_adds_a_tracks_column_that_reads_the_truth_at_none():
     results, reads = noise_study.study_scenario("stand-in" + noise_study.TRACKS_SUFFIX, learned, "crossing",
                                                 ["high"], 4, "validation")
     assert reads == {"high": "80x80x3 image of the tracks"} and results["high"]["episodes"] == 4
-    assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == tracking.DEFAULT_GAINS
+    assert noise_study._source("stand-in+tracks", "high", learned)["tracker"] == perception.DEFAULT_GAINS
     assert "tracker" not in noise_study._source("stand-in+tracks", "none", learned)
     assert noise_study._label("stand-in+tracks", learned) == "stand-in+tracks"
 
@@ -99,21 +99,21 @@ def _stand_in():
             return jnp.where(jnp.any(near > 0, axis=(1, 2)), 0, 4).astype(jnp.int32)
         return policy
 
-    return evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
+    return suite.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
 
 
 def test_tuning_the_learned_tracker_plays_the_studys_episodes_at_every_point():
-    from jaxplan import tune_learned_tracker
+    from studies.sensing import tune_learned_tracker
 
     points = tune_learned_tracker.candidate_points()
-    assert points[0] == {k: float(v) for k, v in tracking.DEFAULT_GAINS.items()}
+    assert points[0] == {k: float(v) for k, v in perception.DEFAULT_GAINS.items()}
     assert len({tuple(p.items()) for p in points}) == len(points)  # the defaults are not played twice
     chosen = [points[0], {**points[0], "alpha": 1.0, "beta": 1.0, "confirm_hits": 1.0}]
 
     def make_policy(_, params):  # acts on how many pixels its tracks light, so other tracks steer it elsewhere
         return lambda keys, images, states: (jnp.sum(images[..., 1] > 0, axis=(1, 2)) % 5).astype(jnp.int32)
 
-    method = evaluate.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
+    method = suite.Method("stand-in", "80x80x3 image", make_policy, None, {"run_dir": "stand-in"})
     tuned = tune_learned_tracker.evaluate_points(method, chosen, "crossing", "high", 6)
     assert tuned["success"].shape == tuned["deviation"].shape == (2,)
     learned = {"stand-in": method}
@@ -146,7 +146,7 @@ def test_tracker_records_give_the_gains_of_their_level_and_nothing_else(tmp_path
 
 
 def test_the_learned_trackers_gains_are_checked_before_anything_runs(capsys):
-    from jaxplan import tune_learned_tracker
+    from studies.sensing import tune_learned_tracker
 
     assert noise_study.build_parser().parse_args(["--tracker", "alpha=0.7,beta=0.3"]).tracker == {"alpha": 0.7,
                                                                                                    "beta": 0.3}
@@ -164,7 +164,8 @@ def test_the_learned_trackers_gains_are_checked_before_anything_runs(capsys):
 
 
 def test_the_test_looks_tracker_is_the_validation_records_choice():
-    # make noise-study-ensemble reads the learned policy whose tracker tuning had the highest mean success.
+    # The study's noise-study-ensemble step (studies/sensing/Makefile) reads the learned policy whose tracker tuning
+    # had the highest mean success.
     import json
     import pathlib
     import re
@@ -174,10 +175,10 @@ def test_the_test_looks_tracker_is_the_validation_records_choice():
     records = {name: json.loads((folder / f"{name}.json").read_text()) for name in ("ensemble", "chosen")}
     assert all(r["split"] == "validation" and r["level"] == "medium" for r in records.values())
     best = max(records, key=lambda name: records[name]["chosen_mean_success"])
-    makefile = (root / "Makefile").read_text()
+    makefile = (root / "studies" / "sensing" / "Makefile").read_text()
     gains = dict(item.split("=") for item in re.search(r"^LEARNED_TRACKER := (\S+)$", makefile, re.M)[1].split(","))
     assert {k: float(v) for k, v in gains.items()} == records[best]["chosen"]
-    assert re.search(rf"noise_study --split test --policy \$\(RERUN\) --seed-index {best} --tracks", makefile)
+    assert re.search(rf"\$\(NOISE\) --split test --policy \$\(RERUN\) --seed-index {best} --tracks", makefile)
 
 
 def test_the_worlds_own_tracker_draws_the_image_the_tracked_image_policy_draws():
@@ -188,7 +189,7 @@ def test_the_worlds_own_tracker_draws_the_image_the_tracked_image_policy_draws()
     gains = dict(tracker_alpha=0.7, tracker_beta=0.3, tracker_gate=1.5, tracker_confirm_hits=2, tracker_max_misses=3)
     env, raw_params = make("circle_crossing", channels=MOTION, **noise)
     _, world_params = make("circle_crossing", channels=MOTION, sensing_tracker=1.0, **gains, **noise)
-    tracker = tracking.make_alpha_beta(alpha=0.7, beta=0.3, gate=1.5, confirm_hits=2, max_misses=3)
+    tracker = perception.make_alpha_beta(alpha=0.7, beta=0.3, gate=1.5, confirm_hits=2, max_misses=3)
 
     @jax.jit
     def frames(key):
@@ -202,7 +203,7 @@ def test_the_worlds_own_tracker_draws_the_image_the_tracked_image_policy_draws()
             raw, world = env.step_env(step_key, raw, action, raw_params), env.step_env(step_key, world, action,
                                                                                        world_params)
             tracks = tracker.update(tracks, raw, raw_params)
-            drawn = env.observe(tracked_image.drawn_state(raw, tracks, tracker.confirm_hits, raw_params), raw_params)
+            drawn = env.observe(perception.drawn_state(raw, tracks, tracker.confirm_hits, raw_params), raw_params)
             out = (drawn, env.observe(world, world_params), env.observe(raw, raw_params),
                    world.robot_pos - raw.robot_pos, world.sensing.tracks.pos - tracks.pos,
                    world.sensing.tracks.hits - tracks.hits)

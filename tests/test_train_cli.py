@@ -13,10 +13,14 @@ import numpy as np
 import pytest
 from conftest import TINY_RUN
 
-from jaxplan import checkpoint, policy, train
-from jaxplan.agents import make_train
-from jaxplan.config import read_config
-from jaxplan.evaluation import splits
+from jaxplan.agents import make_train, seed_keys
+from jaxplan.agents.config import read_config
+from jaxplan.cli import sweep as sweep_cli
+from jaxplan.cli import train as train_cli
+from jaxplan.deploy import methods
+from jaxplan.deploy import run_policy as policy
+from jaxplan.evaluation import splits, suite
+from jaxplan.training import checkpoint, distributed, fine_tune, metrics, run_folder
 
 # The tests sharing the tiny finished run (conftest.finished_run) go to one xdist worker, which builds it once.
 pytestmark = pytest.mark.xdist_group("finished_run")
@@ -27,9 +31,9 @@ def test_run_writes_metrics_checkpoints_and_evaluation(finished_run, capsys):
         rows = [json.loads(line) for line in f]
     assert [r["env_steps"] for r in rows] == [32, 64, 96]
     assert rows[-1]["updates"] > 0 and np.isfinite(rows[-1]["loss"])
-    assert set(train.METRIC_FIELDS) <= set(rows[0])
+    assert set(metrics.METRIC_FIELDS) <= set(rows[0])
     with open(os.path.join(finished_run, "metrics.csv")) as f:
-        assert f.readline().strip().split(",") == list(train.METRIC_FIELDS)
+        assert f.readline().strip().split(",") == list(metrics.METRIC_FIELDS)
         assert len(f.readlines()) == 3
     assert checkpoint.latest_step(os.path.join(finished_run, "checkpoints")) == 96
     with open(os.path.join(finished_run, "eval.json")) as f:
@@ -51,8 +55,8 @@ def _resume_and_compare(finished_run, tmp_path, last: int, previous: int, chunk:
     shutil.copytree(finished_run, resumed)
     shutil.rmtree(os.path.join(resumed, "checkpoints", str(last)))
     assert checkpoint.latest_step(os.path.join(resumed, "checkpoints")) == previous
-    assert train.main(["--resume", resumed]) == 0
-    config = train.read_config(finished_run)
+    assert train_cli.main(["--resume", resumed]) == 0
+    config = read_config(finished_run)
     trainer = make_train(config)
     like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
     original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), last, like)
@@ -95,7 +99,7 @@ def test_tensorboard_gets_the_metrics_rows(finished_run):
 
 @pytest.mark.xdist_group("wandb")
 def test_wandb_gets_the_metrics_rows_offline(tmp_path, monkeypatch):
-    from jaxplan import loggers
+    from jaxplan.training import loggers
 
     monkeypatch.setenv("WANDB_MODE", "offline")  # never the network
     (writer,) = loggers.make_writers(loggers.parse_kinds("wandb"), str(tmp_path), {"num_envs": 4})
@@ -133,16 +137,15 @@ def test_evaluation_draws_the_image_the_run_was_trained_on(finished_pqn_run, mon
     # TINY_PQN_RUN sets its own pixel size and time cost: jaxplan.evaluate plays the policy on the image it
     # learned from, in the scenario's own task (its rewards), so every figure but the return equals the run's
     # own end-of-run check on the same validation episodes.
-    from jaxplan import evaluate
 
-    method = evaluate.learned_method(finished_pqn_run)
+    method = methods.learned_method(finished_pqn_run)
     assert method.sensor == (("pixel_size", 0.12), ("sensing_tracker", 1))
-    assert method.source["sensor"] == {"pixel_size": 0.12, "sensing_tracker": 1} and evaluate.reads_tracks(method)
+    assert method.source["sensor"] == {"pixel_size": 0.12, "sensing_tracker": 1} and suite.reads_tracks(method)
     played = []
-    rollout_fn = evaluate._rollout_fn
-    monkeypatch.setattr(evaluate, "_rollout_fn", lambda method, env, params, episodes: played.append(params) or
+    rollout_fn = suite._rollout_fn
+    monkeypatch.setattr(suite, "_rollout_fn", lambda method, env, params, episodes: played.append(params) or
                         rollout_fn(method, env, params, episodes))
-    mine = evaluate.evaluate_scenario(method, "crossing", 8, "validation", speed=False)
+    mine = suite.evaluate_scenario(method, "crossing", 8, "validation", speed=False)
     assert [(float(p.pixel_size), float(p.time_weight)) for p in played] == [(pytest.approx(0.12), pytest.approx(0.1))]
     with open(os.path.join(finished_pqn_run, "eval.json")) as f:
         own = json.load(f)["seed_0"]["crossing"]
@@ -154,7 +157,7 @@ def test_evaluation_draws_the_image_the_run_was_trained_on(finished_pqn_run, mon
 @pytest.mark.xdist_group("finished_pqn_run")
 def test_a_run_trained_on_its_worlds_tracks_reads_them_in_the_noise_study_and_no_second_tracker(finished_pqn_run,
                                                                                                  tmp_path, capsys):
-    from jaxplan import noise_study, tune_learned_tracker
+    from studies.sensing import noise_study, tune_learned_tracker
 
     out = tmp_path / "study"
     assert noise_study.main(["--policy", finished_pqn_run, "--policy", "potential_field", "--tracks", "--levels",
@@ -173,13 +176,13 @@ def test_a_run_trained_on_its_worlds_tracks_reads_them_in_the_noise_study_and_no
 def test_a_fine_tune_starts_from_the_runs_parameters_member_for_member(finished_pqn_run, tmp_path, capsys):
     from conftest import TINY_PQN_RUN
 
-    from jaxplan import policy
+    from jaxplan.deploy import run_policy as policy
 
-    start = [train.read_config(finished_pqn_run)]  # the same network; a fresh optimiser, a fresh start
+    start = [read_config(finished_pqn_run)]  # the same network; a fresh optimiser, a fresh start
     trainer = make_train(start[0])
-    state = train.distributed.sharded_init(trainer, train.distributed.make_mesh(), np.asarray(
-        jax.random.key_data(train.seed_keys(start[0]))))
-    started = train.start_from(trainer, state, finished_pqn_run)
+    state = distributed.sharded_init(trainer, distributed.make_mesh(), np.asarray(
+        jax.random.key_data(seed_keys(start[0]))))
+    started = fine_tune.start_from(trainer, state, finished_pqn_run)
     loaded = policy.load(finished_pqn_run, policy.ENSEMBLE)
     for new, saved, fresh in zip(*(jax.tree.leaves(t) for t in (started.params, loaded.params, state.params))):
         np.testing.assert_array_equal(new, saved)
@@ -190,7 +193,7 @@ def test_a_fine_tune_starts_from_the_runs_parameters_member_for_member(finished_
     for new, fresh in zip(jax.tree.leaves(started.opt_state), jax.tree.leaves(state.opt_state)):
         np.testing.assert_array_equal(new, fresh)  # zero moments and count: the optimiser starts over
     out = str(tmp_path / "tuned")
-    assert train.main(TINY_PQN_RUN + ["--init-params", finished_pqn_run, "--num-seeds", "2", "--run-dir", out]) == 2
+    assert train_cli.main(TINY_PQN_RUN + ["--init-params", finished_pqn_run, "--num-seeds", "2", "--run-dir", out]) == 2
     assert f"init_params: {finished_pqn_run} has 1 member(s), this run trains 2" in capsys.readouterr().err
 
 
@@ -198,10 +201,10 @@ def test_a_fine_tune_starts_from_the_runs_parameters_member_for_member(finished_
 def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
     import jax
 
-    from jaxplan import policy
+    from jaxplan.deploy import run_policy as policy
 
     assert checkpoint.params_steps(os.path.join(finished_pqn_run, "params_ema")) == [16, 32, 48]
-    trainer = make_train(train.read_config(finished_pqn_run))
+    trainer = make_train(read_config(finished_pqn_run))
     like = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), 1))
     _, state, _ = checkpoint.restore_latest(os.path.join(finished_pqn_run, "checkpoints"), like)
     played, last_iterate = policy.load(finished_pqn_run), policy.load(finished_pqn_run, average=False)
@@ -214,7 +217,7 @@ def test_a_run_that_keeps_an_average_saves_and_plays_it(finished_pqn_run):
 
 @pytest.mark.xdist_group("finished_pqn_run")
 def test_the_greedy_curve_of_a_run_with_an_average_ends_at_its_own_check(finished_pqn_run, tmp_path):
-    from jaxplan import greedy_curve
+    from studies.ablations import greedy_curve
 
     out = str(tmp_path / "curve.json")
     assert greedy_curve.main([finished_pqn_run, "--episodes", "8", "--out", out]) == 0
@@ -245,7 +248,7 @@ def test_the_greedy_curve_of_a_run_with_an_average_ends_at_its_own_check(finishe
     (["--learning-starts", "300000"], "learning_starts"),
 ])
 def test_bad_config_is_one_line_exit_2(flags, field, capsys):
-    code = train.main(flags)
+    code = train_cli.main(flags)
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2
     assert len(err) == 1 and err[0].startswith("error:") and field in err[0] and "Traceback" not in err[0]
@@ -260,17 +263,17 @@ def test_bad_config_is_one_line_exit_2(flags, field, capsys):
 def test_bad_config_file_is_one_line_exit_2(text, message, tmp_path, capsys):
     path = tmp_path / "config.json"
     path.write_text(text)
-    assert train.main(["--config", str(path)]) == 2
+    assert train_cli.main(["--config", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
 
 def test_config_file_then_flags_and_env_params(finished_run, tmp_path):
-    parse = train.build_parser().parse_args
-    again = train.config_from_args(parse(["--config", os.path.join(finished_run, "config.json")]))
+    parse = train_cli.build_parser().parse_args
+    again = train_cli.config_from_args(parse(["--config", os.path.join(finished_run, "config.json")]))
     assert again == dataclasses.replace(read_config(finished_run), run_dir="")  # a new run gets a new folder
     (tmp_path / "c.yaml").write_text("num_envs: 8\nconv_features: [4, 4, 4]\nhidden: 16\n")
-    config = train.config_from_args(parse(["--config", str(tmp_path / "c.yaml"), "--hidden", "8",
+    config = train_cli.config_from_args(parse(["--config", str(tmp_path / "c.yaml"), "--hidden", "8",
                                            "--env-param", "num_obstacles=3", "--env-param", "goal=8,8.5"]))
     assert (config.num_envs, config.conv_features, config.hidden) == (8, (4, 4, 4), 8)
     assert config.env_overrides == (("num_obstacles", 3), ("goal", (8, 8.5)))
@@ -282,7 +285,7 @@ def test_config_file_then_flags_and_env_params(finished_run, tmp_path):
 def test_a_gymnax_env_trains_by_name_and_is_judged_by_greedy_returns(tmp_path):
     run_dir = str(tmp_path / "cartpole")
     with jax.numpy_dtype_promotion("standard"):  # gymnax's CartPole mixes Python floats and int32 actions
-        code = train.main(["--env", "gymnax:CartPole-v1", "--mlp-features", "8", "--num-envs", "4",
+        code = train_cli.main(["--env", "gymnax:CartPole-v1", "--mlp-features", "8", "--num-envs", "4",
                            "--total-env-steps", "64", "--log-every", "32", "--checkpoint-every", "32",
                            "--learning-starts", "16", "--buffer-size", "64", "--batch-size", "8",
                            "--eval-episodes", "6", "--run-dir", run_dir])
@@ -297,22 +300,22 @@ def test_a_gymnax_env_trains_by_name_and_is_judged_by_greedy_returns(tmp_path):
 def test_a_run_folder_holds_one_run(finished_run, tmp_path, capsys):
     with open(os.path.join(finished_run, "metrics.jsonl")) as f:
         before = f.read()
-    assert train.main(["--run-dir", finished_run, "--total-env-steps", "20000"]) == 2
+    assert train_cli.main(["--run-dir", finished_run, "--total-env-steps", "20000"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not empty" in err[0] and "--resume" in err[0] and "--overwrite" in err[0]
     with open(os.path.join(finished_run, "metrics.jsonl")) as f:
         assert f.read() == before  # nothing of the old run was touched
     copy = str(tmp_path / "copy")
     shutil.copytree(finished_run, copy)
-    train.check_new_run_dir(copy, overwrite=True)
+    run_folder.check_new_run_dir(copy, overwrite=True)
     assert not os.path.exists(copy)  # --overwrite: the old run is gone before the new one starts
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "mine.txt").write_text("not a run")
     with pytest.raises(ValueError, match="holds no run"):
-        train.check_new_run_dir(str(tmp_path / "notes"), overwrite=True)
+        run_folder.check_new_run_dir(str(tmp_path / "notes"), overwrite=True)
     assert (tmp_path / "notes" / "mine.txt").exists()
     with pytest.raises(ValueError, match="is a file"):
-        train.check_new_run_dir(str(tmp_path / "notes" / "mine.txt"), overwrite=False)
+        run_folder.check_new_run_dir(str(tmp_path / "notes" / "mine.txt"), overwrite=False)
 
 
 @pytest.mark.parametrize("flags, message", [
@@ -321,7 +324,7 @@ def test_a_run_folder_holds_one_run(finished_run, tmp_path, capsys):
     (["--env-param", "num_obstacles=2"], "--env-param"),
 ])
 def test_resume_refuses_flags_that_would_change_the_run(finished_run, flags, message, capsys):
-    assert train.main(["--resume", finished_run, *flags]) == 2
+    assert train_cli.main(["--resume", finished_run, *flags]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
 
@@ -344,7 +347,7 @@ def test_a_damaged_run_folder_on_resume_is_one_line(finished_run, tmp_path, dama
         for step in checkpoint.params_steps(os.path.join(run_dir, "params")):
             shutil.rmtree(os.path.join(run_dir, "checkpoints", str(step)), ignore_errors=True)
             os.makedirs(os.path.join(run_dir, "checkpoints", str(step)))
-    code = train.main(["--resume", run_dir])
+    code = train_cli.main(["--resume", run_dir])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("error:") and message in err[-1], err
 
@@ -355,7 +358,7 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
     # No update in the first chunk (learning starts at 32), plain SGD at 1e6 without clipping in the second.
     flags = [*TINY_RUN, "--learning-starts", "32", "--optimizer", "sgd", "--learning-rate", "1e6",
              "--max-grad-norm", "0", "--run-dir", run_dir]
-    assert train.main(flags) == 3
+    assert train_cli.main(flags) == 3
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "diverged in the chunk ending at env step 64" in err and f"{run_dir}/checkpoints/32" in err
     assert checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) == 32
@@ -384,7 +387,7 @@ def test_bad_flag_value_from_the_shell():
 
 def test_help_lists_every_field_with_its_meaning(capsys):
     with pytest.raises(SystemExit):
-        train.main(["--help"])
+        train_cli.main(["--help"])
     out = capsys.readouterr().out
     for flag, meaning in (("--buffer-size", "replay capacity"), ("--double-dqn", "online net picks"),
                           ("--preset", "starting values"), ("--env-param", "EnvParams field"),
@@ -392,8 +395,24 @@ def test_help_lists_every_field_with_its_meaning(capsys):
         assert flag in out and meaning in out
 
 
+def test_progress_beats_while_the_first_chunk_compiles_and_stops_at_the_first_update(capsys):
+    import time
+
+    from jaxplan.training.progress import Progress
+
+    progress = Progress(1000, every_s=0.05)
+    progress.wait_for_first_chunk()
+    time.sleep(0.3)
+    progress.update(100, {"steps_per_s": 100.0, "epsilon": 0.9, "loss": 0.1, "mean_q": 1.0,
+                          "episode_return": -6.0, "success_rate": 0.0})
+    time.sleep(0.2)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) >= 3 and all("0/1000 | compiling and running the first chunk" in line for line in lines[:-1])
+    assert "100/1000" in lines[-1]  # nothing after the first update
+
+
 def test_progress_line_says_when_no_update_has_run_yet(capsys):
-    from jaxplan.train import Progress
+    from jaxplan.training.progress import Progress
 
     row = {"steps_per_s": 100.0, "epsilon": 0.9, "loss": None, "mean_q": None,
            "episode_return": -6.0, "success_rate": 0.0}
@@ -410,8 +429,9 @@ def test_progress_line_says_when_no_update_has_run_yet(capsys):
 
 @pytest.mark.xdist_group("finished_pqn_run")
 def test_a_sweep_of_the_average_rate_keeps_an_average_for_every_member():
-    from jaxplan import sweep
-    from jaxplan.config import PRESETS, TrainConfig
+    from jaxplan.agents.config import TrainConfig
+    from jaxplan.agents.presets import PRESETS
+    from jaxplan.training import sweep
 
     plain = TrainConfig(**PRESETS["pqn"])
     assert sweep.keep_average_if_swept(plain, [("params_ema", [0.0, 0.99])]).params_ema == 0.99
@@ -423,10 +443,9 @@ def test_a_sweep_of_the_average_rate_keeps_an_average_for_every_member():
 def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path, capsys):
     from conftest import TINY_PQN_RUN
 
-    from jaxplan import sweep
 
     out = str(tmp_path / "sweep")
-    assert sweep.main(TINY_PQN_RUN + ["--total-env-steps", "16", "--eval-episodes", "4", "--run-dir", out,
+    assert sweep_cli.main(TINY_PQN_RUN + ["--total-env-steps", "16", "--eval-episodes", "4", "--run-dir", out,
                                       "--set", "learning_rate=1e-4,1e-2", "--set", "gamma=0.9",
                                       "--set", "env.goal_reward=7"]) == 0
     with open(os.path.join(out, "summary.json")) as f:
@@ -446,7 +465,7 @@ def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path,
     with open(os.path.join(out, "metrics.jsonl")) as f:
         assert sorted({json.loads(line)["seed"] for line in f}) == [0, 1]  # one member per setting
     # The sweep's folder stacks every member's parameters: each loads as a policy, one past them is refused.
-    from jaxplan import policy
+    from jaxplan.deploy import run_policy as policy
 
     assert policy.load(out, seed_index=1).members == 2
     with pytest.raises(ValueError, match=r"seed index must be in \[0, 2\)"):
@@ -463,8 +482,7 @@ def test_sweep_trains_a_grid_in_one_program_and_ranks_it_on_validation(tmp_path,
     ([], "at least one knob"),
 ])
 def test_bad_sweep_is_one_line_exit_2(flags, message, capsys):
-    from jaxplan import sweep
 
-    assert sweep.main(flags) == 2
+    assert sweep_cli.main(flags) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]

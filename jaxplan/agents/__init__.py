@@ -11,8 +11,8 @@ from typing import Any
 
 from jaxplan.agents import dqn, pqn
 from jaxplan.agents.common import seed_keys
+from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.shards import ONE_BLOCK, Shards
-from jaxplan.config import TrainConfig
 
 Trainer = dqn.Trainer | pqn.Trainer
 

@@ -10,9 +10,9 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from jaxplan.agents.config import TrainConfig, require
 from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.shards import ONE_BLOCK, Shards
-from jaxplan.config import TrainConfig, require
 from jaxplan.evaluation import splits
 from jaxplan.world.registry import registered
 

@@ -19,13 +19,13 @@ import optax
 from flax import struct
 
 from jaxplan.agents import common, losses
+from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.replay import ReplayBuffer, ReplayState, make_replay_buffer
 from jaxplan.agents.shards import ONE_BLOCK, Shards
-from jaxplan.config import TrainConfig
-from jaxplan.tree import select
+from jaxplan.compat.by_name import make
+from jaxplan.pytree import select
 from jaxplan.world.environment import Environment
-from jaxplan.world.registry import make
 
 
 @struct.dataclass

@@ -25,10 +25,10 @@ import optax
 from flax import struct
 
 from jaxplan.agents import common, losses
+from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.shards import ONE_BLOCK, Shards
-from jaxplan.config import TrainConfig
-from jaxplan.world.registry import make
+from jaxplan.compat.by_name import make
 
 
 @struct.dataclass

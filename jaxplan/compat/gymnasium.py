@@ -6,10 +6,15 @@ resets. `GymnasiumVectorEnv` steps a batch of envs in one jitted call and resets
 ones in that same step (Gymnasium's `AutoresetMode.SAME_STEP`): the returned observation is the
 new episode's, and the terminal frame is in `infos["final_obs"]` (masked by `infos["_final_obs"]`),
 rendered from the state the episode ended in.
+
+Instances of one environment share their compiled programs (`compiled`): the params are always passed
+as arguments, so `make_vec_env(n_envs=8)` compiles the world once, not eight times.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium
@@ -32,6 +37,25 @@ def _gymnasium_space(space: Any) -> gymnasium.spaces.Space:
     dtype = np.dtype(space.dtype)
     low, high = (int(space.low), int(space.high)) if np.issubdtype(dtype, np.integer) else (space.low, space.high)
     return gymnasium.spaces.Box(low, high, tuple(space.shape), dtype)
+
+
+_COMPILED: dict[tuple, dict[str, Callable]] = {}
+
+
+def compiled(env: Environment, batched: bool) -> dict[str, Callable]:
+    """The jitted reset, step and observe of `env` (vmapped over envs when `batched`), made once per environment:
+    every field but `default_params` (never read inside, as params are passed) keys the cache, so the instances of
+    one scenario, whatever their params, share one compile of each program."""
+    key = (batched, *(getattr(env, f.name) for f in dataclasses.fields(env) if f.name != "default_params"))
+    if key not in _COMPILED:
+        if batched:
+            _COMPILED[key] = {"reset": jax.jit(jax.vmap(env.reset, in_axes=(0, None))),
+                              "step": jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None))),
+                              "observe": jax.jit(jax.vmap(env.observe, in_axes=(0, None)))}
+        else:
+            _COMPILED[key] = {"reset": jax.jit(env.reset_env), "step": jax.jit(env.transition),
+                              "observe": jax.jit(env.observe)}
+    return _COMPILED[key]
 
 
 def _check_actions(actions: np.ndarray, num_actions: int) -> np.ndarray:
@@ -59,9 +83,8 @@ class GymnasiumEnv(gymnasium.Env):
         self.render_mode = render_mode
         self.action_space = _gymnasium_space(env.action_space(self.params))
         self.observation_space = _gymnasium_space(env.observation_space(self.params))
-        self._reset = jax.jit(env.reset_env)
-        self._step = jax.jit(env.transition)
-        self._observe = jax.jit(env.observe)
+        programs = compiled(env, batched=False)
+        self._reset, self._step, self._observe = programs["reset"], programs["step"], programs["observe"]
         self._state = self._key = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
@@ -102,9 +125,8 @@ class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
         self.single_observation_space = _gymnasium_space(env.observation_space(self.params))
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self._reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
-        self._step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
-        self._observe = jax.jit(jax.vmap(env.observe, in_axes=(0, None)))
+        programs = compiled(env, batched=True)
+        self._reset, self._step, self._observe = programs["reset"], programs["step"], programs["observe"]
         self._state = self._key = None
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:

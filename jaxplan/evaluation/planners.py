@@ -16,7 +16,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxplan.evaluation import tracking
+from jaxplan.evaluation import perception
 from jaxplan.evaluation.rollouts import RecurrentPolicy
 from jaxplan.world import dynamics
 from jaxplan.world.geometry import min_distance_linear, polyline_distance
@@ -188,7 +188,7 @@ def planner_policy(planner: Planner, params: EnvParams):
     return policy
 
 
-def tracked_planner_policy(planner: Planner, params: EnvParams, tracker: tracking.Tracker) -> RecurrentPolicy:
+def tracked_planner_policy(planner: Planner, params: EnvParams, tracker: perception.Tracker) -> RecurrentPolicy:
     """A batched policy that tracks the detector's reports and plans on the tracks (a RecurrentPolicy)."""
     plan = planner_policy(planner, params)
-    return tracking.tracked_policy(tracker, params, lambda keys, believed: plan(keys, None, believed))
+    return perception.tracked_policy(tracker, params, lambda keys, believed: plan(keys, None, believed))

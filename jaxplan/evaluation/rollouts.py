@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from jaxplan.tree import select
+from jaxplan.pytree import select
 from jaxplan.world import dynamics
 from jaxplan.world.environment import Environment
 from jaxplan.world.geometry import polyline_distance

@@ -4,7 +4,7 @@
 - **validation**: every design choice (planner tuning, ablations, presets, the trainer's
   end-of-run check, checkpoint choice) looks at these and only these.
 - **test**: final reports only. `python -m jaxplan.evaluate` draws them only when asked
-  with `--split test`, and every such run appends a line to `docs/test_split_log.jsonl`,
+  with `--split test`, and every such run appends a line to the project's test log (`--test-log`),
   so the number of looks at the test split is on record.
 
 Episode `i` of a scenario in a split has the key `fold_in(scenario_key(split, scenario), i)`:
@@ -23,7 +23,7 @@ TEST_SEED = 604_246_687
 """Drawn on 2026-12-15 with `secrets.randbelow(2**31)`, after the earlier test root was retired."""
 
 RETIRED_TEST_SEEDS = (3_000_017,)
-"""Test roots that informed design choices and may never report a figure again (docs/test_split_log.jsonl)."""
+"""Test roots that informed design choices and may never report a figure again (the test log names them)."""
 
 SPLITS = {"validation": VALIDATION_SEED, "test": TEST_SEED}
 EVALUATION_SPLITS = tuple(SPLITS)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from jaxplan.compat import gymnax as gymnax_compat
 from jaxplan.world import scenarios
 from jaxplan.world.environment import Environment
 from jaxplan.world.params import STATIC_FIELDS, EnvParams
@@ -32,12 +31,9 @@ def registered() -> tuple[str, ...]:
 def make(name: str, **overrides: Any) -> tuple[Environment, EnvParams]:
     """The environment called `name` and its params, with EnvParams fields overridden.
 
-    `gymnax:<id>` is a gymnax environment (`jaxplan.compat.gymnax`), its overrides gymnax's
-    keyword arguments. Raises ValueError for an unknown name, an unknown field or a value out
-    of range.
+    Raises ValueError for an unknown name, an unknown field or a value out of range. gymnax's
+    environments by `gymnax:<id>` come through `jaxplan.make` (`jaxplan.compat.by_name`).
     """
-    if gymnax_compat.is_gymnax_name(name):
-        return gymnax_compat.make(name, **overrides)
     if name not in _REGISTRY:
         raise ValueError(f"unknown environment {name!r}; registered: {', '.join(_REGISTRY)}")
     env, defaults = _REGISTRY[name]

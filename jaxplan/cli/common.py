@@ -1,0 +1,88 @@
+"""What every command-line program shares: one-line errors with exit code 2, the member argument, --config files.
+
+Bad input ends with one line on stderr (`error: ...`) and exit code 2, never a usage dump or a traceback:
+`OneLineParser` does it for the flags, `one_line_errors` for what the flags name (files, folders, ranges).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from collections.abc import Callable
+
+ENSEMBLE = "ensemble"  # jaxplan.deploy.run_policy.ENSEMBLE: every member's mean Q, one policy
+CHOSEN = "chosen"  # the member the run's own validation check ranks first (jaxplan.evaluation.selection)
+USER_ERRORS = (ValueError, OSError)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (`error: ...`) and exit code 2, not a usage dump."""
+
+    def error(self, message: str) -> None:  # noqa: D401
+        sys.stderr.write(f"error: {message}\n")
+        sys.exit(2)
+
+
+def fail(error: BaseException | str) -> int:
+    """Write `error` as one line on stderr; the exit code of bad input, 2."""
+    text = str(error).splitlines()[0] if str(error) else type(error).__name__
+    sys.stderr.write(f"error: {text}\n")
+    return 2
+
+
+def one_line_errors(main: Callable[..., int]) -> Callable[..., int]:
+    """`main` with the user's errors (ValueError, OSError) turned into one line on stderr and exit code 2."""
+
+    @functools.wraps(main)
+    def wrapped(*args, **kwargs) -> int:
+        try:
+            return main(*args, **kwargs)
+        except USER_ERRORS as error:
+            return fail(error)
+
+    return wrapped
+
+
+def member(text: str, allowed: tuple[str, ...] = ("all", ENSEMBLE, CHOSEN)) -> int | str:
+    """--seed-index: a member's index (an integer >= 0) or one of `allowed`'s words."""
+    if text in allowed:
+        return text
+    try:
+        index = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"an integer >= 0 or one of {', '.join(allowed)}, got {text!r}") from None
+    if index < 0:
+        raise argparse.ArgumentTypeError(f"an integer >= 0 or one of {', '.join(allowed)}, got {index}")
+    return index
+
+
+def add_member_argument(parser: argparse.ArgumentParser, allowed: tuple[str, ...] = ("all", ENSEMBLE, CHOSEN),
+                        default: int | str = 0) -> None:
+    """The --seed-index flag, the same in every program that reads a run's members."""
+    words = {"all": "all (each member its own column)", ENSEMBLE: f"{ENSEMBLE} (every member's mean Q, one policy)",
+             CHOSEN: f"{CHOSEN} (the member the run's own validation check ranks first)"}
+    parser.add_argument("--seed-index", type=functools.partial(member, allowed=allowed), default=default,
+                        help="which member of a multi-seed run: an index, " + ", ".join(words[w] for w in allowed))
+
+
+def read_config_file(path: str) -> dict:
+    """A --config file's fields: JSON (a run's config.json) or YAML."""
+    try:
+        with open(path) as f:
+            text = f.read()
+        if path.endswith((".yaml", ".yml")):
+            import yaml
+
+            try:
+                values = yaml.safe_load(text)
+            except yaml.YAMLError as error:
+                raise ValueError(str(error).replace("\n", " ")) from error
+        else:
+            values = json.loads(text)
+    except (OSError, ValueError) as error:  # JSON's parse errors are ValueErrors
+        raise ValueError(f"--config {path}: {getattr(error, 'strerror', None) or error}") from error
+    if not isinstance(values, dict):
+        raise ValueError(f"--config {path}: expected a mapping of TrainConfig fields, got {type(values).__name__}")
+    return values

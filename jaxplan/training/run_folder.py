@@ -1,0 +1,116 @@
+"""The rules of a run folder: where a run goes, that a folder holds one run, and the config it started with."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import time
+import warnings
+from typing import Any
+
+import jax
+import numpy as np
+
+from jaxplan.agents.config import TrainConfig
+from jaxplan.training import checkpoint
+
+
+def default_run_dir(config: TrainConfig, root: str = "runs") -> str:
+    """`config.run_dir`, or `<root>/<env>-<time>` when it is empty."""
+    return config.run_dir or os.path.join(root, f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
+
+
+def check_new_run_dir(run_dir: str, overwrite: bool) -> None:
+    """ValueError unless `run_dir` is new or empty: a second run into a run's folder would mix the two. With
+    `overwrite`, a previous run's folder (it has a config.json) is removed first; any other folder is refused."""
+    if os.path.exists(run_dir) and not os.path.isdir(run_dir):
+        raise ValueError(f"--run-dir {run_dir} is a file, not a folder")
+    if not os.path.isdir(run_dir) or not os.listdir(run_dir):
+        return
+    if not overwrite:
+        raise ValueError(f"--run-dir {run_dir} is not empty: continue it with --resume {run_dir}, or replace it "
+                         "with --overwrite")
+    if not os.path.isfile(os.path.join(run_dir, "config.json")):
+        raise ValueError(f"--overwrite: {run_dir} holds no run (no config.json); refusing to delete it")
+    shutil.rmtree(run_dir)
+
+
+def write_config(run_dir: str, config: TrainConfig) -> None:
+    """Make a new run folder and record the config it starts with (what `--resume` reads)."""
+    os.makedirs(run_dir, exist_ok=True)
+    with open(os.path.join(run_dir, "config.json"), "w") as f:
+        json.dump(dataclasses.asdict(config), f, indent=2)
+
+
+def params_dir(run_dir: str, average: bool) -> str:
+    """A run's folder of params files: the average's, or the last iterate's."""
+    return os.path.join(run_dir, checkpoint.AVERAGE_FOLDER if average else checkpoint.PARAMS_FOLDER)
+
+
+def member_count(run_dir: str, config: TrainConfig) -> int:
+    """How many members the run's parameters stack: a sweep's folder (`jaxplan.sweep`, with its sweep.json)
+    trains every setting's seeds, member = setting * num_seeds + seed; a run, its num_seeds."""
+    path = os.path.join(run_dir, "sweep.json")
+    if not os.path.isfile(path):
+        return config.num_seeds
+    try:
+        with open(path) as f:
+            return len(json.load(f)["members"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{path} cannot be read as a sweep's members: {error}") from error
+
+
+def example_obs(trainer: Any) -> jax.ShapeDtypeStruct:
+    space = trainer.env.observation_space(trainer.env_params)
+    return jax.ShapeDtypeStruct((1, *space.shape), space.dtype)
+
+
+def _into(like: Any, raw: Any, seeds: int, source: str) -> Any:
+    """The params file's nested dicts as `like`'s tree, each leaf (seeds, *shape), checked."""
+    def pick(path, target):
+        node = raw
+        for entry in path:
+            name = str(checkpoint.path_name((entry,)))
+            if not isinstance(node, dict) or name not in node:
+                raise ValueError(f"{source}: no parameter {checkpoint.path_name(path)}")
+            node = node[name]
+        expected = (seeds, *target.shape)
+        if np.shape(node) != expected:
+            raise ValueError(f"{source}: parameter {checkpoint.path_name(path)} has shape {np.shape(node)}, "
+                             f"expected {expected}")
+        return np.asarray(node, target.dtype)
+
+    return jax.tree_util.tree_map_with_path(pick, like)
+
+def read_params(run_dir: str, trainer: Any, members: int, average: bool, at_step: int | None = None
+                ) -> tuple[Any, int, dict]:
+    """(parameters stacked over `members`, env step, save metadata) of `run_dir`'s newest intact params file (or
+    the one of env step `at_step`), shaped as `trainer`'s network; from the checkpoints themselves for runs older
+    than params files. `average` reads the Polyak average's folder. ValueError naming what is missing."""
+    like = jax.eval_shape(trainer.network.init, jax.random.key(0), example_obs(trainer))
+    folder = params_dir(run_dir, average)
+    ckpt_dir = os.path.join(run_dir, "checkpoints")
+    stacked, problems, step, meta = None, [], None, {}
+    saved = checkpoint.params_steps(folder)
+    if at_step is not None and at_step not in saved:
+        raise ValueError(f"{folder} has no params file of env step {at_step}; saved: {saved}")
+    for step in [at_step] if at_step is not None else reversed(saved):  # the newest intact params file
+        try:
+            raw, meta = checkpoint.load_params(folder, step)
+            stacked = _into(like, raw, seeds=members, source=f"{folder}/{step}.msgpack")
+            break
+        except ValueError as error:
+            problems.append(str(error))
+    if at_step is not None and stacked is None:
+        raise ValueError(f"the params file of env step {at_step} is unreadable: {problems[0]}")
+    if problems:
+        warnings.warn(f"skipped unreadable params file(s): {'; '.join(problems)}", stacklevel=3)
+    if stacked is None:  # no params file (older runs) or none intact: the checkpoints themselves
+        if checkpoint.latest_step(ckpt_dir) is None:
+            raise ValueError(f"no checkpoint in {ckpt_dir}")
+        step, state, meta = checkpoint.restore_latest(
+            ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), members)))
+        stacked = state.ema_params if average else state.params
+    return stacked, step, meta

@@ -1,0 +1,14 @@
+# What every study's Makefile shares. A study's steps run from its folder (`cd studies/NAME && make STEP`), each
+# recipe in one shell from the repository root, where its records live (docs/, runs/, results/).
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))..)
+PY := $(ROOT)/.venv/bin/python
+TEST_LOG := docs/test_split_log.jsonl
+SHELL := /bin/bash
+.SHELLFLAGS := -ec
+.ONESHELL:
+
+# record: run folder runs/$(1)'s config, validation check, metrics and curves, copied to docs/runs/$(1)/.
+record = mkdir -p docs/runs/$(1) && $(PY) -m jaxplan.plot runs/$(1) && \
+	cp $(foreach f,config.json eval.json metrics.csv loss.png mean_q.png curves.png,runs/$(1)/$(f)) docs/runs/$(1)/
+# keep_study: a study's results.json and results.md in folder $(1), and its files $(3) there, copied to folder $(2).
+keep_study = mkdir -p $(2) && cp $(addprefix $(1)/,results.json results.md $(3)) $(2)/

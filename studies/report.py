@@ -1,0 +1,939 @@
+"""`python -m studies.report`: the figures of the README, the docs and the studies, regenerated from the committed
+results files.
+
+Every block of the `DOCUMENTS` (README.md, the docs pages, the studies' READMEs) between `<!-- generated:NAME -->`
+and `<!-- /generated:NAME -->` is `BLOCKS[NAME]` applied to the files in `SOURCES`; `python -m studies.report`
+rewrites them and `--check` exits 1 when a document differs (studies/tests/test_readme.py runs the check), so no
+figure can drift from its file.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import re
+import sys
+from collections.abc import Callable
+
+from jaxplan.agents.config import TrainConfig, json_tuples
+from jaxplan.agents.presets import PRESETS
+from jaxplan.cli.common import OneLineParser
+from jaxplan.evaluation.selection import chosen_seed, mean_over, seed_names
+from jaxplan.provenance import REPO
+
+SOURCES = {
+    "results": "docs/results.json",
+    "tuning": "docs/planner_tuning.json",
+    "runs": "docs/runs",
+    "env": "benchmarks/results/env_throughput.json",
+    "train": "benchmarks/results/train_throughput.json",
+    "update": "benchmarks/results/update_throughput.json",
+    "suite": "benchmarks/results/test_suite.json",
+    "threshold": "benchmarks/results/time_to_threshold.json",
+    "scaling": "benchmarks/results/scaling.json",
+    "compat": "benchmarks/results/compat.json",
+    "test_log": "docs/test_split_log.jsonl",
+    "trackers": "docs/tracker_tuning.json",
+    "sensing": "docs/sensing/results.json",
+    "sensing_ensemble": "docs/sensing/ensemble/results.json",
+    "sensing_tracks": "docs/sensing/tracks/results.json",
+    "sensing_third": "docs/sensing/third/results.json",
+    "sensing_third_confirm": "docs/sensing/third/confirm/results.json",
+    "tracks_members": "docs/ablations/tracks_members",  # a folder: one member of the fine-tune alone in the trap
+    "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
+    "sensing_cost": "benchmarks/results/sensing_cost.json",
+}
+DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
+             "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
+             "docs/compute_per_step.md", "studies/planners/README.md", "studies/sensing/README.md")
+BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
+PLANNER_TEXT = {
+    "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
+    "potential_field": "attraction to a look-ahead point on the reference, Khatib repulsion k(1/d - 1/d0)/d^2",
+    "vortex_field": "the same plus the repulsion turned 90 degrees, which breaks head-on symmetry",
+    "velocity_obstacle": "full responsibility: of the actions clear of every obstacle (at its current velocity) "
+                         "for the horizon, the one closest to full speed toward the look-ahead point",
+    "dynamic_window": "every action held for the horizon is scored on heading to the look-ahead point, clearance "
+                      "over the horizon (capped at 1 m) and distance from the reference; the best admissible one",
+}
+
+
+def load_if_made(name: str):
+    """`load(name)`, or None while the benchmark that writes it has not been run."""
+    return load(name) if os.path.exists(os.path.join(REPO, SOURCES[name])) else None
+
+
+def load(name: str, root: str = REPO):
+    path = os.path.join(root, SOURCES[name])
+    if name == "test_log":
+        with open(path) as f:
+            return [json.loads(line) for line in f if line.strip()]
+    if name == "runs":
+        runs = {}
+        for run in sorted(os.listdir(path)):
+            with open(os.path.join(path, run, "config.json")) as f, open(os.path.join(path, run, "eval.json")) as g:
+                runs[run] = {"config": json.load(f), "eval": json.load(g)}
+            with open(os.path.join(path, run, "metrics.csv")) as f:
+                runs[run]["last"] = list(csv.DictReader(f))[-1]  # the run's final row (seed 0)
+        return runs
+    with open(path) as f:
+        return json.load(f)
+
+
+def _pct(rate: float) -> str:
+    return f"{100 * rate:.1f}"
+
+
+def _num(value: float, digits: int = 0) -> str:
+    return f"{value:,.{digits}f}"
+
+
+def where(record: dict) -> str:
+    """One line naming the machine, versions, commit and date behind a results file."""
+    p = record["provenance"]
+    sha = (p["commit"] or "unknown")[:10] + (" with uncommitted changes" if p["dirty"] else "")
+    return (f"{p['machine']['cpu']}, {p['machine']['cores']} cores, {', '.join(p['machine']['devices'])}; "
+            f"jax {p['versions'].get('jax')}, Python {p['versions']['python']}; commit {sha}; {p['date'][:10]}")
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def _looks(results: dict) -> str:
+    """Where the figures were measured: one line, or one per look where `--compare` merged several."""
+    looks: dict[str, list[str]] = {}
+    for label, method in results["methods"].items():
+        looks.setdefault(where(method) if "provenance" in method else where(results), []).append(label)
+    if len(looks) == 1:
+        return next(iter(looks))
+    return "measured in " + "; ".join(f"{', '.join(labels)}: {line}" for line, labels in looks.items())
+
+
+def comparison(results: dict) -> str:
+    """Success % (collision %) and deviation / clearance per scenario and method."""
+    methods, suite = results["methods"], results["scenarios"]
+    cell = lambda m, s, fn: fn(methods[m]["scenarios"][s]) if s in methods[m]["scenarios"] else "-"  # noqa: E731
+    success = [[s] + [cell(m, s, lambda r: f"{_pct(r['success_rate'])} ({_pct(r['collision_rate'])})")
+                      for m in methods] for s in suite]
+    deviation = [[s] + [cell(m, s, lambda r: f"{r['deviation_mean_m']:.2f} / {r['clearance_min_mean_m']:.2f}")
+                        for m in methods] for s in suite]
+    header = ["scenario", *methods]
+    return "\n".join([
+        f"The {results['split']} split (root seed {results['seed']}), {results['episodes']} episodes per scenario; "
+        f"{_looks(results)}. Success % (collision %):", "", _table(header, success), "",
+        "Mean deviation from the reference (m) / mean minimum clearance (m, edge to edge; negative: the episode "
+        "ended in contact):", "", _table(header, deviation)])
+
+
+def deterministic(results: dict) -> str:
+    """The head-on grid, pass or fail per cell, a row per method and ball speed."""
+    rows, delays = [], None
+    for label, method in results["methods"].items():
+        grid = method["head_on_grid"]
+        delays = sorted({c["delay_s"] for c in grid})
+        for speed in sorted({c["speed_m_s"] for c in grid}):
+            cells = {c["delay_s"]: c for c in grid if c["speed_m_s"] == speed}
+            rows.append([label, f"{speed:g}"] + [("pass" if cells[d]["outcome"] == "success" else cells[d]["outcome"])
+                                                 for d in delays])
+    passed = {label: sum(c["outcome"] == "success" for c in method["head_on_grid"])
+              for label, method in results["methods"].items()}
+    total = len(next(iter(results["methods"].values()))["head_on_grid"])
+    summary = ", ".join(f"{label} {n}/{total}" for label, n in passed.items())
+    return "\n".join([_table(["method", "ball m/s", *(f"delay {d:g} s" for d in delays)], rows), "",
+                      f"Cells passed: {summary}."])
+
+
+def _rate_line(r: dict) -> str:
+    low, high = r["success_ci95"]
+    return f"{_pct(r['success_rate'])}% [{_pct(low)}, {_pct(high)}]"
+
+
+def bars(results: dict) -> str:
+    """The comparison's bars, each with the figure reached and whether that meets it."""
+    methods = results["methods"]
+    learned = _learned(methods)
+    planners = [m for m in methods if m not in learned]
+    verdict = lambda ok: "**reached**" if ok else "**missed**"  # noqa: E731
+    lines = []
+    vo = methods.get("velocity_obstacle", {}).get("scenarios", {}).get("crossing")
+    for label in learned:
+        r = methods[label]["scenarios"].get("crossing")
+        if r and vo:
+            ratio = r["deviation_mean_m"] / vo["deviation_mean_m"]
+            ok = r["success_rate"] >= 0.98 and ratio <= 1.5
+            lines.append(f"- Crossing, at least 98% success with mean deviation at most 1.5x the velocity "
+                         f"obstacle's, `{label}`: {verdict(ok)}: {_rate_line(r)}, deviation "
+                         f"{r['deviation_mean_m']:.2f} m = {ratio:.2f}x the velocity obstacle's "
+                         f"{vo['deviation_mean_m']:.2f} m.")
+    field = methods.get("potential_field", {}).get("scenarios", {}).get("trap")
+    if field:
+        lines.append(f"- Trap, the plain potential field fails there: {verdict(field['success_rate'] == 0)}: it "
+                     f"succeeds in {_pct(field['success_rate'])}% ({_pct(field['timeout_rate'])}% timeouts).")
+    for label in learned:
+        r = methods[label]["scenarios"].get("trap")
+        if r:
+            lines.append(f"- Trap, the learned policy succeeds in at least 90%, `{label}`: "
+                         f"{verdict(r['success_rate'] >= 0.9)}: {_rate_line(r)}.")
+    for label in learned:
+        behind = []
+        trained_on = methods[label]["source"].get("trained_on")
+        judged = {s: r for s, r in methods[label]["scenarios"].items() if trained_on in ("mixture", s)}
+        for scenario, r in judged.items():
+            best = max(planners, key=lambda p, s=scenario: methods[p]["scenarios"].get(s, {}).get("success_rate", -1))
+            best_rate = methods[best]["scenarios"][scenario]["success_rate"]
+            if r["success_ci95"][1] < best_rate:
+                behind.append(f"{scenario} {_pct(r['success_rate'])}% against {best} {_pct(best_rate)}%")
+        lines.append(f"- `{label}` at least as good as the best classical planner on every scenario it was trained "
+                     f"for ({', '.join(judged)}; its 95% interval reaches the planner's rate): {verdict(not behind)}"
+                     + (f"; behind on {'; '.join(behind)}." if behind else "."))
+    return "\n".join(lines)
+
+
+HEADLINE = "mixture-pqn"  # the run folder of the one policy for every scenario (`make train-mixture-pqn`)
+HEADLINE_FLOORS = {"circle_crossing": 0.95, "random": 0.95, "clutter": 0.95, "trap": 0.90}
+HEADLINE_MINUTES = 60
+
+
+def headline(results: dict, records: dict) -> str:
+    """The headline's bars for the one policy for every scenario, each member of its three-seed run, on the test
+    split: interval reaching the velocity obstacle everywhere, floors on the hard scenes, deviation, wall clock."""
+    methods, suite = results["methods"], results["scenarios"]
+    members = sorted((label for label in _learned(methods)
+                      if os.path.basename(os.path.normpath(methods[label]["source"]["run_dir"])) == HEADLINE),
+                     key=lambda label: methods[label]["source"]["seed_index"])
+    if not members or HEADLINE not in records or "velocity_obstacle" not in methods:
+        return "Not yet evaluated (`make train-mixture-pqn`, then `make evaluate-mixture-pqn`)."
+    vo = methods["velocity_obstacle"]["scenarios"]
+    record = records[HEADLINE]
+    chosen = chosen_seed(record["eval"])
+    wall_min = record["eval"]["train_wall_s"] / 60
+    rows = []
+    for s in suite:
+        rates = [methods[m]["scenarios"][s]["success_rate"] for m in members]
+        rows.append([s] + [_rate_line(methods[m]["scenarios"][s]) for m in members]
+                    + [f"{_pct(sum(rates) / len(rates))} ({_pct(min(rates))} to {_pct(max(rates))})",
+                       _rate_line(vo[s])])
+    rows.append(["mean deviation m"] + [f"{mean_over(methods[m]['scenarios'], 'deviation_mean_m'):.2f}"
+                                        for m in members]
+                + ["", f"{mean_over(vo, 'deviation_mean_m'):.2f}"])
+    table = _table(["scenario", *(f"`{m}`" for m in members), "mean (lowest to highest)", "velocity_obstacle"],
+                   rows)
+    verdict = lambda ok: "**reached**" if ok else "**missed**"  # noqa: E731
+    lines = [f"`{HEADLINE}` ({len(members)} seeds in one program, {wall_min:.1f} minutes of training on "
+             f"{where(record['eval'])}) on the {results['split']} split, {results['episodes']} episodes per "
+             f"scenario; success % [95% interval]:", "", table, "",
+             f"The headline member, chosen on the validation split before this look (highest mean greedy success "
+             f"in the run's own `eval.json`): seed {chosen}. The bars, for every member:"]
+    for m in members:
+        scenarios = methods[m]["scenarios"]
+        behind = [f"{s} {_rate_line(r)} against {_pct(vo[s]['success_rate'])}%" for s, r in scenarios.items()
+                  if r["success_ci95"][1] < vo[s]["success_rate"]]
+        short = [f"{s} {_pct(scenarios[s]['success_rate'])}% (floor {100 * floor:.0f}%)"
+                 for s, floor in HEADLINE_FLOORS.items() if scenarios[s]["success_rate"] < floor]
+        deviation, vo_deviation = mean_over(scenarios, "deviation_mean_m"), mean_over(vo, "deviation_mean_m")
+        fast = wall_min <= HEADLINE_MINUTES
+        ok = not behind and not short and deviation <= vo_deviation and fast
+        mark = " (the headline member)" if methods[m]["source"]["seed_index"] == chosen else ""
+        lines.append(f"- `{m}`{mark}: {verdict(ok)}. Interval reaches the velocity obstacle's rate on "
+                     f"{len(scenarios) - len(behind)} of {len(scenarios)} scenarios"
+                     + (f" (behind on {'; '.join(behind)})" if behind else "")
+                     + "; floors (95% on circle_crossing, random and clutter, 90% on the trap) "
+                     + (f"missed on {', '.join(short)}" if short else "met")
+                     + f"; mean deviation {deviation:.2f} m against {vo_deviation:.2f} m "
+                     + ("(no worse)" if deviation <= vo_deviation else "(worse)")
+                     + f"; trained in {wall_min:.1f} of at most {HEADLINE_MINUTES} minutes.")
+    return "\n".join(lines)
+
+
+def decisions(results: dict) -> str:
+    learned = _learned(results["methods"])
+    rates = {label: [r["decisions_per_s"] for r in m["scenarios"].values()] for label, m in results["methods"].items()}
+    planner = [v for label, values in rates.items() if label not in learned for v in values]
+    policies = [v for label, values in rates.items() if label in learned for v in values]
+    text = f"The planners decide {_num(min(planner))} to {_num(max(planner))} times per second on this CPU"
+    if policies:
+        text += f", the learned policies {_num(min(policies))} to {_num(max(policies))} (batch 500, rendering included)"
+    return text + "."
+
+
+def planners_table(tuning: dict) -> str:
+    rows = [["`reference_follower`", PLANNER_TEXT["reference_follower"], "none"]]
+    for name, record in tuning["planners"].items():
+        values = ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in record["chosen"].items())
+        rows.append([f"`{name}`", PLANNER_TEXT[name], values])
+    return _table(["planner", "what", "tuned parameters"], rows)
+
+
+def tuning_edges(tuning: dict) -> str:
+    """Which tuned values sit on an edge of their grid (where a wider grid might still move them)."""
+    edges = []
+    for name, record in tuning["planners"].items():
+        for k, v in record["chosen"].items():
+            values = sorted({point[k] for point in record["grid"]})
+            if len(values) > 1 and v in (values[0], values[-1]):
+                edges.append(f"{name}'s {k.replace('_', ' ')} ({v:g})")
+    scores = ", ".join(f"{name} {_pct(r['chosen_mean_success'])}%" for name, r in tuning["planners"].items())
+    text = (f"Tuned on {tuning['episodes_per_scenario']} validation episodes of each of the "
+            f"{len(tuning['scenarios'])} suite scenarios; mean validation success of the choices: {scores}. ")
+    return text + (f"On an edge of its grid: {', '.join(edges)}." if edges
+                   else "No choice sits on an edge of its grid.")
+
+
+def _override(value) -> str:
+    """An env override as written: a number, or the channel tuple of an image's layout."""
+    if isinstance(value, list | tuple):
+        return "(" + ", ".join(_override(v) for v in value) + ")"
+    return f"{value:g}" if isinstance(value, int | float) else str(value)
+
+
+def _config_line(config: dict, updates: int) -> str:
+    torso = (f"torso {tuple(config['conv_features'])} / {config['hidden']}"
+             + (", LayerNorm" if config.get("layer_norm") else ""))
+    if config.get("algorithm") == "pqn":
+        line = (f"PQN, {config['num_envs']} environments x {config['rollout_steps']}-step rollouts, "
+                f"{_num(config['total_env_steps'])} env steps, {_num(updates)} updates ({config['num_epochs']} "
+                f"epoch(s) of {config['num_minibatches']} minibatches a rollout), Q(lambda {config['q_lambda']:g}) "
+                f"targets, gamma {config['gamma']:g}, {config['loss']} loss, {config['optimizer']} at "
+                f"{config['learning_rate']:g}, {torso}")
+    else:
+        line = (f"{config['num_envs']} environments, {_num(config['total_env_steps'])} env steps, {_num(updates)} "
+                f"updates (one per {config['env_steps_per_update']} env steps after the first "
+                f"{_num(config['learning_starts'])}), batch {config['batch_size']}, replay "
+                f"{_num(config['buffer_size'])}, gamma {config['gamma']:g}, {config['n_step']}-step "
+                f"{'double ' if config['double_dqn'] else ''}DQN targets, {config['loss']} loss, {config['optimizer']} "
+                f"at {config['learning_rate']:g}")
+    overrides = config.get("env_overrides") or []
+    if overrides:
+        line += "; env params " + ", ".join(f"{name} {_override(value)}" for name, value in overrides)
+    return line
+
+
+def runs(records: dict) -> str:
+    """Each committed training run: its config, wall time and its own validation check."""
+    blocks = []
+    for name, record in records.items():
+        config, evaluation = record["config"], record["eval"]
+        updates = int(record["last"]["updates"])
+        header = (f"- `{name}` (`{config['env']}`): {_config_line(config, updates)}; "
+                  f"**{_num(evaluation['train_wall_s'])} s** "
+                  f"of training on {where(evaluation)}. Its greedy policy on the validation split "
+                  f"({evaluation['split']} root {evaluation['seed']}"
+                  + (", with the run's env params" if config.get("env_overrides") else "") + "):")
+        seeds = seed_names(evaluation)
+        if len(seeds) == 1:
+            rows = [[scenario, str(r["episodes"]), _rate_line(r), _pct(r["collision_rate"]), _pct(r["timeout_rate"]),
+                     f"{r['deviation_mean_m']:.3f}"] for scenario, r in evaluation["seed_0"].items()]
+            table = _table(["scenario", "episodes", "success [95% CI]", "collision %", "timeout %",
+                            "mean deviation m"], rows)
+        else:  # a member per column: success [interval] (mean deviation m)
+            rows = [[scenario, str(r["episodes"])] + [
+                f"{_rate_line(evaluation[seed][scenario])} ({evaluation[seed][scenario]['deviation_mean_m']:.2f})"
+                for seed in seeds] for scenario, r in evaluation["seed_0"].items()]
+            rows.append(["mean", ""] + [f"{_pct(mean_over(evaluation[seed], 'success_rate'))}% "
+                                        f"({mean_over(evaluation[seed], 'deviation_mean_m'):.2f})" for seed in seeds])
+            table = _table(["scenario", "episodes", *(f"seed {seed[5:]}: success [95% CI] (mean deviation m)"
+                                                      for seed in seeds)], rows)
+        blocks.append(header + "\n\n" + table)
+    return "\n\n".join(blocks)
+
+
+def env_throughput(results: dict) -> str:
+    rows = [[str(r["obstacles"]), str(r["num_envs"]), _num(r["jax_steps_per_s"]), _num(r["numpy_steps_per_s"]),
+             f"{r['speedup_vs_numpy']:.1f}x", f"{100 * r['jax_sensor_share']:.0f}%",
+             f"{100 * r['numpy_sensor_share']:.0f}%", f"{100 * r['fraction_of_write_bound']:.1f}%",
+             f"{r['jax_compile_s']:.1f}"] for r in results["rows"]]
+    header = ["obstacles", "envs", "JAX steps/s", "NumPy steps/s", "ratio", "JAX sensor share", "NumPy sensor share",
+              "% of write bound", "compile s"]
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed runs per side; "
+            f"{where(results)}. Write bound: filling a 512 MB buffer at "
+            f"{results['write_bandwidth_bytes_per_s'] / 1e9:.2f} GB/s, "
+            f"{_num(results['write_bandwidth_bytes_per_s'] / results['observation_bytes'])} observations/s.\n\n"
+            + _table(header, rows))
+
+
+def train_throughput(results: dict) -> str:
+    if not 0 < results["fraction_of_roofline"] <= 1:  # a loop faster than its own products is a broken measurement
+        raise ValueError(f"{SOURCES['train']}: the fused loop at {results['fraction_of_roofline']:.0%} of its "
+                         "roofline; re-run make bench-train")
+    rows = []
+    for name, row in results["settings"].items():
+        fused, unfused = row["fused"], row["unfused"]
+        rows.append([name, _num(fused["env_steps_per_s"]), f"{fused['updates_per_s']:.1f}",
+                     _num(unfused["env_steps_per_s"]), f"{row['fused_over_unfused']:.2f}x",
+                     f"{fused['compile_s']:.1f} s"])
+    torch = results.get("torch")
+    if torch:
+        rows.append([f"PyTorch {torch['version']} SB3-style, 1 env, {torch['threads']} threads",
+                     _num(torch["env_steps_per_s"]), f"{torch['updates_per_s']:.1f}", "",
+                     f"fused JAX: {results['fused_over_torch']:.2f}x", ""])
+    table = _table(["setting", "fused env steps/s", "updates/s", "non-fused env steps/s", "fused / non-fused",
+                    "compile"], rows)
+    flops = (f"One update (forward and backward on 32 frames, target forward) is "
+             f"{results['update_flops'] / 1e9:.2f} GFLOP counted from the layer shapes "
+             f"({results['xla_update_flops'] / 1e9:.2f} by XLA's cost analysis) and takes "
+             f"{1e3 * results['update_seconds']:.1f} ms: "
+             f"{results['update_flops'] / results['update_seconds'] / 1e9:.0f} GFLOP/s against a float32 matmul "
+             f"rate of {results['matmul_flops_per_s'] / 1e9:.0f} GFLOP/s (2048^3). "
+             f"At the paper's settings an env step costs {results['flops_per_env_step'] / 1e9:.3f} GFLOP: a roofline "
+             f"of {_num(results['roofline_env_steps_per_s'])} env steps/s, of which the fused loop reaches "
+             f"{100 * results['fraction_of_roofline']:.0f}%.")
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed runs per side; "
+            f"{where(results)}.\n\n{table}\n\n{flops}")
+
+
+def update_throughput(results: dict) -> str:
+    """Samples/s of each implementation per pass and batch, side by side, with GFLOP/s."""
+    columns = sorted({(r["framework"], r["impl"], r["dtype"]) for r in results["rows"]},
+                     key=lambda c: (c[0] != "jax", c))
+    rows = []
+    for kind in ("train", "act"):
+        for batch in sorted({r["batch"] for r in results["rows"] if r["pass"] == kind}):
+            cells = {(r["framework"], r["impl"], r["dtype"]): r for r in results["rows"]
+                     if r["pass"] == kind and r["batch"] == batch}
+            rows.append([kind, str(batch)] + [f"{_num(cells[c]['samples_per_s'])} ({cells[c]['gflop_per_s']:.0f})"
+                                              if c in cells else "-" for c in columns])
+    header = ["pass", "batch", *(f"{f} {i} {d}" for f, i, d in columns)]
+    rates = results["matmul_gflop_per_s"]
+    return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed calls; {where(results)}. "
+            f"Samples/s (achieved GFLOP/s); 2048^3 matmul: {rates['float32']:.0f} GFLOP/s float32, "
+            f"{rates['bfloat16']:.0f} bfloat16.\n\n" + _table(header, rows))
+
+
+def _speed(results: dict, framework: str, impl: str, dtype: str, kind: str, batch: int) -> float | None:
+    for r in results["rows"]:
+        if (r["framework"], r["impl"], r["dtype"], r["pass"], r["batch"]) == (framework, impl, dtype, kind, batch):
+            return r["samples_per_s"]
+    return None
+
+
+UPDATE_CHANGES = (  # (what changed, from (impl, dtype), to (impl, dtype)), all JAX
+    ("space-to-depth first layer (`strided` -> `patches`)", ("strided", "float32"), ("patches", "float32")),
+    ("bfloat16 compute, float32 accumulation (`patches`)", ("patches", "float32"), ("patches", "bfloat16")),
+    ("XLA's own convolution instead of patches (float32)", ("patches", "float32"), ("xla", "float32")),
+    ("XLA's own convolution, bfloat16", ("xla", "float32"), ("xla", "bfloat16")),
+)
+
+
+def update_changes(results: dict) -> str:
+    """What each change to the update bought: the ratio of samples/s, per pass and batch, from one run."""
+    cells = sorted({(r["pass"], r["batch"]) for r in results["rows"]}, key=lambda c: (c[0] != "train", c[1]))
+    rows = []
+    for label, before, after in UPDATE_CHANGES:
+        ratios = []
+        for kind, batch in cells:
+            old, new = _speed(results, "jax", *before, kind, batch), _speed(results, "jax", *after, kind, batch)
+            ratios.append(f"{new / old:.2f}x" if old and new else "-")
+        rows.append([label, *ratios])
+    header = ["change", *(f"{kind} {batch}" for kind, batch in cells)]
+    return f"From `{SOURCES['update']}` ({where(results)}).\n\n" + _table(header, rows)
+
+
+def update_bars(results: dict, train: dict | None = None) -> str:
+    """The bars of the update against PyTorch in the same run, with the best JAX variant at each batch,
+    and of the whole training loop against the SB3-style PyTorch DQN (`make bench-train`)."""
+    def best_jax(kind: str, batch: int) -> tuple[float, str]:
+        options = [(r["samples_per_s"], f"{r['impl']} {r['dtype']}") for r in results["rows"]
+                   if r["framework"] == "jax" and r["pass"] == kind and r["batch"] == batch]
+        return max(options)
+
+    rows = []
+    for batch, torch_dtype, factor in ((512, "bfloat16", 1.0), (32, "float32", 1.5)):
+        torch = _speed(results, "torch", "oneDNN", torch_dtype, "train", batch)
+        if torch is None or not any(r["batch"] == batch for r in results["rows"]):
+            continue
+        speed, variant = best_jax("train", batch)
+        rows.append([f"update, batch {batch}: at least {factor:g}x PyTorch {torch_dtype}", f"{_num(torch * factor)}",
+                     f"{_num(speed)} ({variant}, {speed / torch:.2f}x)",
+                     "reached" if speed >= factor * torch else "missed"])
+    if train and train.get("torch"):
+        torch_steps = train["torch"]["env_steps_per_s"]
+        ratio = train["fused_over_torch"]
+        rows.append(["`make bench-train`, paper setting: at least 3x the SB3-style PyTorch DQN (env steps/s)",
+                     _num(3 * torch_steps), f"{_num(ratio * torch_steps)} (fused, {ratio:.2f}x)",
+                     "reached" if ratio >= 3 else "missed"])
+    return _table(["bar", "needed (per s)", "best JAX", ""], rows)
+
+
+def threshold(record: dict | None) -> str:
+    """Time to a greedy validation success rate per learner and torso, and the issue's two PQN bars."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    def is_preset(row: dict) -> bool:
+        """Whether the row trained its preset as the code has it now (the checking cadence aside)."""
+        cadence = {"log_every", "checkpoint_every", "eval_episodes"}
+        now = dataclasses.asdict(TrainConfig(**PRESETS[row["preset"]]))
+        # A field missing from the record was added after it, and every field's default keeps the behaviour the
+        # trainer had before it existed: a missing field counts as its default.
+        defaults = dataclasses.asdict(TrainConfig())
+        then = {k: json_tuples(v) for k, v in row["config"].items()}
+        return all(then.get(k, defaults[k]) == v for k, v in now.items() if k not in cadence)
+
+    table = []
+    for r in record["rows"]:
+        steps, seconds = r["env_steps_to_threshold"], r["seconds_to_threshold"]
+        how = ("estimate: the DQN default's env steps at this loop's measured env steps/s" if r["estimate"] else
+               f"compile {r['compile_s']} s apart; seeds' s: "
+               + ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "not reached" for x in r["seeds"]))
+        table.append([r["learner"] + (" (preset)" if is_preset(r) and not r["estimate"] else ""), r["torso"],
+                      _num(r["flops_per_env_step"] / 1e6, 1), _num(steps) if steps else "not reached",
+                      _num(seconds, 1) if seconds else "not reached",
+                      _num(r["success_per_minute"], 2) if r["success_per_minute"] else "n/a", how])
+    lines = [f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`. Greedy success of at "
+             f"least {_pct(record['threshold'])}% on {record['episodes']} validation episodes of {record['env']}, "
+             f"checked after every chunk; medians over {len(record['rows'][0]['seeds'])} seed(s) per learner, "
+             "trained one after another; success per minute is the success rate at the threshold over the "
+             "training minutes to it.", "",
+             _table(["learner", "torso", "MFLOP per env step", "env steps to threshold", "training s to threshold",
+                     "success per minute", "how"], table)]
+
+    def preset_seconds(algorithm: str, framework: str) -> float | None:
+        rows = [r for r in record["rows"] if r["algorithm"] == algorithm and r["framework"] == framework
+                and is_preset(r)]
+        return rows[0]["seconds_to_threshold"] if rows else None
+
+    pqn = preset_seconds("pqn", "jax")
+    bars = []
+    for name, framework, need in (("the DQN default", "jax", 3), ("the PyTorch DQN (estimate)", "torch", 5)):
+        other = preset_seconds("dqn", framework)
+        if other and pqn:
+            bars.append(f"- The PQN preset at least {need}x faster than {name}: {other / pqn:.1f}x, "
+                        f"{'reached' if other / pqn >= need else 'missed'}.")
+        else:
+            bars.append(f"- The PQN preset at least {need}x faster than {name}: not measured (no row trains the "
+                        "preset as the code has it now, or it did not reach the threshold).")
+    return "\n".join(lines + [""] + bars)
+
+
+def torso_table(record: dict | None) -> str:
+    """The time-to-threshold rows side by side by torso: the measurement behind the choice."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    table = [[r["learner"], r["torso"], _num(r["flops_per_env_step"] / 1e6, 1),
+              _num(r["env_steps_to_threshold"]) if r["env_steps_to_threshold"] else "not reached",
+              _num(r["seconds_to_threshold"], 1) if r["seconds_to_threshold"] else "not reached",
+              ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "-" for x in r["seeds"])]
+             for r in record["rows"] if not r["estimate"]]
+    return "\n".join([f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`: training seconds "
+                      f"to {_pct(record['threshold'])}% greedy success on {record['episodes']} validation episodes "
+                      "of crossing, median over seeds.", "",
+                      _table(["learner", "torso", "MFLOP per env step", "env steps to threshold",
+                              "training s to threshold", "each seed's s"], table)])
+
+
+def torso_choice(record: dict | None) -> str:
+    """Per learner, the torso that reached the threshold soonest (median over seeds), and the preset's."""
+    if record is None:
+        return "Not yet measured (`make bench-threshold` writes the record)."
+    lines = []
+    for algorithm in ("dqn", "pqn"):
+        rows = [r for r in record["rows"] if r["algorithm"] == algorithm and r["framework"] == "jax"]
+        reached = sorted((r for r in rows if r["seconds_to_threshold"]), key=lambda r: r["seconds_to_threshold"])
+        preset = PRESETS[rows[0]["preset"]] if rows else {}
+        preset_torso = (tuple(preset.get("conv_features", TrainConfig.conv_features)),
+                        preset.get("hidden", TrainConfig.hidden))
+        uses = [r for r in rows if (tuple(r["config"]["conv_features"]), r["config"]["hidden"]) == preset_torso]
+        if not reached:
+            lines.append(f"- {algorithm}: no torso reached the threshold.")
+            continue
+        best = reached[0]
+        others = ", ".join(f"{r['torso']} {_num(r['seconds_to_threshold'], 1)} s" for r in reached[1:]) or "none"
+        seconds = _num(best["seconds_to_threshold"], 1)
+        lines.append(f"- {algorithm}: soonest with the {best['torso']} torso, {seconds} s "
+                     f"(others: {others}); the `{rows[0]['preset']}` preset uses "
+                     f"{uses[0]['torso'] if uses else 'another torso'}.")
+    return "\n".join(lines)
+
+
+def scaling(record: dict | None) -> str:
+    """Throughput against the number of devices the envs are split over."""
+    if record is None:
+        return "Not yet measured (`make bench-scaling` writes the record)."
+    base = {r["learner"]: r["env_steps_per_s"] for r in record["rows"] if r["devices"] == 1}
+    table = [[r["learner"], str(r["devices"]), _num(r["env_steps_per_s"]), _num(r["updates_per_s"], 1),
+              f"{r['env_steps_per_s'] / base[r['learner']]:.2f}x" if r["learner"] in base else "n/a",
+              _num(r["compile_s"], 1)] for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['scaling']}` ({where(record)}); `{record['command']}`; devices: "
+                      f"{record['device_kind']} ({record['platform']}). Median of {record['repeats']} chunks of "
+                      f"the same global config per row.", "",
+                      _table(["learner", "devices", "env steps/s", "updates/s", "vs 1 device", "compile s"], table)])
+
+
+def compat(record: dict | None) -> str:
+    """Short training runs through each adapter (benchmarks/compat_runs.py)."""
+    if record is None:
+        return "Not yet measured (`make bench-compat` writes the record)."
+    table = [[r["path"], r["learner"], r["env"], f"{r['env_steps']:,}", _num(r["wall_s"], 1),
+              f"{r['metric']}: {r['value']} ({r['interval95'][0]} to {r['interval95'][1]}), {r['episodes']} episodes"]
+             for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['compat']}` ({where(record)}); `{record['command']}`. One seed a row; wall "
+                      "time from the start of training, compile included.", "",
+                      _table(["path", "learner", "env", "env steps", "wall s", "result (95% interval)"], table)])
+
+
+def tests(suite: dict | None) -> str:
+    if suite is None:  # the record is made from a fresh clone of a commit that must already pass without it
+        return "Not yet timed from a fresh clone (`make bench-suite` writes the record)."
+    return (f"`{suite['command']}` from a fresh clone: {suite['passed']} tests passed in "
+            f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
+
+
+def test_log(entries: list[dict]) -> str:
+    """Every look at the test split, with any later note on it (a line `{"note_on": date, "note": ...}`)."""
+    looks = [e for e in entries if not e.get("retired") and "note_on" not in e]
+    notes = {e["note_on"]: e["note"] for e in entries if "note_on" in e}
+    lines = [f"{len(looks)} look(s) at the current test split are on record in `{SOURCES['test_log']}`:"]
+    for e in looks:
+        labels = ", ".join(p["label"] for p in e["policies"])
+        note = f" Note: {notes[e['date']]}" if e["date"] in notes else ""
+        lines.append(f"- {e['date'][:16].replace('T', ' ')} UTC, commit {(e['commit'] or 'unknown')[:10]}"
+                     f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
+                     f"scenario(s), {e['episodes']} episodes each.{note}")
+    return "\n".join(lines)
+
+
+def trackers_table(record: dict | None) -> str:
+    """The tracker gains chosen per planner and sensing level, with their mean validation success."""
+    if record is None:
+        return "Not yet tuned (`python -m studies.sensing.tune_trackers` writes the record)."
+    levels = list(record["levels"])
+    points = 1
+    for values in record["grid"].values():
+        points *= len(values)
+    rows = []
+    for name, by_level in record["planners"].items():
+        rows.append([name] + [", ".join(f"{k} {v:g}" for k, v in by_level[level]["chosen"].items())
+                              + f" ({_pct(by_level[level]['chosen_mean_success'])}%)" for level in levels])
+        raw = [max(p["mean_success"] for p in by_level[level]["grid"] if p["alpha"] == 1 and p["beta"] == 1)
+               for level in levels]
+        rows.append([f"{name}, unfiltered"] + [f"alpha 1, beta 1 ({_pct(r)}%)" for r in raw])
+    return "\n".join([f"From `{SOURCES['trackers']}` ({where(record)}): the {record['split']} split, "
+                      f"{record['episodes_per_scenario']} episodes per scenario and grid point "
+                      f"({points} points). Chosen gains (mean success over the suite), and the best unfiltered "
+                      "point (raw reports, velocity from the last two):",
+                      "", _table(["planner", *levels], rows)])
+
+
+def _learned(methods: dict) -> list[str]:
+    return [label for label, m in methods.items() if "planner" not in m["source"]]
+
+
+def sensing_table(record: dict | None, source: str = "sensing") -> str:
+    """Success % [95% interval] per sensing level, method and scenario of `SOURCES[source]`."""
+    if record is None:
+        return "Not yet run (`python -m studies.sensing.noise_study --split test` writes the record)."
+    suite = record["scenarios"]
+    names = {"sensing_position_noise": "position noise {} m", "sensing_miss_probability": "miss {}",
+             "sensing_false_positive_rate": "phantom {} per empty slot", "sensing_latency": "latency {} steps",
+             "sensing_pose_noise": "pose noise {} m"}
+    levels = "; ".join(f"**{level}**: " + (", ".join(names[k].format(v) for k, v in values.items()) or "perfect")
+                       for level, values in record["levels"].items())
+    rows = []
+    for level, methods in record["results"].items():
+        for label, m in methods.items():
+            rows.append([level, label, m["reads"]] + [
+                f"{_pct(m['scenarios'][s]['success_rate'])} [{_pct(m['scenarios'][s]['success_ci95'][0])}, "
+                f"{_pct(m['scenarios'][s]['success_ci95'][1])}]" for s in suite])
+    return "\n".join([f"From `{SOURCES[source]}` ({where(record)}): the {record['split']} split (root seed "
+                      f"{record['seed']}), {record['episodes']} episodes per scenario, the same episodes at every "
+                      f"level. Levels (per step): {levels}. Success % [95% Wilson interval]:", "",
+                      _table(["sensing", "method", "reads", *suite], rows)])
+
+
+def reaching(methods: dict, learned: str, scenarios: list[str]) -> tuple[list[str], list[str]]:
+    """(scenarios where `learned`'s 95% interval reaches every planner's rate, "scenario (rate against the best
+    planner's)" for the others), over one level's `methods` of a noise study (planners are those with a source)."""
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    reached, missed = [], []
+    for s in scenarios:
+        mine = methods[learned]["scenarios"][s]
+        best = max(planners, key=lambda p: methods[p]["scenarios"][s]["success_rate"])
+        rate = methods[best]["scenarios"][s]["success_rate"]
+        if mine["success_ci95"][1] >= rate:
+            reached.append(s)
+        else:
+            missed.append(f"{s} ({_pct(mine['success_rate'])} against {best}'s {_pct(rate)})")
+    return reached, missed
+
+
+def _validation_studies(folder: str, level: str) -> tuple[dict[str, dict], dict[str, dict]]:
+    """({name: record} of the noise studies under `folder`, {planner: its entry at `level`} over all of them)."""
+    studies = {}
+    for name in sorted(os.listdir(folder)):
+        with open(os.path.join(folder, name, "results.json")) as f:
+            studies[name] = json.load(f)
+    assert all(r["split"] == "validation" for r in studies.values()), "validation studies only"
+    planners: dict[str, dict] = {}
+    for name, record in studies.items():
+        for label, m in record["results"][level].items():
+            if "planner" in m["source"]:
+                # The studies share their episodes, so a planner played twice must have played the same.
+                assert planners.setdefault(label, m)["scenarios"] == m["scenarios"], f"{label} differs in {name}"
+    return studies, planners
+
+
+def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]:
+    """Every learned column that reads its tracks in the validation studies under `folder` (SOURCES's
+    tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
+    interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
+    studies, planners = _validation_studies(folder or os.path.join(REPO, SOURCES["tracks_validation"]), level)
+    return _ranked(studies, planners, level)
+
+
+def _ranked(studies: dict[str, dict], planners: dict[str, dict], level: str) -> list[dict]:
+    """validation_candidates' rows for studies and planners already loaded by _validation_studies."""
+    rows = []
+    for name, record in studies.items():
+        for label in _learned(record["results"][level]):
+            entry = record["results"][level][label]
+            if not entry["reads"].endswith("of the tracks"):
+                continue
+            reached, _ = reaching({**planners, label: entry}, label, record["scenarios"])
+            rates = [entry["scenarios"][s]["success_rate"] for s in record["scenarios"]]
+            rows.append({"label": label, "study": name, "reached": reached, "mean_success": sum(rates) / len(rates),
+                         "rates": dict(zip(record["scenarios"], rates)), "episodes": record["episodes"],
+                         "provenance": record["provenance"]})
+    return sorted(rows, key=lambda r: (-len(r["reached"]), -r["mean_success"]))
+
+
+def tracks_validation() -> str:
+    """The candidates for a look at a policy trained on tracks, scored by the rule the Makefile states."""
+    folder = os.path.join(REPO, SOURCES["tracks_validation"])
+    if not os.path.isdir(folder):
+        return "Not yet run (`make noise-study-tracks-validation` writes the records)."
+    studies, planners = _validation_studies(folder, "medium")
+    rows = _ranked(studies, planners, "medium")
+    scenarios = list(rows[0]["rates"])
+    best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
+    table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
+                                             for p, s in zip(best, scenarios)] + ["", ""]]
+    table += [[("**" + r["label"] + "** (chosen)") if i == 0 else r["label"], f"`{r['study']}`"]
+             + [_pct(r["rates"][s]) + (" *" if s in r["reached"] else "") for s in scenarios]
+             + [str(len(r["reached"])), _pct(r["mean_success"])] for i, r in enumerate(rows)]
+    return "\n".join([f"From `{SOURCES['tracks_validation']}/*/results.json` (the chosen candidate's: "
+                      f"{where(rows[0])}): the validation split at `medium`, {rows[0]['episodes']} episodes "
+                      "per scenario. Success %, * where the 95% interval reaches every tracked planner's rate:", "",
+                      _table(["candidate", "study", *scenarios, "scenarios reached", "mean success %"], table)])
+
+
+def tracks_members() -> str:
+    """The first fine-tune's members, each alone, in the trap at `medium` on validation."""
+    folder = os.path.join(REPO, SOURCES["tracks_members"])
+    if not os.path.isdir(folder):
+        return "Not yet run (`make noise-study-tracks-finetune-members` writes the records)."
+    studies, _ = _validation_studies(folder, "medium")
+    rows = []
+    for record in studies.values():
+        for label in _learned(record["results"]["medium"]):
+            trap = record["results"]["medium"][label]["scenarios"]["trap"]
+            rows.append([label, f"{_pct(trap['success_rate'])} [{_pct(trap['success_ci95'][0])}, "
+                                f"{_pct(trap['success_ci95'][1])}]", _pct(trap["timeout_rate"])])
+    first = next(iter(studies.values()))
+    return "\n".join([f"From `{SOURCES['tracks_members']}/*/results.json` ({where(first)}): the trap at `medium`, "
+                      f"{first['episodes']} validation episodes, each member greedy on its own:", "",
+                      _table(["member", "success % [95% interval]", "timeouts %"], rows)])
+
+
+def sensing_table_and_verdict(source: str) -> str:
+    """`SOURCES[source]`'s noise study as its table and, below it, its verdict."""
+    record = load_if_made(source)
+    return sensing_table(record, source) + "\n\n" + sensing_verdict(record, load("results"))
+
+
+def sensing_verdict(record: dict | None, comparison: dict) -> str:
+    """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
+    learned policy's interval reaches every tracked planner's rate."""
+    if record is None:
+        return "Not yet run."
+    lines = []
+    none = record["results"].get("none", {})
+    same_split = comparison["split"] == record["split"] and comparison["seed"] == record["seed"]
+    # Every method in both files, planners and learned policies alike: at "none" the study is the comparison.
+    checked = [(label, s) for label in none if label in comparison["methods"]
+               for s in record["scenarios"] if s in comparison["methods"][label]["scenarios"]]
+    if checked and same_split:
+        outside = [f"{label} on {s}" for label, s in checked
+                   if not (none[label]["scenarios"][s]["success_ci95"][0]
+                           <= comparison["methods"][label]["scenarios"][s]["success_rate"]
+                           <= none[label]["scenarios"][s]["success_ci95"][1])]
+        lines.append(f"- none: of {len(checked)} method-scenario pairs, the comparison table's rate "
+                     f"({comparison['episodes']} episodes of the same split, of which these {record['episodes']} are "
+                     f"the first) lies inside the study's 95% interval for {len(checked) - len(outside)}"
+                     + (f"; outside for {', '.join(outside)}" if outside else "") + ".")
+    for level, methods in record["results"].items():
+        for learned in _learned(methods):
+            reached, missed = reaching(methods, learned, record["scenarios"])
+            lines.append(f"- {level}, {learned}: reaches every planner on {len(reached)} of "
+                         f"{len(record['scenarios'])} scenarios" + (f" ({', '.join(reached)})" if reached else "")
+                         + (f"; behind on {'; '.join(missed)}" if missed else "") + ".")
+    return "\n".join(lines)
+
+
+def sensing_drops(record: dict | None) -> str:
+    """Each method's success at none, medium and high, per scenario, in one line of points."""
+    if record is None:
+        return "Not yet run."
+    levels = [level for level in ("none", "medium", "high") if level in record["results"]]
+    methods = list(record["results"][levels[0]])
+    rows = [[label] + [" / ".join(_pct(record["results"][level][label]["scenarios"][s]["success_rate"])
+                                  for level in levels) for s in record["scenarios"]] for label in methods]
+    return "\n".join([f"Success % at {' / '.join(levels)}, from `{SOURCES['sensing']}` (the table above):", "",
+                      _table(["method", *record["scenarios"]], rows)])
+
+
+def sensing_cost(record: dict | None) -> str:
+    """Env steps/s with and without the detector (benchmarks/sensing_cost.py)."""
+    if record is None:
+        return "Not yet measured (`make bench-sensing` writes the record)."
+    base = record["rows"][0]["steps_per_s"]
+    table = [[r["world"], _num(r["steps_per_s"]), f"{r['steps_per_s'] / base:.2f}x"] for r in record["rows"]]
+    return "\n".join([f"From `{SOURCES['sensing_cost']}` ({where(record)}); `{record['command']}`: "
+                      f"`{record['scenario']}` with {record['obstacles']} obstacles, "
+                      f"{record['rows'][0]['num_envs']} envs, the median of "
+                      f"{record['repeats']} runs each, side by side in one run.", "",
+                      _table(["world", "env steps/s", "vs truth"], table)])
+
+
+def headline_table(results: dict, records: dict, noisy: dict | None) -> str:
+    """The README's one table: the best learned policies against the best planner per scenario, without noise (the
+    test-split comparison's member of the one policy for every scenario chosen on validation) and at each noisy
+    level of the sensing study's last look (its learned policy on its own tracks, the planners on tracked
+    detections). A learned rate is bold where its 95% interval reaches the best planner's."""
+    methods, suite = results["methods"], results["scenarios"]
+    members = [label for label in _learned(methods)
+               if os.path.basename(os.path.normpath(methods[label]["source"]["run_dir"])) == HEADLINE]
+    if not members or HEADLINE not in records:
+        return "Not yet evaluated (`make train-mixture-pqn`, then `make evaluate-mixture-pqn`)."
+    chosen = chosen_seed(records[HEADLINE]["eval"])
+    clean = next(m for m in members if methods[m]["source"]["seed_index"] == chosen)
+
+    def cell(entries: dict, learned: str, scenario: str) -> str:
+        planners = [p for p in entries if p not in _learned(entries)]
+        best = max(entries[p]["scenarios"][scenario]["success_rate"] for p in planners)
+        mine = entries[learned]["scenarios"][scenario]
+        rate = _pct(mine["success_rate"])
+        return f"{f'**{rate}**' if mine['success_ci95'][1] >= best else rate} / {_pct(best)}"
+
+    header, columns = ["scenario", "no noise"], [lambda s: cell(methods, clean, s)]
+    line = (f"Success %, the learned policy / the best planner on that scenario; **bold** where the learned policy's "
+            f"95% interval reaches the planner's rate. No noise: `{clean}` (one PQN for every scenario, the member "
+            f"chosen on validation) against every planner on the true state, {results['episodes']} {results['split']} "
+            f"episodes per scenario, from `{SOURCES['results']}`.")
+    if noisy is not None:
+        levels = [level for level in noisy["results"] if level != "none"]
+        learned = _learned(noisy["results"][levels[0]])[0]
+        for level in levels:
+            header.append(level)
+            columns.append(lambda s, level=level: cell(noisy["results"][level], learned, s))
+        line += (f" Noisy sensing ({', '.join(levels)}): `{learned}` on its own tracks against the planners on "
+                 f"tracked detections, {noisy['episodes']} {noisy['split']} episodes per scenario and level, from "
+                 f"`{SOURCES['sensing_third']}`.")
+    return "\n".join([line, "", _table(header, [[s] + [column(s) for column in columns] for s in suite])])
+
+
+def performance_headline(train: dict, record: dict | None) -> str:
+    """The README's two performance figures, each a ratio measured side by side in one run on one machine."""
+    torch = train.get("torch")
+    lines = []
+    if torch:
+        lines.append(f"The fused DQN at the paper's settings runs {train['fused_over_torch']:.2f}x the env steps per "
+                     f"second of an SB3-style PyTorch {torch['version']} DQN ({where(train)}; `{SOURCES['train']}`).")
+    def preset_row(preset: str) -> dict | None:
+        """The row that trains `preset` with its own torso (the table also times other torsos)."""
+        torso = PRESETS[preset].get("conv_features", TrainConfig().conv_features)
+        rows = [r for r in (record or {}).get("rows", []) if r["preset"] == preset and not r["estimate"]
+                and tuple(r["config"]["conv_features"]) == tuple(torso)]
+        return rows[0] if rows else None
+
+    pqn, dqn = preset_row("pqn"), preset_row("default")
+    if pqn and dqn and pqn["seconds_to_threshold"] and dqn["seconds_to_threshold"]:
+        bare = dqn["seconds_to_threshold"] / pqn["seconds_to_threshold"]
+        whole = (dqn["seconds_to_threshold"] + dqn["compile_s"]) / (pqn["seconds_to_threshold"] + pqn["compile_s"])
+        lines.append(f"The PQN preset reaches {_pct(record['threshold'])}% greedy success on {record['episodes']} "
+                     f"validation episodes of {record['env']} in {_num(pqn['seconds_to_threshold'], 1)} s of training, "
+                     f"the DQN default in {_num(dqn['seconds_to_threshold'], 1)} s: {bare:.1f}x with compile excluded, "
+                     f"{whole:.1f}x with each one's compile ({pqn['compile_s']} s and {dqn['compile_s']} s) counted "
+                     f"({where(record)}; `{SOURCES['threshold']}`).")
+    return " ".join(lines) or "Not yet measured."
+
+
+BLOCKS: dict[str, Callable[[], str]] = {
+    "performance-headline": lambda: performance_headline(load("train"), load_if_made("threshold")),
+    "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third")),
+    "comparison": lambda: comparison(load("results")),
+    "deterministic": lambda: deterministic(load("results")),
+    "bars": lambda: bars(load("results")),
+    "headline": lambda: headline(load("results"), load("runs")),
+    "decisions": lambda: decisions(load("results")),
+    "planners": lambda: planners_table(load("tuning")),
+    "tuning": lambda: tuning_edges(load("tuning")),
+    "runs": lambda: runs(load("runs")),
+    "env-throughput": lambda: env_throughput(load("env")),
+    "train-throughput": lambda: train_throughput(load("train")),
+    "update-throughput": lambda: update_throughput(load("update")),
+    "update-changes": lambda: update_changes(load("update")),
+    "update-bars": lambda: update_bars(load("update"), load("train")),
+    "tests": lambda: tests(load_if_made("suite")),
+    "test-log": lambda: test_log(load("test_log")),
+    "threshold": lambda: threshold(load_if_made("threshold")),
+    "torso-table": lambda: torso_table(load_if_made("threshold")),
+    "torso-choice": lambda: torso_choice(load_if_made("threshold")),
+    "scaling": lambda: scaling(load_if_made("scaling")),
+    "compat": lambda: compat(load_if_made("compat")),
+    "trackers": lambda: trackers_table(load_if_made("trackers")),
+    "sensing": lambda: sensing_table(load_if_made("sensing")),
+    "sensing-verdict": lambda: sensing_verdict(load_if_made("sensing"), load("results")),
+    "sensing-cost": lambda: sensing_cost(load_if_made("sensing_cost")),
+    "sensing-drops": lambda: sensing_drops(load_if_made("sensing")),
+    "sensing-ensemble": lambda: sensing_table(load_if_made("sensing_ensemble"), "sensing_ensemble"),
+    "sensing-ensemble-verdict": lambda: sensing_verdict(load_if_made("sensing_ensemble"), load("results")),
+    "tracks-validation": tracks_validation,
+    "sensing-tracks": lambda: sensing_table(load_if_made("sensing_tracks"), "sensing_tracks"),
+    "sensing-tracks-verdict": lambda: sensing_verdict(load_if_made("sensing_tracks"), load("results")),
+    "sensing-third": lambda: sensing_table(load_if_made("sensing_third"), "sensing_third"),
+    "sensing-third-verdict": lambda: sensing_verdict(load_if_made("sensing_third"), load("results")),
+    "tracks-members": tracks_members,
+    "sensing-third-confirm": lambda: sensing_table_and_verdict("sensing_third_confirm"),
+}
+
+
+def regenerate(readme: str) -> str:
+    """The README with every generated block rewritten from its files."""
+    def fill(match: re.Match) -> str:
+        name = match["name"]
+        if name not in BLOCKS:
+            raise ValueError(f"README block {name!r} has no generator; known: {', '.join(BLOCKS)}")
+        return match.group(1) + BLOCKS[name]().rstrip("\n") + "\n" + match.group(4)
+
+    return BLOCK.sub(fill, readme)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = OneLineParser(prog="python -m studies.report", description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="exit 1 if a document differs from its files")
+    args = parser.parse_args(argv)
+    out_of_date = []
+    for document in DOCUMENTS:
+        path = os.path.join(REPO, document)
+        with open(path) as f:
+            current = f.read()
+        fresh = regenerate(current)
+        if args.check:
+            stale = [m["name"] for m, n in zip(BLOCK.finditer(current), BLOCK.finditer(fresh))
+                     if m["body"] != n["body"]]
+            out_of_date += [f"{document}: {name}" for name in stale]
+        elif fresh != current:
+            with open(path, "w") as f:
+                f.write(fresh)
+    if out_of_date:
+        print(f"blocks out of date with their files: {', '.join(out_of_date)}; run python -m studies.report",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

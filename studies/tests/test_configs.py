@@ -1,0 +1,30 @@
+"""The sensing study's configs reproduce its committed runs: each YAML, read as `jaxplan train --config` reads it,
+gives the config the run recorded (docs/runs/NAME/config.json), field for field."""
+
+import dataclasses
+import json
+import pathlib
+
+import pytest
+
+from jaxplan.cli import train as train_cli
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+CONFIGS = sorted((ROOT / "studies" / "sensing" / "configs").glob("*.yaml"))
+
+
+def test_every_config_of_the_study_has_its_committed_run():
+    assert sorted(c.stem for c in CONFIGS) == sorted(
+        ["mixture-pqn-sensing", "mixture-pqn-tracks", "mixture-pqn-tracks-medium", "mixture-pqn-tracks-finetune",
+         "mixture-pqn-tracks-finetune-more", "mixture-pqn-tracks-finetune-third"])
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_the_config_gives_the_committed_runs_config(path):
+    args = train_cli.build_parser().parse_args(["--config", str(path), "--num-seeds", "3",
+                                                "--run-dir", f"runs/{path.stem}"])
+    config = dataclasses.asdict(train_cli.config_from_args(args))
+    recorded = json.loads((ROOT / "docs" / "runs" / path.stem / "config.json").read_text())
+    as_json = json.loads(json.dumps(config))
+    assert {k: v for k, v in as_json.items() if k in recorded} == recorded
+    assert set(as_json) >= set(recorded)

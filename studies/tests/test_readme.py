@@ -1,0 +1,532 @@
+"""The README, the docs and the studies' READMEs: the custom-environment example runs exactly as printed, and
+their figures equal their files."""
+
+import pathlib
+import re
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent.parent
+README = ROOT / "README.md"
+PLANNERS = "studies/planners/README.md"
+SENSING = "studies/sensing/README.md"
+# Every document that holds prose moved out of the README (and the README itself).
+PROSE = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
+         "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/layout.md", PLANNERS, SENSING)
+
+
+def document(path: str) -> str:
+    """The text of a document of the repository, by its path from the root."""
+    return (ROOT / path).read_text()
+
+
+def _whole(rate: float) -> str:
+    """A rate (0 to 1) as the README's prose writes it: whole percent, halves rounded up."""
+    return f"{int(np.floor(round(100 * rate, 1) + 0.5))}"
+
+
+def _example() -> str:
+    text = document("docs/environment.md")
+    match = re.search(r"<!-- custom-env -->\s*```python\n(.*?)```", text, re.S)
+    assert match, "docs/environment.md lost its custom-environment example"
+    return match.group(1)
+
+
+def test_custom_environment_example_runs():
+    code = _example()
+    assert len(code.strip().splitlines()) < 40
+    namespace: dict = {}
+    exec(compile(code, "docs/environment.md", "exec"), namespace)
+    obs, state, reward = namespace["obs"], namespace["state"], namespace["reward"]
+    assert obs.shape == (2 + 2 * 2,) and obs.dtype == np.float32
+    assert np.isfinite(reward)
+    # The pursuers moved toward the robot, at obstacle_speed_min for one step.
+    params = namespace["env"].default_params
+    start = namespace["first_state"]
+    before = np.linalg.norm(start.obstacle_pos - start.robot_pos, axis=-1)
+    after = np.linalg.norm(state.obstacle_pos - start.robot_pos, axis=-1)
+    np.testing.assert_allclose(before - after, params.obstacle_speed_min * params.dt, atol=1e-5)
+    assert namespace["batch_reward"].shape == (4,)
+
+
+def test_generated_blocks_equal_their_files():
+    from studies import report
+
+    names = []
+    for document in report.DOCUMENTS:
+        text = (ROOT / document).read_text()
+        names += [m["name"] for m in report.BLOCK.finditer(text)]
+        fresh = report.regenerate(text)
+        for old, new in zip(report.BLOCK.finditer(text), report.BLOCK.finditer(fresh)):
+            assert old["body"] == new["body"], f"{document} block {old['name']} differs from its file: make readme"
+    assert sorted(names) == sorted(report.BLOCKS), "every generator has one block, and every block a generator"
+
+
+# Tables that define things (terms, names, files) rather than report measurements.
+DESCRIPTIVE_TABLES = {"| term | value | why |", "| name | what |", "| file | what |", "| file | what | made by |",
+                      "| guarantee | how | tested in |", "| field | what, per step |"}
+
+
+def test_no_measured_figure_stands_outside_a_generated_block():
+    from studies import report
+
+    text = "\n".join(report.BLOCK.sub("", document(path)) for path in PROSE)
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
+    lines = text.splitlines()
+    headers = {line.strip() for line, rule in zip(lines, lines[1:])
+               if line.startswith("|") and (rule.startswith("|--") or rule.startswith("| --"))}
+    assert headers <= DESCRIPTIVE_TABLES, headers - DESCRIPTIVE_TABLES
+    # Measured rates and throughputs in prose: decimals with a percent sign, or figures per second.
+    figures = re.findall(r"\b\d+\.\d+ ?%|\b\d[\d,.]* (?:env )?(?:steps|updates|decisions|samples)/s", text)
+    assert not figures, figures
+
+
+def test_the_known_limits_mixture_figures_equal_their_ablation_files():
+    # The whole-percent figures the known limits quote for the priced mixture PQN, rounded from committed files.
+    import json
+
+    ablations = ROOT / "docs" / "ablations"
+    text = " ".join(document(PLANNERS).split())
+
+    def read(path):
+        return json.loads((ablations / path).read_text())
+
+    sweep = {row["label"]: row["mean_success"] for row in read("mixture_pqn_proximity/summary.json")["rows"]}
+    alone = read("mixture_pqn_proximity/preset_alone/eval.json")
+    planner = read("velocity_obstacle_suite/results.json")["methods"]["velocity_obstacle"]["scenarios"]
+    priced = read("mixture_pqn_proximity/eval.json")["seed_1"]  # member 1: proximity_weight 4
+    pct = lambda rate: f"{_whole(rate)}%"  # noqa: E731
+    assert (f"from {pct(sweep['env.proximity_weight=0'])} to {pct(sweep['env.proximity_weight=4'])}" in text)
+    seed = alone["seed_0"]
+    mean_alone = np.mean([r["success_rate"] for r in seed.values()])
+    assert (f"({alone['train_wall_s']:.0f} s) the preset reached {pct(mean_alone)} "
+            f"(the trap {pct(seed['trap']['success_rate'])}, "
+            f"circle_crossing {pct(seed['circle_crossing']['success_rate'])}, random "
+            f"{pct(seed['random']['success_rate'])})") in text.replace("one seed, ", "")
+    assert f"the trap {pct(priced['trap']['success_rate'])}" in text
+    assert planner["random"]["success_rate"] > 0.99
+
+
+def test_the_prose_on_the_three_seed_pqn_equals_the_comparison_file():
+    # The whole-number figures the README's prose gives for mixture-pqn on the test split (its table is generated).
+    import json
+
+    from studies import report
+
+    docs = ROOT / "docs"
+    text = " ".join(document(PLANNERS).split())
+    methods = json.loads((docs / "results.json").read_text())["methods"]
+    evaluation = json.loads((docs / "runs" / "mixture-pqn" / "eval.json").read_text())
+    seeds = [methods[f"pqn:mixture-pqn/seed{i}"]["scenarios"] for i in range(3)]
+    vo = methods["velocity_obstacle"]["scenarios"]
+    pct = _whole
+    rates = lambda *names: [seed[n]["success_rate"] for seed in seeds for n in names]  # noqa: E731
+    deviation = lambda s: np.mean([r["deviation_mean_m"] for r in s.values()])  # noqa: E731
+    easy, hard = rates("crossing", "crossing_angle", "overtaking", "clutter"), rates("circle_crossing", "random")
+    assert f"it is at {pct(min(easy))} to {pct(max(easy))}% on crossing, crossing_angle, overtaking and clutter" in text
+    trap_margins = [r - vo["trap"]["success_rate"] for r in rates("trap")]
+    assert f"in the trap by {pct(min(trap_margins))} to {pct(max(trap_margins))} points" in text
+    assert (f"({pct(min(hard))} to {pct(max(hard))}% against the velocity obstacle's "
+            f"{pct(vo['circle_crossing']['success_rate'])} and {pct(vo['random']['success_rate'])}%)") in text
+    ratios = [deviation(seed) / deviation(vo) - 1 for seed in seeds]
+    assert all(0.2 <= r <= 0.3 for r in ratios) and "a mean deviation about a quarter larger" in text
+    spread = max(max(rates(n)) - min(rates(n)) for n in ("circle_crossing", "random", "trap"))
+    assert f"Seeds differ by up to {pct(spread)} points on the hard scenes" in text
+    chosen = seeds[report.chosen_seed(evaluation)]
+    assert pct(chosen["circle_crossing"]["success_rate"]) == pct(chosen["random"]["success_rate"])
+    assert (f"reaches {pct(chosen['circle_crossing']['success_rate'])}% on circle_crossing and random against the "
+            f"95% floor and the velocity obstacle's {pct(vo['circle_crossing']['success_rate'])}%, "
+            f"{pct(chosen['trap']['success_rate'])}% in the trap") in text
+    assert (f"deviates {deviation(chosen):.2f} m on average against the velocity obstacle's {deviation(vo):.2f} m"
+            in text)
+    assert f"(`make train-mixture-pqn`, {evaluation['train_wall_s']:,.0f} s)" in text
+
+
+def test_the_prose_on_training_under_noise_equals_its_runs():
+    # The whole-percent means of the sensing runs' own validation checks, as "Training under noise" gives them.
+    import json
+
+    from studies import report
+
+    docs = ROOT / "docs"
+    text = " ".join(document(SENSING).split())
+    evaluation = json.loads((docs / "runs" / "mixture-pqn-sensing" / "eval.json").read_text())
+    first = json.loads((docs / "ablations" / "sensing_first_run" / "eval.json").read_text())
+    pct = lambda rate: f"{_whole(rate)}%"  # noqa: E731
+    mean = lambda member: np.mean([r["success_rate"] for r in member.values()])  # noqa: E731
+    chosen = report.chosen_seed(evaluation)
+    others = [i for i in range(3) if i != chosen]
+    assert chosen == 2 and mean(evaluation["seed_1"]) < 0.5
+    assert (f"seed {chosen}, at {pct(mean(evaluation[f'seed_{chosen}']))} (seed {others[0]} "
+            f"{pct(mean(evaluation[f'seed_{others[0]}']))}; seed 1's greedy policy stalls, "
+            f"{pct(mean(evaluation['seed_1']))})") in text
+    assert f"(`docs/runs/mixture-pqn-sensing/`, {evaluation['train_wall_s']:,.0f} s)" in text
+    assert f"reached {pct(mean(first['seed_0']))} on the same check" in text
+
+
+def test_the_prose_on_the_tracked_image_check_equals_its_validation_record():
+    # The whole-percent figures of the validation check that chose the +tracks policy for the medium bar.
+    import json
+
+    text = " ".join(document(SENSING).split())
+    record = json.loads((ROOT / "docs" / "ablations" / "tracked_image_policy" / "results.json").read_text())
+    assert record["split"] == "validation" and record["episodes"] == 100 and list(record["results"]) == ["medium"]
+    methods = record["results"]["medium"]
+    tracked, noisy = methods["pqn:mixture-pqn/seed2+tracks"], methods["pqn:mixture-pqn-sensing/seed2+tracks"]
+    rate = lambda entry, s: _whole(entry["scenarios"][s]["success_rate"])  # noqa: E731
+    assert all(rate(tracked, s) == "100" for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    assert (f"at 100% on crossing, crossing_angle, overtaking and clutter, {rate(tracked, 'circle_crossing')}% on "
+            f"circle_crossing, {rate(tracked, 'random')}% on random and {rate(tracked, 'trap')}% in the trap") in text
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    reached = [s for s in record["scenarios"] if tracked["scenarios"][s]["success_ci95"][1]
+               >= max(methods[p]["scenarios"][s]["success_rate"] for p in planners)]
+    assert len(reached) == 6 and set(record["scenarios"]) - set(reached) == {"trap"}
+    assert max(methods[p]["scenarios"]["trap"]["success_rate"] for p in planners) == 1.0
+    assert f"({rate(noisy, 'circle_crossing')} and {rate(noisy, 'random')}% on the dense scenes)" in text
+
+
+def test_the_prose_on_where_learning_wins_under_noise_equals_the_study():
+    # The whole-number figures of "Where learning wins, and where it does not", from the sensing study's file.
+    import json
+
+    text = " ".join(document(SENSING).split())
+    study = json.loads((ROOT / "docs" / "sensing" / "results.json").read_text())["results"]
+    rate = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_rate"]  # noqa: E731
+    pct = lambda value: _whole(value / 100)  # noqa: E731  (rate() is in percent)
+    noisy, clean = "pqn:mixture-pqn-sensing/seed2", "pqn:mixture-pqn/seed2"
+    tracked = clean + "+tracks"
+    noisy_levels = [level for level in study if level != "none"]
+    planners = [label for label, m in study["medium"].items() if "planner" in m["source"]]
+    best = lambda level, s: max(rate(level, p, s) for p in planners)  # noqa: E731
+    scenarios = list(study["medium"][tracked]["scenarios"])
+    dense = ("circle_crossing", "random")
+    assert all(rate(level, tracked, "circle_crossing") > best(level, "circle_crossing") for level in noisy_levels)
+    upper = lambda level, label, s: 100 * study[level][label]["scenarios"][s]["success_ci95"][1]  # noqa: E731
+    assert all(upper(level, tracked, "random") >= best(level, "random") for level in noisy_levels)
+    gap = max(best(level, s) - rate(level, tracked, s) for level in noisy_levels for s in scenarios)
+    assert gap == best("low", "trap") - rate("low", tracked, "trap")
+    assert f"at most {pct(gap)} points behind the best of them anywhere (the trap at `low`)" in text
+    for level in ("medium", "high"):  # raw reports keep up with no planner on the dense scenes beyond low
+        assert all(upper(level, label, s) < best(level, s) for label in (noisy, clean) for s in dense)
+    assert (f"at `medium` {pct(rate('medium', tracked, dense[0]))}% on circle_crossing against the best tracked "
+            f"planner's {pct(best('medium', dense[0]))}%, and {pct(rate('medium', tracked, dense[1]))}% on random "
+            f"against {pct(best('medium', dense[1]))}% (inside its interval); at `high` "
+            f"{pct(rate('high', tracked, dense[0]))} and {pct(rate('high', tracked, dense[1]))}% against "
+            f"{pct(best('high', dense[0]))} and {pct(best('high', dense[1]))}%") in text
+    drop = lambda label, s: rate("none", label, s) - rate("high", label, s)  # noqa: E731
+    steady = ("crossing", "crossing_angle", "overtaking", "clutter")
+    assert (f"loses at most {pct(max(drop(tracked, s) for s in steady))} points on crossing, crossing_angle, "
+            f"overtaking and clutter, {pct(drop(tracked, dense[0]))} on circle_crossing and "
+            f"{pct(drop(tracked, dense[1]))} on random, where the dynamic window loses "
+            f"{pct(drop('dynamic_window', dense[0]))} and {pct(drop('dynamic_window', dense[1]))}") in text
+    trap = study["none"][tracked]["scenarios"]["trap"]
+    assert trap["collision_rate"] == 0 and trap["timeout_rate"] > 0  # "its failures there ... are all timeouts"
+    assert (f"({pct(rate('none', tracked, 'trap'))}% with no noise, {pct(rate('medium', tracked, 'trap'))}% at "
+            f"`medium`, {pct(rate('high', tracked, 'trap'))}% at `high`)") in text
+    behind = [s for s in scenarios if upper("medium", tracked, s) < best("medium", s)]
+    assert behind == ["overtaking", "trap"] and "reaches every tracked planner on five scenarios of seven" in text
+    assert all(pct(best("medium", s) - rate("medium", tracked, s)) == "2" for s in behind)
+    assert all(max(planners, key=lambda p: rate("medium", p, s)) == "vortex_field" for s in behind)
+    overtaking = study["none"][tracked]["scenarios"]["overtaking"]
+    assert round(overtaking["timeout_rate"] * overtaking["episodes"]) == 1  # "every failure but one a collision"
+    assert (f"with no noise it is at {pct(rate('none', tracked, 'overtaking'))}% on overtaking (every failure but "
+            f"one a collision) and {pct(rate('none', tracked, 'trap'))}% in the trap") in text
+    assert all(rate(level, tracked, "crossing") == 100 for level in study)
+    assert (f"its crossing success falls from {pct(rate('none', clean, 'crossing'))}% to "
+            f"{pct(rate('medium', clean, 'crossing'))}% at `medium` and {pct(rate('high', clean, 'crossing'))}% at "
+            "`high`, where with the tracks it holds 100% at every level") in text
+    robust = ("crossing", "overtaking", "clutter", "trap")
+    assert (f"from `none` to `high` it loses at most {pct(max(drop(noisy, s) for s in robust))} points on crossing, "
+            "overtaking, clutter and the trap") in text
+    assert (f"({pct(rate('none', noisy, dense[0]))} and {pct(rate('none', noisy, dense[1]))}% with no noise, "
+            f"{pct(rate('medium', noisy, dense[0]))} and {pct(rate('medium', noisy, dense[1]))}% at `medium`), and "
+            f"the tracks barely change that ({pct(rate('medium', noisy + '+tracks', dense[0]))} and "
+            f"{pct(rate('medium', noisy + '+tracks', dense[1]))}% at `medium`)") in text
+    vortex = max(rate("none", "vortex_field", s) - rate(level, "vortex_field", s)
+                 for level in study for s in study[level]["vortex_field"]["scenarios"])
+    assert f"the vortex field, which reads positions only, loses at most {pct(vortex)} points anywhere" in text
+
+
+def test_the_sensing_looks_shared_cells_are_identical_as_the_readme_says():
+    # The README explains the look's "with uncommitted changes" by the cells it shares with the clean look before.
+    import json
+    import subprocess
+
+    text = " ".join(document(SENSING).split())
+    shown = subprocess.run(["git", "show", "1ea2e49:docs/sensing/results.json"], cwd=ROOT,
+                           capture_output=True, text=True)
+    if shown.returncode != 0:
+        pytest.skip("the previous look's record is not in this clone's history (a shallow clone)")
+    before = json.loads(shown.stdout)
+    now = json.loads((ROOT / "docs" / "sensing" / "results.json").read_text())
+    assert before["provenance"]["commit"].startswith("caf75d6") and not before["provenance"]["dirty"]
+    assert now["provenance"]["commit"].startswith("840a9d1") and now["provenance"]["dirty"]
+    shared = [(level, label, s) for level, methods in before["results"].items() for label, m in methods.items()
+              for s in m["scenarios"]]
+    assert all(before["results"][lv][m]["scenarios"][s] == now["results"][lv][m]["scenarios"][s]
+               for lv, m, s in shared)
+    assert f"the {len(shared)} cells it shares with the previous look (at caf75d6, clean) came out identical" in text
+
+
+def test_the_learned_policies_tracker_gains_are_the_ones_the_readme_names():
+    from jaxplan.evaluation import perception
+
+    text = " ".join(document("docs/sensing.md").split())
+    gains = perception.DEFAULT_GAINS
+    assert (f"untuned defaults (`alpha` {gains['alpha']:g}, `beta` {gains['beta']:g}, `gate` {gains['gate']:g} m, "
+            f"`confirm_hits` {gains['confirm_hits']:g})") in text
+
+
+def test_the_prose_on_the_second_sensing_look_equals_its_records():
+    # The figures of "A second look": the test look's file, the first look's, and the validation choice.
+    import json
+
+    from jaxplan.evaluation import perception
+
+    docs = ROOT / "docs"
+    text = " ".join(document(SENSING).split())
+    second = json.loads((docs / "sensing" / "ensemble" / "results.json").read_text())["results"]
+    first = json.loads((docs / "sensing" / "results.json").read_text())["results"]
+    chosen, old = "pqn:mixture-pqn-rerun/ensemble+tracks", "pqn:mixture-pqn/seed2+tracks"
+    cell = lambda study, level, label, s: study[level][label]["scenarios"][s]  # noqa: E731
+    pct = lambda study, level, label, s: _whole(cell(study, level, label, s)["success_rate"])  # noqa: E731
+    planners = [label for label, m in second["medium"].items() if "planner" in m["source"]]
+    shared = [(level, p, s) for level in second for p in planners for s in second[level][p]["scenarios"]]
+    assert len(shared) == 112 and all(cell(second, *c) == cell(first, *c) for c in shared)
+    assert "all 112 of their cells came out identical" in text
+    best = {s: max(planners, key=lambda p: cell(second, "medium", p, s)["success_rate"]) for s in
+            second["medium"][chosen]["scenarios"]}
+    reached = [s for s, p in best.items() if cell(second, "medium", chosen, s)["success_ci95"][1]
+               >= cell(second, "medium", p, s)["success_rate"]]
+    assert reached == ["crossing_angle", "overtaking", "circle_crossing", "random"]
+    assert best["circle_crossing"] == "potential_field" and best["random"] == "dynamic_window"
+    assert (f"(84% against the potential field's {pct(second, 'medium', 'potential_field', 'circle_crossing')}%)"
+            in text and pct(second, "medium", chosen, "circle_crossing") == "84")
+    assert (f"({pct(second, 'medium', chosen, 'random')}% against the dynamic window's "
+            f"{pct(second, 'medium', 'dynamic_window', 'random')}%)") in text
+    crossing = cell(second, "medium", chosen, "crossing")
+    assert round(crossing["collision_rate"] * crossing["episodes"]) == 6 and crossing["episodes"] == 200
+    assert (f"crossing ({pct(second, 'medium', chosen, 'crossing')}% against 100%: six collisions in 200), clutter "
+            f"(three failures in 200 against none) and the trap ({pct(second, 'medium', chosen, 'trap')}% against "
+            f"{pct(second, 'medium', best['trap'], 'trap')}%)") in text
+    clutter = cell(second, "medium", chosen, "clutter")
+    assert round((1 - clutter["success_rate"]) * clutter["episodes"]) == 3
+    assert cell(second, "medium", best["clutter"], "clutter")["success_rate"] == 1.0
+    assert ("(" + ", ".join(pct(first, "medium", old, s) for s in ("crossing", "clutter")) + " and "
+            + pct(first, "medium", old, "trap") + "%)") in text
+    assert (f"{pct(second, 'high', chosen, 'crossing')}% on crossing, where the first "
+            f"look's held {pct(first, 'high', old, 'crossing')}%") in text
+    trap = cell(second, "none", chosen, "trap")
+    assert trap["timeout_rate"] == pytest.approx(1 - trap["success_rate"])
+    assert f"in the trap ({pct(second, 'none', chosen, 'trap')}%, every failure a timeout)" in text
+    tracker = {n: json.loads((docs / "ablations" / "ensemble_tracked_image" / "tracker" / f"{n}.json").read_text())
+               for n in ("ensemble", "chosen")}
+    margin = 100 * (tracker["ensemble"]["chosen_mean_success"] - tracker["chosen"]["chosen_mean_success"])
+    assert round(margin, 1) == 0.1
+    assert (f"({_whole(tracker['ensemble']['chosen_mean_success'])}%, a tenth of a point above the run's own chosen "
+            "member") in text
+    assert second["high"][chosen]["source"]["tracker"] == tracker["ensemble"]["chosen"]
+    high = json.loads((docs / "ablations" / "ensemble_tracked_image" / "tracker" / "ensemble_high.json").read_text())
+    defaults = {k: float(v) for k, v in perception.DEFAULT_GAINS.items()}
+    medium_gains = [p for p in high["points"] if {k: p[k] for k in defaults} == tracker["ensemble"]["chosen"]]
+    assert high["split"] == "validation" and high["level"] == "high" and high["chosen"] == defaults
+    assert (f"keeps the tracker's defaults, at {_whole(high['chosen_mean_success'])}% mean success against "
+            f"{_whole(medium_gains[0]['mean_success'])}% for the `medium` gains") in text
+    evaluation = json.loads((docs / "runs" / "mixture-pqn-rerun" / "eval.json").read_text())
+    assert f"`docs/runs/mixture-pqn-rerun/` with its final params, {evaluation['train_wall_s']:,.0f} s" in text
+
+
+def test_the_prose_on_training_on_the_tracks_equals_its_records():
+    # "A third design": the runs' wall clocks and own checks, and the validation choice by the Makefile's rule.
+    import json
+    import re
+
+    from studies import report
+
+    docs = ROOT / "docs"
+    text = " ".join(document(SENSING).split())
+
+    def check(run):
+        evaluation = json.loads((docs / "runs" / run / "eval.json").read_text())
+        means = {seed: np.mean([r["success_rate"] for r in evaluation[seed].values()])
+                 for seed in evaluation if seed.startswith("seed_")}
+        return evaluation, means
+
+    tracks, tracks_means = check("mixture-pqn-tracks")
+    medium, _ = check("mixture-pqn-tracks-medium")
+    finetune, _ = check("mixture-pqn-tracks-finetune")
+    _, raw_means = check("mixture-pqn-sensing")
+    assert f"`docs/runs/mixture-pqn-tracks/`, {tracks['train_wall_s']:,.0f} s on the AMD EPYC host" in text
+    assert f"`docs/runs/mixture-pqn-tracks-medium/`, {medium['train_wall_s']:,.0f} s)" in text
+    assert f"`docs/runs/mixture-pqn-tracks-finetune/`, {finetune['train_wall_s']:,.0f} s)" in text
+    assert "(`--init-params`, exploration from 0.1, half the budget" in text
+    config = json.loads((docs / "runs" / "mixture-pqn-tracks-finetune" / "config.json").read_text())
+    assert (config["init_params"] == "docs/runs/mixture-pqn-rerun" and config["epsilon_start"] == 0.1
+            and config["total_env_steps"] * 2
+            == json.loads((docs / "runs" / "mixture-pqn-tracks" / "config.json").read_text())["total_env_steps"])
+    best = max(tracks_means, key=tracks_means.get)
+    assert (f"the first reached {_whole(tracks_means[best])}% mean success (seed {best[-1]}), where "
+            f"`mixture-pqn-sensing`, trained on the raw reports, reached {_whole(max(raw_means.values()))}%") in text
+    later = ("finetune-more-", "finetune-third-")  # the fourth look's candidates, added after the third look
+    rows = [row for row in report.validation_candidates() if not row["study"].startswith(later)]
+    by_label = {row["label"]: row for row in rows}
+    previous = by_label["pqn:mixture-pqn-rerun/ensemble+tracks"]  # the policy the second look played
+    scratch = [row for row in rows if row["label"].split("/")[0] in ("pqn:mixture-pqn-tracks",
+                                                                       "pqn:mixture-pqn-tracks-medium")]
+    score = lambda row: (len(row["reached"]), row["mean_success"])  # noqa: E731 (the rule's order)
+    assert len(scratch) == 4 and all(score(r) < score(previous) for r in scratch)
+    first = [row for row in scratch if row["label"].startswith("pqn:mixture-pqn-tracks/")]
+    assert all(row["rates"][s] > previous["rates"][s] for row in first for s in ("crossing", "trap"))
+    assert all(row["rates"][s] < previous["rates"][s] for row in first for s in ("circle_crossing", "random"))
+    assert max(first, key=lambda row: row["mean_success"])["rates"]["trap"] == 1.0
+    assert max(r["mean_success"] for r in scratch if r not in first) < max(r["mean_success"] for r in first)
+    chosen = rows[0]
+    assert chosen["label"] == "pqn:mixture-pqn-tracks-finetune/ensemble"
+    assert len(chosen["reached"]) == 6 and "trap" not in chosen["reached"]
+    assert "its ensemble reaches every tracked planner on six scenarios of seven on validation, all but the trap" \
+        in text
+    # The rule the README and the Makefile state is the one the block applies, and the look plays its choice.
+    makefile = document(SENSING)
+    assert re.search(r"most scenarios on which the interval reaches every tracked planner's rate\s*#?\s*"
+                     r"\(the planners of the first line's record\), ties to mean success", makefile)
+    assert "TRACKS_FINETUNE := docs/runs/mixture-pqn-tracks-finetune" in makefile
+    assert "TRACKS_LOOK := --policy $(TRACKS_FINETUNE) --seed-index ensemble" in makefile
+
+
+def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
+    # "A fourth look": the two further budgets, the rule's choice among every candidate, and the look's verdict.
+    import json
+    import re
+
+    from studies import report
+
+    docs = ROOT / "docs"
+    text = " ".join(document(SENSING).split())
+    makefile = document(SENSING)
+    chain = {"mixture-pqn-tracks-finetune-more": "docs/runs/mixture-pqn-tracks-finetune",
+             "mixture-pqn-tracks-finetune-third": "docs/runs/mixture-pqn-tracks-finetune-more"}
+    first = json.loads((docs / "runs" / "mixture-pqn-tracks-finetune" / "config.json").read_text())
+    for run, source in chain.items():
+        config = json.loads((docs / "runs" / run / "config.json").read_text())
+        assert config["init_params"] == source and config["epsilon_start"] == 0.1
+        assert {k: v for k, v in config.items() if k not in ("init_params", "run_dir")} == \
+            {k: v for k, v in first.items() if k not in ("init_params", "run_dir")}  # the same recipe again
+        wall = json.loads((docs / "runs" / run / "eval.json").read_text())["train_wall_s"]
+        assert f"`docs/runs/{run}/`, {wall:,.0f} s)" in text
+    rows = report.validation_candidates()
+    chosen = rows[0]
+    assert chosen["label"] == "pqn:mixture-pqn-tracks-finetune-third/seed1" and len(chosen["reached"]) == 7
+    assert all(len(row["reached"]) < 7 for row in rows[1:])
+    assert chosen["rates"]["trap"] == 1.0 and "with every trap episode a success" in text
+    ensemble = next(row for row in rows if row["label"] == "pqn:mixture-pqn-tracks-finetune-third/ensemble")
+    assert len(ensemble["reached"]) == 6 and "trap" not in ensemble["reached"]
+    assert "THIRD_LOOK := --policy $(TRACKS_THIRD) --seed-index chosen" in makefile
+    assert "TRACKS_THIRD := docs/runs/mixture-pqn-tracks-finetune-third" in makefile
+    assert re.search(r"a candidate gets a test look only if it reaches every tracked planner on\s*#?\s*all seven "
+                     r"scenarios on validation", makefile)
+    # The members alone in the trap: the chosen member's record agrees with its validation study's.
+    members = {}
+    for seed in range(3):
+        record = json.loads((docs / "ablations" / "tracks_members" / f"seed{seed}" / "results.json").read_text())
+        assert record["split"] == "validation" and record["scenarios"] == ["trap"]
+        members[seed] = record["results"]["medium"][f"pqn:mixture-pqn-tracks-finetune/seed{seed}"]["scenarios"]["trap"]
+    study = json.loads((docs / "ablations" / "tracks_training" / "finetune-chosen" / "results.json").read_text())
+    assert members[1] == study["results"]["medium"]["pqn:mixture-pqn-tracks-finetune/seed1"]["scenarios"]["trap"]
+    # The look: every planner cell as in the third look, and the bar's level reached on every scenario.
+    look = json.loads((docs / "sensing" / "third" / "results.json").read_text())
+    third = json.loads((docs / "sensing" / "tracks" / "results.json").read_text())["results"]
+    assert look["split"] == "test" and look["episodes"] == 200
+    look = look["results"]
+    mine = "pqn:mixture-pqn-tracks-finetune-third/seed1"
+    planners = [label for label, m in look["medium"].items() if "planner" in m["source"]]
+    assert len(planners) == 4 and all(look[lv][p]["scenarios"] == third[lv][p]["scenarios"]
+                                      for lv in look for p in planners)
+    reached, _ = report.reaching(look["medium"], mine, list(look["medium"][mine]["scenarios"]))
+    assert len(reached) == 7
+    pct = lambda level, label, s: _whole(look[level][label]["scenarios"][s]["success_rate"])  # noqa: E731
+    best = lambda level, s: max(planners, key=lambda p: look[level][p]["scenarios"][s]["success_rate"])  # noqa: E731
+    assert all(look["medium"][mine]["scenarios"][s]["success_rate"] == 1.0
+               for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    assert best("medium", "circle_crossing") == "potential_field" and best("medium", "random") == "dynamic_window"
+    assert (f"(85% against the potential field's {pct('medium', 'potential_field', 'circle_crossing')}%)" in text
+            and pct("medium", mine, "circle_crossing") == "85")
+    assert (f"({pct('medium', mine, 'random')}% against the dynamic window's "
+            f"{pct('medium', 'dynamic_window', 'random')}%, its interval reaching it)") in text
+    trap = {p: look["medium"][p]["scenarios"]["trap"]["success_rate"] for p in (mine, "vortex_field", "dynamic_window")}
+    assert round(trap[mine] * 200) == 199 and trap["vortex_field"] == trap["dynamic_window"] == max(
+        look["medium"][p]["scenarios"]["trap"]["success_rate"] for p in planners)
+    assert f"(100% against the vortex field's and the dynamic window's {_whole(trap['vortex_field'])}%)" in text
+    none_trap = look["none"][mine]["scenarios"]["trap"]
+    assert none_trap["timeout_rate"] == pytest.approx(1 - none_trap["success_rate"])
+    assert f"({pct('none', mine, 'trap')}% at `none`, every failure a timeout" in text
+    behind = [round((1 - look["high"][mine]["scenarios"][s]["success_rate"]) * 200)
+              for s in ("crossing", "overtaking", "clutter")]
+    assert (min(behind), max(behind)) == (1, 6) and all(best("high", s) == "vortex_field"
+                                                        for s in ("crossing", "overtaking", "clutter"))
+    assert "by one to six episodes in 200 on crossing, overtaking and clutter" in text
+    low = look["low"]
+    assert round((1 - low[mine]["scenarios"]["trap"]["success_rate"]) * 200) == 3 and best("low", "trap") == \
+        "dynamic_window" and report.reaching(low, mine, ["random", "trap"])[0] == []
+    assert all(low[mine]["scenarios"]["random"]["success_ci95"][1] < low[p]["scenarios"]["random"]["success_rate"]
+               for p in ("velocity_obstacle", "dynamic_window"))  # its interval reaches neither
+    assert "at `low` it trails both on random and the dynamic window, by three episodes in 200, in the trap" in text
+    # The confirmation: 500 episodes at medium, the same policy, at or above every planner everywhere.
+    confirm = json.loads((docs / "sensing" / "third" / "confirm" / "results.json").read_text())
+    assert confirm["split"] == "test" and confirm["episodes"] == 500 and list(confirm["results"]) == ["medium"]
+    medium = confirm["results"]["medium"]
+    assert len(report.reaching(medium, mine, confirm["scenarios"])[0]) == 7
+    assert all(medium[mine]["scenarios"][s]["success_rate"] >= medium[p]["scenarios"][s]["success_rate"]
+               for p in planners for s in confirm["scenarios"])
+    assert "now at or above each one's rate on every scenario" in text
+
+
+def test_the_prose_on_the_third_sensing_look_equals_its_records():
+    import json
+
+    docs = ROOT / "docs"
+    text = " ".join(document(SENSING).split())
+    third = json.loads((docs / "sensing" / "tracks" / "results.json").read_text())
+    second = json.loads((docs / "sensing" / "ensemble" / "results.json").read_text())["results"]
+    assert third["split"] == "test"
+    third = third["results"]
+    mine = "pqn:mixture-pqn-tracks-finetune/ensemble"
+    cell = lambda study, level, label, s: study[level][label]["scenarios"][s]  # noqa: E731
+    pct = lambda study, level, label, s: _whole(cell(study, level, label, s)["success_rate"])  # noqa: E731
+    planners = [label for label, m in third["medium"].items() if "planner" in m["source"]]
+    shared = [(level, p, s) for level in third for p in planners for s in third[level][p]["scenarios"]]
+    assert len(shared) == 112 and all(cell(third, *c) == cell(second, *c) for c in shared)
+    best = {s: max(planners, key=lambda p: cell(third, "medium", p, s)["success_rate"]) for s in
+            third["medium"][mine]["scenarios"]}
+    reached = [s for s, p in best.items() if cell(third, "medium", mine, s)["success_ci95"][1]
+               >= cell(third, "medium", p, s)["success_rate"]]
+    assert reached == ["crossing", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter"]
+    assert all(cell(third, "medium", mine, s)["success_rate"] == 1.0
+               for s in ("crossing", "crossing_angle", "overtaking", "clutter"))
+    for scenario, planner, name in (("circle_crossing", "potential_field", "potential field"),
+                                    ("random", "dynamic_window", "dynamic window"),
+                                    ("trap", "vortex_field", "vortex field")):
+        assert best[scenario] == planner
+        assert (f"({pct(third, 'medium', mine, scenario)}% against the {name}'s "
+                f"{pct(third, 'medium', planner, scenario)}%)") in text
+    for level in ("none", "medium"):
+        trap = cell(third, level, mine, "trap")
+        assert trap["timeout_rate"] == pytest.approx(1 - trap["success_rate"])  # every failure a stall
+    assert "(70% at `none`, every failure a timeout)" in text and pct(third, "none", mine, "trap") == "70"
+    assert f"did in the second look ({pct(second, 'none', 'pqn:mixture-pqn-rerun/ensemble+tracks', 'trap')}%)" in text
+    assert ("(" + ", ".join(pct(third, lv, mine, "trap") for lv in ("low", "medium")) + " and "
+            + pct(third, "high", mine, "trap") + "% from `low` to `high`)") in text
+    failed = [round((1 - cell(third, "high", mine, s)["success_rate"]) * 200) for s in ("crossing", "overtaking",
+                                                                                        "clutter")]
+    assert min(failed) == 2 and max(failed) == 7
+    assert "on crossing, overtaking and clutter by two to seven episodes in 200" in text
+
+
+def test_the_report_check_passes():
+    from studies import report
+
+    assert report.main(["--check"]) == 0
+
+
+def test_the_readme_is_a_product_page_of_at_most_300_lines():
+    assert len(README.read_text().splitlines()) <= 300

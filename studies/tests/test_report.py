@@ -1,0 +1,105 @@
+"""`jaxplan.report`'s verdicts on small hand-made results: a bar reads "reached" only where every part of it
+holds, and the headline member is chosen from validation figures alone."""
+
+from studies import report
+
+PROVENANCE = {"date": "2026-12-17T00:00:00+00:00", "commit": "a" * 40, "dirty": False,
+              "machine": {"cpu": "cpu", "cores": 2, "devices": ["cpu:0"]},
+              "versions": {"python": "3.11.7", "jax": "0.10.2"}}
+SUITE = ["circle_crossing", "random", "clutter", "trap"]
+
+
+def _scenario(rate, deviation, ci=0.02):
+    return {"success_rate": rate, "success_ci95": [max(rate - ci, 0.0), min(rate + ci, 1.0)],
+            "deviation_mean_m": deviation}
+
+
+def _results(members, velocity_obstacle):
+    methods = {f"pqn:mixture-pqn/seed{i}": {
+        "reads": "80x80x3 image", "scenarios": {s: _scenario(*values[s]) for s in SUITE},
+        "source": {"run_dir": "runs/mixture-pqn", "seed_index": i, "train_wall_s": 3000.0}}
+        for i, values in enumerate(members)}
+    methods["velocity_obstacle"] = {"reads": "true state", "source": {"planner": "velocity_obstacle"},
+                                    "scenarios": {s: _scenario(*velocity_obstacle[s]) for s in SUITE}}
+    return {"split": "test", "seed": 1, "episodes": 500, "scenarios": SUITE, "methods": methods,
+            "provenance": PROVENANCE}
+
+
+def _records(validation_means, wall_s=3000.0):
+    evaluation = {f"seed_{i}": {s: {"success_rate": mean, "deviation_mean_m": 0.5} for s in SUITE}
+                  for i, mean in enumerate(validation_means)}
+    return {"mixture-pqn": {"eval": {**evaluation, "train_wall_s": wall_s, "provenance": PROVENANCE}}}
+
+
+EVERYWHERE_97 = {s: (0.97, 0.5) for s in SUITE}
+VO = {s: (0.98, 0.6) for s in SUITE}
+
+
+def _verdicts(text):
+    return [line.split("**")[1] for line in text.splitlines() if line.startswith("- `")]
+
+
+def test_the_headline_member_is_the_best_on_validation_not_on_test():
+    # Seed 1 is best on the test split, seed 0 on validation: the choice is seed 0.
+    better_on_test = {s: (0.99, 0.5) for s in SUITE}
+    text = report.headline(_results([EVERYWHERE_97, better_on_test], VO), _records([0.9, 0.8]))
+    assert "seed 0. The bars, for every member" in text
+    assert "`pqn:mixture-pqn/seed0` (the headline member)" in text
+    assert report.chosen_seed(_records([0.8, 0.9, 0.9])["mixture-pqn"]["eval"]) == 1  # ties: the first
+
+
+def test_each_part_of_a_bar_can_miss_it():
+    assert _verdicts(report.headline(_results([EVERYWHERE_97], VO), _records([0.9]))) == ["reached"]
+    low_trap = {**EVERYWHERE_97, "trap": (0.89, 0.5, 0.2)}  # its wide interval still reaches the planner
+    assert "floors (95% on circle_crossing, random and clutter, 90% on the trap) missed on trap 89.0%" in \
+        report.headline(_results([low_trap], VO), _records([0.9]))
+    behind = {**EVERYWHERE_97, "random": (0.95, 0.5, 0.01)}
+    assert "behind on random 95.0%" in report.headline(_results([behind], VO), _records([0.9]))
+    wide = {s: (0.97, 0.7) for s in SUITE}
+    assert "(worse)" in report.headline(_results([wide], VO), _records([0.9]))
+    slow = report.headline(_results([EVERYWHERE_97], VO), _records([0.9], wall_s=3700.0))
+    for case in (low_trap, behind, wide):
+        assert _verdicts(report.headline(_results([case], VO), _records([0.9]))) == ["missed"]
+    assert _verdicts(slow) == ["missed"] and "61.7 of at most 60 minutes" in slow
+
+
+def test_a_merged_comparison_names_each_look():
+    results = _results([EVERYWHERE_97], VO)
+    assert report._looks(results) == report.where(results)
+    results["methods"]["velocity_obstacle"]["provenance"] = {**PROVENANCE, "commit": "b" * 40}
+    results["methods"]["pqn:mixture-pqn/seed0"]["provenance"] = PROVENANCE
+    looks = report._looks(results)
+    assert looks.startswith("measured in pqn:mixture-pqn/seed0: ") and "commit bbbbbbbbbb" in looks
+
+
+def _threshold_record(pqn_config, seconds=(30.0, 100.0)):
+    import dataclasses
+
+    from jaxplan.agents.config import TrainConfig
+    from jaxplan.agents.presets import PRESETS
+
+    def row(learner, algorithm, preset, config, s):
+        return {"learner": learner, "algorithm": algorithm, "framework": "jax", "preset": preset, "config": config,
+                "torso": "t", "flops_per_env_step": 1e6, "env_steps_to_threshold": 1000, "seconds_to_threshold": s,
+                "success_per_minute": 1.0, "estimate": False, "compile_s": 1.0,
+                "seeds": [{"reached": True, "seconds_to_threshold": s}]}
+    dqn = dataclasses.asdict(TrainConfig(**PRESETS["default"]))
+    return {"provenance": PROVENANCE, "command": "c", "threshold": 0.95, "episodes": 200, "env": "crossing",
+            "rows": [row("pqn:p", "pqn", "pqn", pqn_config, seconds[0]), row("dqn:d", "dqn", "default", dqn,
+                                                                          seconds[1])]}
+
+
+def test_a_threshold_row_is_its_preset_when_only_fields_added_since_are_missing():
+    import dataclasses
+
+    from jaxplan.agents.config import TrainConfig
+    from jaxplan.agents.presets import PRESETS
+
+    pqn = dataclasses.asdict(TrainConfig(**PRESETS["pqn"]))
+    older = {k: v for k, v in pqn.items() if k not in ("params_ema", "teacher")}  # written before those fields
+    text = report.threshold(_threshold_record(older))
+    assert "| pqn:p (preset) |" in text and "than the DQN default: 3.3x, reached." in text
+    changed = {**older, "learning_rate": pqn["learning_rate"] * 2}  # a preset's own value differs: not the preset
+    text = report.threshold(_threshold_record(changed))
+    assert "| pqn:p |" in text and "than the DQN default: not measured" in text
+    assert "than the DQN default: 2.5x, missed." in report.threshold(_threshold_record(older, seconds=(40.0, 100.0)))
