@@ -44,6 +44,7 @@ SOURCES = {
     "tracks_members": "docs/ablations/tracks_members",  # a folder: one member of the fine-tune alone in the trap
     "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
+    "first_run": "benchmarks/results/first_run.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -860,7 +861,22 @@ def performance_headline(train: dict, record: dict | None) -> str:
     return " ".join(lines) or "Not yet measured."
 
 
+def first_run(record: dict | None) -> str:
+    """How long `make train` takes a new user, and what it gives, from its timed record."""
+    if record is None:
+        return "Not yet timed (`python benchmarks/first_run.py` writes the record)."
+    r = record["run"]
+    low, high = r["success_ci95"]
+    return (f"On {where(record)}, `jaxplan train --preset quickstart` (what `make train` runs) printed its first "
+            f"progress line {r['first_line_s']:.0f} s after training started (its first real update at "
+            f"{r['first_update_s']:.0f} s, the first checkpoint at {r['first_checkpoint_s']:.0f} s) and ended "
+            f"after {r['total_s'] / 60:.1f} minutes with a policy at {_pct(r['success'])}% success (95% interval "
+            f"{_pct(low)} to {_pct(high)}) on {r['episodes']:,} validation episodes of crossing "
+            f"(`{SOURCES['first_run']}`, `{record['command']}`).")
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
+    "first-run": lambda: first_run(load_if_made("first_run")),
     "performance-headline": lambda: performance_headline(load("train"), load_if_made("threshold")),
     "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third")),
     "comparison": lambda: comparison(load("results")),
