@@ -101,3 +101,10 @@ def test_rank_orders_the_rooms(name):
     assert rank("jaxplan.world.render") < rank("jaxplan.agents.dqn") < rank("jaxplan.cli.train") <= rank(
         "jaxplan.train")
     assert rank(name) >= rank("jaxplan.provenance")
+
+
+def test_every_room_is_a_package_so_an_install_ships_it():
+    """setuptools' find_packages skips a folder without __init__.py: a non-editable install would lack it."""
+    folders = {path.parent for path in PACKAGE.rglob("*.py")}
+    assert [str(f.relative_to(PACKAGE.parent)) for f in folders if not (f / "__init__.py").exists()] == []
+    assert {f.name for f in folders} >= set(ROOMS)
