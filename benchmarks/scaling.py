@@ -2,7 +2,7 @@
 
 Run: `make bench-scaling` (or `python benchmarks/scaling.py --quick`). Each learner (the DQN
 default preset and the PQN preset, on crossing) runs the CLI's program
-(`jaxplan.distributed`: the envs split over a mesh of N devices) at the same global config
+(`jaxplan.training.distributed`: the envs split over a mesh of N devices) at the same global config
 for every N; a warm-up chunk, then `REPEATS` timed chunks, the median reported, compile apart.
 Without an accelerator the devices are host devices forced with
 `--xla_force_host_platform_device_count` (set here before JAX starts): they share this

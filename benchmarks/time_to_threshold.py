@@ -58,7 +58,7 @@ def time_to_threshold(config: TrainConfig, threshold: float, episodes: int, max_
                       seeds: int) -> dict:
     """The learner's row: each seed's curve, and the median over seeds of its time to threshold
     (None unless every seed reached it). One compile serves every seed."""
-    # The CLI's program on one device (jaxplan.distributed), one member.
+    # The CLI's program on one device (jaxplan.training.distributed), one member.
     mesh = distributed.make_mesh(1)
     trainer = distributed.sharded_trainer(config, mesh)
     init = functools.partial(distributed.sharded_init, trainer, mesh)

@@ -1,4 +1,4 @@
-"""Checks of jaxplan.distributed that need several devices or processes, run by tests/test_distributed.py
+"""Checks of jaxplan.training.distributed that need several devices or processes, run by tests/test_distributed.py
 in subprocesses (XLA's forced host devices must be set before JAX starts). Prints one JSON line.
 
     python tests/distributed_checks.py equal ALGORITHM  # 1 device against 4, for dqn or pqn

@@ -35,8 +35,8 @@ def test_the_installed_console_script_and_python_m_forms_answer():
     assert os.path.isfile(script), "the jaxplan console script is not installed (pip install -e .)"
     done = subprocess.run([script, "--help"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and "commands:" in done.stdout
-    forms = [["-m", "jaxplan", "--version"]] + [["-m", f"jaxplan.{c}", "--help"] for c in cli.COMMANDS]
-    for form in forms:
+    # The other `python -m jaxplan.X` forms are parsed in-process by tests/test_docs_code.py.
+    for form in (["-m", "jaxplan", "--version"], ["-m", "jaxplan.train", "--help"]):
         done = subprocess.run([sys.executable, *form], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0 and done.stdout, (form, done.stderr)
 

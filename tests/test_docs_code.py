@@ -1,12 +1,14 @@
 """Every code block of the README, the docs and the study READMEs is checked, so no snippet can rot.
 
-- ```python blocks run, each in a fresh interpreter from the repository root. One whose first line is
-  `# needs: PACKAGE` is skipped, saying so, where that optional package is not installed.
+- ```python blocks run, each in a fresh interpreter from the repository root, each distinct block once. One
+  whose first line is `# needs: PACKAGE` is skipped, saying so, where that optional package is not installed.
+  The custom-environment block (after `<!-- custom-env -->`) runs in studies/tests/test_readme.py instead,
+  which also checks what it computes.
 - ```bash blocks: every command is parsed by the program it names, with that program's own argument parser
   and config checks (`jaxplan train` builds its TrainConfig), without running it (most are hours long):
   `jaxplan X`, `python -m jaxplan.X`, `python -m studies...`, `make TARGET` (a target of the Makefile of the
-  repository or of the document's study), `pip install`, `cd`, and the lines of a SLURM script. Any other
-  line fails the test, so a block cannot hold what nothing checks.
+  repository or of the document's study), `pip install`, `cd`, activating a venv, and the lines of a SLURM
+  script. Any other line fails the test, so a block cannot hold what nothing checks.
 - ```make blocks (a study's record of its old steps): every `-m MODULE` they run must exist.
 - ```text and ```bibtex blocks are prose, not code.
 """
@@ -27,13 +29,18 @@ FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", re.S | re.M)
 PACKAGES = {"stable-baselines3": "stable_baselines3", "rejax": "rejax", "gymnasium": "gymnasium", "gymnax": "gymnax"}
 
 
-def blocks(language: str) -> list[tuple[str, int, str]]:
-    """(document, block number, code) of every block in `language`."""
-    found = []
+def blocks(language: str, distinct: bool = False) -> list[tuple[str, int, str]]:
+    """(document, block number, code) of every block in `language` (only each code's first place if `distinct`)."""
+    found, seen = [], set()
     for document in DOCUMENTS:
-        for number, match in enumerate(FENCE.finditer(document.read_text())):
-            if match[1] == language:
-                found.append((str(document.relative_to(ROOT)), number, match[2]))
+        text = document.read_text()
+        for number, match in enumerate(FENCE.finditer(text)):
+            if match[1] != language or (distinct and match[2] in seen):
+                continue
+            if distinct and text[:match.start()].rstrip().endswith("<!-- custom-env -->"):
+                continue  # run and checked by studies/tests/test_readme.py
+            seen.add(match[2])
+            found.append((str(document.relative_to(ROOT)), number, match[2]))
     return found
 
 
@@ -46,7 +53,7 @@ def test_every_block_names_its_language():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("document,number,code", blocks("python"), ids=lambda v: str(v)[:40])
+@pytest.mark.parametrize("document,number,code", blocks("python", distinct=True), ids=lambda v: str(v)[:40])
 def test_python_block_runs(document, number, code):
     first = code.splitlines()[0]
     if first.startswith("# needs:"):
@@ -113,7 +120,7 @@ def check_command(document: str, line: str) -> None:
     elif head == "make":
         missing = [t for t in words[1:] if "=" not in t and t not in study_targets(document)]
         assert missing == [], f"make {missing}: no such target"
-    elif head in ("pip", "cd") or line.startswith(("#!/bin/bash", "#SBATCH")):
+    elif head in ("pip", "cd", ".", "source") or line.startswith(("#!/bin/bash", "#SBATCH")):
         return
     else:
         raise AssertionError(f"a shell line nothing checks: {line!r}")

@@ -59,9 +59,10 @@ def _read_json(path):
         return json.load(f)
 
 
-def test_exported_programs_give_the_trainers_actions_with_only_jax(finished_run, tmp_path, reset_episodes):
+def test_exported_programs_give_the_trainers_actions_with_only_jax(finished_run, tmp_path, reset_episodes, capsys):
     out = str(tmp_path / "export")
-    assert export_cli.main([finished_run, "--out", out]) == 0
+    assert export_cli.main([finished_run, "--seed-index", "chosen", "--out", out]) == 0
+    assert f"exported {finished_run} member 0 of 1 (env step " in capsys.readouterr().out
     assert sorted(os.listdir(out)) == ["example_action.json", "example_state.npz", "images.jaxexport",
                                        "load_policy.py", "policy.json", "state.jaxexport"]
     meta = _read_json(os.path.join(out, "policy.json"))
@@ -96,13 +97,8 @@ def test_the_refusing_interpreter_refuses_what_the_loader_does_not_need(tmp_path
     assert "No module named 'jaxplan'" in done.stderr
 
 
-@pytest.mark.slow
-def test_export_takes_the_chosen_member_of_a_pretrained_policy_and_says_which(tmp_path, capsys):
+def test_export_checks_the_member_and_the_platforms_before_it_compiles(tmp_path, capsys):
     out = str(tmp_path / "export")
-    assert export_cli.main(["pretrained:mixture-clean", "--seed-index", "chosen", "--out", out]) == 0
-    said = capsys.readouterr().out
-    assert "exported pretrained:mixture-clean member 0 of 1 (env step 491520)" in said
-    assert _read_json(os.path.join(out, "policy.json"))["source"]["seed_index"] == 0
     assert export_cli.main(["pretrained:mixture-clean", "--seed-index", "1", "--out", out]) == 2
     assert "seed index must be in [0, 1)" in capsys.readouterr().err
     assert export_cli.main(["pretrained:mixture-clean", "--platforms", "foo", "--out", out]) == 2

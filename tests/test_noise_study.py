@@ -1,4 +1,4 @@
-"""python -m jaxplan.noise_study: the levels side by side, planners on tracks wherever noise is on."""
+"""python -m studies.sensing.noise_study: the levels side by side, planners on tracks wherever noise is on."""
 
 import json
 import os

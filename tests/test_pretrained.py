@@ -28,10 +28,11 @@ def test_an_unknown_name_is_refused_naming_the_shipped_ones():
 
 
 def test_jaxplan_evaluate_plays_a_pretrained_policy_by_name(tmp_path, capsys):
-    """The README's first try without training: 20 validation episodes of crossing, and a GIF."""
+    """The README's first try without training: 20 validation episodes of crossing (videos are the same code
+    for any policy: tests/test_evaluate_cli.py films them)."""
     out = str(tmp_path / "try")
     assert evaluate.main(["--policy", "pretrained:mixture-clean", "--episodes", "20", "--scenarios", "crossing",
-                          "--video", "1", "--out", out]) == 0
+                          "--out", out]) == 0
     with open(os.path.join(out, "results.json")) as f:
         results = json.load(f)
     entry = results["methods"]["pretrained:mixture-clean"]
@@ -39,4 +40,3 @@ def test_jaxplan_evaluate_plays_a_pretrained_policy_by_name(tmp_path, capsys):
     assert entry["scenarios"]["crossing"]["episodes"] == 20
     # The member's own check gave it 100% on crossing's validation episodes; 20 of them must not fall far below.
     assert entry["scenarios"]["crossing"]["success_rate"] >= 0.9
-    assert len(entry["videos"]) == 1 and os.path.isfile(entry["videos"][0])

@@ -19,7 +19,7 @@ Trainer = dqn.Trainer | pqn.Trainer
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, shards: Shards = ONE_BLOCK) -> Trainer:
     """The Trainer of `config.algorithm`; `env` (with `env_params`) overrides `config.env`; `shards`
-    splits its envs over a mesh axis (`jaxplan.distributed`)."""
+    splits its envs over a mesh axis (`jaxplan.training.distributed`)."""
     factory = {"dqn": dqn.make_train, "pqn": pqn.make_train}[config.algorithm]
     return factory(config, env, env_params, shards)
 

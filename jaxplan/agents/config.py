@@ -70,7 +70,7 @@ class TrainConfig:
     log_every: int = knob(10_000, "env steps per compiled chunk: logging, progress and checkpoints happen between")
     checkpoint_every: int = knob(50_000, "env steps; a multiple of log_every")
     keep_params: int = knob(3, "params files kept (the newest) beside the 3 checkpoints; 0 keeps every save, "
-                               "so a save can be chosen on validation (python -m jaxplan.greedy_curve)")
+                               "so a save can be chosen on validation (python -m studies.ablations.greedy_curve)")
     init_params: str = knob("", "a run folder whose latest parameters start the network, member for member (a "
                                 "fine-tune: the same torso and member count; the optimiser starts fresh); empty: a "
                                 "fresh init")

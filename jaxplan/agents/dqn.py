@@ -119,14 +119,15 @@ class Trainer:
     optimizer: optax.GradientTransformation
     buffer: ReplayBuffer
     codec: Codec
-    shards: Shards = ONE_BLOCK  # how the envs are split over devices (jaxplan.distributed); one block by default
+    # How the envs are split over devices (jaxplan.training.distributed); one block by default.
+    shards: Shards = ONE_BLOCK
 
     @property
     def local_envs(self) -> int:
         return self.config.num_envs // self.shards.count
 
     def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
-        # The whole run's state, made outside any device split (jaxplan.distributed places it).
+        # The whole run's state, made outside any device split (jaxplan.training.distributed places it).
         return init_state(dataclasses.replace(self, shards=Shards()), key, common.env_params(self, hyper))
 
     def run(self, state: TrainState, first_iteration: jax.Array, num_iterations: int,
@@ -148,7 +149,7 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
 
     Environments with `observe` and `reset_for_step` (the ball world) get state replay;
     any other gymnax-style environment gets frame replay. `shards` splits the envs, the replay
-    and each batch into equal blocks over a mesh axis (`jaxplan.distributed`).
+    and each batch into equal blocks over a mesh axis (`jaxplan.training.distributed`).
     """
     common.check_names(config, env_given=env is not None)
     if env is None:

@@ -62,14 +62,15 @@ class Trainer:
     optimizer: optax.GradientTransformation
     final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
     teacher: Callable | None = None  # a planner (key, state, params) -> action on the true state, or None
-    shards: Shards = ONE_BLOCK  # how the envs are split over devices (jaxplan.distributed); one block by default
+    # How the envs are split over devices (jaxplan.training.distributed); one block by default.
+    shards: Shards = ONE_BLOCK
 
     @property
     def local_envs(self) -> int:
         return self.config.num_envs // self.shards.count
 
     def init(self, key: jax.Array, hyper: common.Hyperparams | None = None) -> TrainState:
-        """The whole run's state, made outside any device split (jaxplan.distributed places it)."""
+        """The whole run's state, made outside any device split (jaxplan.training.distributed places it)."""
         config = self.config
         key_env, key_net, key_run = jax.random.split(key, 3)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(key_env, config.num_envs),
@@ -107,7 +108,7 @@ class Trainer:
 
 def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, shards: Shards = ONE_BLOCK) -> Trainer:
     """A PQN Trainer for `config`; `env` (with `env_params`) overrides `config.env`; `shards` splits
-    the envs, the rollout and each minibatch into equal blocks over a mesh axis (`jaxplan.distributed`).
+    the envs, the rollout and each minibatch into equal blocks over a mesh axis (`jaxplan.training.distributed`).
 
     The ball world's final observations are rendered from `info["final_state"]`; any other
     gymnax-style env must give `info["final_observation"]`.

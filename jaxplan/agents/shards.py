@@ -1,6 +1,6 @@
 """How a learner's environments are split over a mesh axis, as its code sees them inside `shard_map`.
 
-A learner is written once for all its environments. Under `jaxplan.distributed` each device
+A learner is written once for all its environments. Under `jaxplan.training.distributed` each device
 holds a block of them (`num_envs / count` consecutive envs) and runs the same code on its block;
 `Shards` is what that code calls where the block and the whole differ: random draws made for all
 envs and cut to the block, sums and means over every block, and batches gathered from every

@@ -48,7 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--log", metavar="WRITERS", default="",
                         help="extra metric writers beside metrics.jsonl/csv: tensorboard, wandb (comma-separated; "
                              "W&B runs offline unless WANDB_MODE is set)")
-    where = parser.add_argument_group("devices and hosts (jaxplan.distributed); none of these is in the config")
+    where = parser.add_argument_group("devices and hosts (jaxplan.training.distributed); none of these is in the "
+                                      "config")
     where.add_argument("--devices", type=int, default=None,
                        help="devices to split the envs over (default: every device JAX sees, on every host)")
     where.add_argument("--coordinator", metavar="HOST:PORT", default=None,
@@ -173,8 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"trained in {results['train_wall_s']} s; results in {run_dir}")
     if config.env in registered():  # the ball world: the next step is the comparison
         member = " --seed-index chosen" if config.num_seeds > 1 else ""
+        scenarios = "" if config.env == "mixture" else f" --scenarios {config.env}"
         print(f"against the planners, with GIFs: jaxplan evaluate --policy {run_dir}{member} "
-              f"--policy velocity_obstacle --policy dynamic_window --video 2 "
+              f"--policy velocity_obstacle --policy dynamic_window{scenarios} --episodes 200 --video 2 "
               f"--out results/{os.path.basename(os.path.normpath(run_dir))}")
     return 0
 

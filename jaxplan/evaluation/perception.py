@@ -109,7 +109,7 @@ TUNED: dict[str, dict[str, dict[str, float]]] = {
         "high": dict(alpha=0.4, beta=0.1, gate=1.5, confirm_hits=1.0),
     },
 }
-"""Tracker gains per planner and sensing level, as chosen by `python -m jaxplan.tune_trackers` on the validation
+"""Tracker gains per planner and sensing level, as chosen by `python -m studies.sensing.tune_trackers` on the validation
 split (the sensing study's tracker tuning)."""
 
 

@@ -3,10 +3,10 @@
 Each planner is a pure `(key, state, params) -> action` over one world; `planner_policy`
 batches one for `jaxplan.evaluation.rollouts.rollout` on the true world state (positions and
 velocities of everything, which the DQN never sees). Where sensing is noisy,
-`tracked_planner_policy` runs it on what a tracker (`jaxplan.evaluation.tracking`) makes of the
+`tracked_planner_policy` runs it on what a tracker (`jaxplan.evaluation.perception`) makes of the
 detector's reports instead, never on the truth. The factories' arguments
 may be traced arrays, so one compiled rollout serves a whole tuning grid
-(`jaxplan.tune_planners`); `PLANNERS` holds the values tuned on the validation split.
+(`studies.planners.tune_planners`); `PLANNERS` holds the values tuned on the validation split.
 """
 
 from __future__ import annotations
@@ -171,7 +171,7 @@ TUNED: dict[str, dict[str, float]] = {
     "velocity_obstacle": dict(horizon=4.0, lookahead=12.0),
     "dynamic_window": dict(horizon=10.0, clearance_weight=0.5, path_weight=0.0, lookahead=8.0),
 }
-"""Each planner's parameters as chosen by `python -m jaxplan.tune_planners` on the validation split."""
+"""Each planner's parameters as chosen by `python -m studies.planners.tune_planners` on the validation split."""
 
 PLANNERS: dict[str, Planner] = {
     "reference_follower": reference_follower,

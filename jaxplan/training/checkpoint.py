@@ -3,7 +3,7 @@
 orbax writes each step into a temporary folder and renames it when complete, so a run
 killed mid-save leaves the previous checkpoint intact. It writes sharded arrays as the global
 arrays they are (every process its own shards), and restores into whatever sharding `like`
-has: a run saved on 4 devices resumes on 1 (`jaxplan.distributed`). Nothing is pickled.
+has: a run saved on 4 devices resumes on 1 (`jaxplan.training.distributed`). Nothing is pickled.
 
 Each checkpoint is followed by a digest of its files (`<step>.sha256`, SHA-256 over every file's
 path and bytes), written after it; `restore_latest` checks it and falls back to the newest intact
@@ -192,7 +192,7 @@ def _entry(entry: Any) -> Any:
 
 
 def path_name(path: tuple) -> str:
-    """A tree path as 'field/key/index' (leaves are named so in checkpoints and in jaxplan.distributed)."""
+    """A tree path as 'field/key/index' (leaves are named so in checkpoints and in jaxplan.training.distributed)."""
     return "/".join(str(_entry(e)) for e in path)
 
 

@@ -83,7 +83,7 @@ def shardings(mesh: Mesh, specs: Any) -> Any:
 
 def member_init(trainer: Trainer, with_hypers: bool) -> Callable[[jax.Array, Any], Any]:
     """`(raw keys, hypers) -> state` of every member, one function object per trainer: JAX caches a trace
-    per function, so the CLI's memory check (`jaxplan.train.check_memory`) and `sharded_init` trace the
+    per function, so the CLI's memory check (`jaxplan.training.memory.check_memory`) and `sharded_init` trace the
     init once between them (1 to 2 s of tracing for a tiny run)."""
     # In the instance's __dict__, beside the frozen dataclass's fields: not a field, so not in its eq or repr.
     inits = trainer.__dict__.setdefault("_member_inits", {})

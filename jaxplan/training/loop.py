@@ -69,9 +69,9 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     One program trains a member per key (`seed_keys(config)` unless given); with `hypers`
     (`Hyperparams` batched like `keys`) each member trains with its own numeric knobs
     (`jaxplan.sweep`). Metrics, checkpoints and `eval.json` index members as seeds. The envs are
-    split over `mesh` (every device JAX sees when None; `jaxplan.distributed`); `trainer`, when
+    split over `mesh` (every device JAX sees when None; `jaxplan.training.distributed`); `trainer`, when
     given, must be split over it. With several processes, all run this and process 0 writes.
-    `log` names extra metric writers (`jaxplan.loggers`: "tensorboard", "wandb"). After every chunk
+    `log` names extra metric writers (`jaxplan.training.loggers`: "tensorboard", "wandb"). After every chunk
     the losses and parameters are checked: non-finite ones raise `Diverged` before that chunk is
     checkpointed (its metrics rows are kept, with NaN losses), unless `stop_on_divergence` is False
     (a sweep, where a diverging setting is a result).
@@ -80,7 +80,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
     trainer = distributed.sharded_trainer(config, mesh) if trainer is None else trainer
     if trainer.shards.count != mesh.size or (mesh.size > 1) != (trainer.shards.axis is not None):
         raise ValueError(f"the trainer is split in {trainer.shards.count} block(s) but the mesh has {mesh.size} "
-                         "device(s): make it with jaxplan.distributed.sharded_trainer")
+                         "device(s): make it with jaxplan.training.distributed.sharded_trainer")
     writer = jax.process_index() == 0
     # Plain NumPy inputs: every process passes the same values, which jit takes as replicated.
     keys = np.asarray(jax.random.key_data(seed_keys(config) if keys is None else keys))

@@ -26,7 +26,7 @@ TRACKER_GAINS = {
     "max_misses": (lambda v: v >= 0, ">= 0 (reports)"),
 }
 """The alpha-beta tracker's gains, each with (check, allowed range): the world's tracker_* fields and
-`jaxplan.evaluation.tracking.make_alpha_beta` are validated from this one table."""
+`jaxplan.evaluation.perception.make_alpha_beta` are validated from this one table."""
 
 
 def traced(default: Any, help: str) -> Any:

@@ -12,7 +12,7 @@ Each slot is one track (association by slot, as a detector with identities gives
 A track is believed once it has `confirm_hits` reports, which keeps one-off phantoms out, and is
 predicted forward over the sensor's latency, which the robot knows. The detector
 (`jaxplan.world.sensing`) runs it inside the world when `EnvParams.sensing_tracker` is 1, so a
-policy trains on images of the tracks; `jaxplan.evaluation.tracking` runs it beside a planner.
+policy trains on images of the tracks; `jaxplan.evaluation.perception` runs it beside a planner.
 Every gain may be traced.
 """
 

@@ -1,4 +1,4 @@
-"""`python -m jaxplan.greedy_curve RUN_DIR...`: the greedy policy of every saved step of every seed, on validation.
+"""`python -m studies.ablations.greedy_curve RUN_DIR...`: every saved step of every seed, greedy, on validation.
 
 A run's end-of-run check judges its last iterate only. This asks how much the greedy policy moves from one
 save to the next (a run saves its parameters every `checkpoint_every` env steps): each params file of each
@@ -23,7 +23,8 @@ from jaxplan.training.validation import evaluation_scenarios, greedy_rollout
 
 def curve(run_dir: str, episodes: int, seeds: list[int] | None = None, average: bool | None = None) -> dict:
     """{"steps": [...], "seed_0": {scenario: [success rate per step]}, ...} for one run folder, for the
-    seed indices `seeds` (None: every one); `average` as in `jaxplan.policy.load` (None: what the run plays)."""
+    seed indices `seeds` (None: every one); `average` as in `jaxplan.deploy.run_policy.load` (None: what the run
+    plays)."""
     first = policy.load(run_dir, average=average)
     average = first.average  # what the run plays, when not asked
     steps = checkpoint.params_steps(first.params_dir)
@@ -48,7 +49,7 @@ def curve(run_dir: str, episodes: int, seeds: list[int] | None = None, average: 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = OneLineParser(prog="python -m jaxplan.greedy_curve", description=__doc__.splitlines()[0],
+    parser = OneLineParser(prog="python -m studies.ablations.greedy_curve", description=__doc__.splitlines()[0],
                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders with params files")
     parser.add_argument("--episodes", type=int, default=200, help="validation episodes per scenario and save")
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = {run: curve(run, args.episodes, args.seeds, average=False if args.last_iterate else None)
                 for run in args.runs}
     except ValueError as error:
-        print(f"python -m jaxplan.greedy_curve: {error}", file=sys.stderr)
+        print(f"python -m studies.ablations.greedy_curve: {error}", file=sys.stderr)
         return 2
     record = {"split": "validation", "seed": splits.VALIDATION_SEED, "provenance": provenance.provenance(),
               "runs": runs}

@@ -1,4 +1,4 @@
-"""`python -m jaxplan.tune_planners`: choose each classical planner's parameters on the validation split.
+"""`python -m studies.planners.tune_planners`: choose each classical planner's parameters on the validation split.
 
 Every grid point runs the same validation episodes of every suite scenario (`jaxplan.evaluation.splits`;
 never the test split). The score is the success rate averaged over scenarios;
@@ -37,7 +37,7 @@ GRIDS: dict[str, dict[str, tuple[float, ...]]] = {
 earlier suite (one fixed trap and head_on_exact), then, on 2026-12-15 with the varied trap and the
 seven stochastic scenarios, one more for the choices that had moved onto an edge (vortex influence
 and look-ahead, velocity-obstacle horizon, dynamic-window horizon and look-ahead). Which choices
-still sit on an edge is computed from the record (`jaxplan.report.tuning_edges`) and stated in the
+still sit on an edge is computed from the record (`studies.report.tuning_edges`) and stated in the
 README."""
 SCENARIOS = evaluation_suite()
 
@@ -78,7 +78,8 @@ def parse_tuning_args(prog: str, doc: str, out: str, tunable, argv: list[str] | 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parsed = parse_tuning_args("python -m jaxplan.tune_planners", __doc__, "docs/planner_tuning.json", GRIDS, argv)
+    parsed = parse_tuning_args("python -m studies.planners.tune_planners", __doc__, "docs/planner_tuning.json", GRIDS,
+                               argv)
     if parsed is None:
         return 2
     args, names = parsed

@@ -1,7 +1,7 @@
-"""`python -m jaxplan.noise_study`: every method on the same episodes at each sensing level.
+"""`python -m studies.sensing.noise_study`: every method on the same episodes at each sensing level.
 
-    python -m jaxplan.noise_study --policy runs/mixture-pqn-sensing --out results/noise
-    python -m jaxplan.noise_study --split test --policy runs/mixture-pqn-sensing --out results/noise-test
+    python -m studies.sensing.noise_study --policy runs/mixture-pqn-sensing --out results/noise
+    python -m studies.sensing.noise_study --split test --policy runs/mixture-pqn-sensing --out results/noise-test
 
 At level "none" the planners read the true state (the README's comparison); at every noisy
 level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alpha-beta tracker
@@ -9,7 +9,7 @@ level of `jaxplan.world.sensing.LEVELS` they read the tracks of their tuned alph
 image, drawn from the detector's reports (or, for a run trained with `sensing_tracker` 1, from its world's
 own tracker, at every level "none" included); with `--tracks` each learned policy of the first kind also
 plays a second column, "+tracks", whose image is drawn from an alpha-beta tracker's tracks at the noisy levels
-(`jaxplan.evaluation.tracked_image`, the tracker's DEFAULT_GAINS unless `--tracker` names others) and from
+(`jaxplan.evaluation.perception`, the tracker's DEFAULT_GAINS unless `--tracker` names others) and from
 the truth at "none", as the planners read it. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
@@ -122,7 +122,7 @@ def _learned_gains(tracker_gains: dict[str, dict[str, float]] | None, level: str
 
 
 def _tracker_choices(paths: list[str], labels: list[str]) -> dict[str, dict[str, float]]:
-    """{level: gains} from `jaxplan.tune_learned_tracker` records, each for one of the learned `labels`, on
+    """{level: gains} from `studies.sensing.tune_learned_tracker` records, each for one of the learned `labels`, on
     validation, one record a level."""
     choices = {}
     for path in paths:
@@ -256,7 +256,8 @@ def build_parser() -> OneLineParser:
                         help="the learned policies' tracker gains for --tracks, e.g. alpha=0.4,beta=0.1 (default: "
                              + ", ".join(f"{k} {v}" for k, v in perception.DEFAULT_GAINS.items()) + "), at every level")
     parser.add_argument("--tracker-from", action="append", default=[], metavar="FILE",
-                        help="a jaxplan.tune_learned_tracker record: its chosen gains at its level, over --tracker's "
+                        help="a studies.sensing.tune_learned_tracker record: its chosen gains at its level, over "
+                             "--tracker's "
                              "(repeat for more levels)")
     parser.add_argument("--out", default="results/noise")
     return parser

@@ -1,10 +1,10 @@
-"""`python -m jaxplan.tune_learned_tracker`: choose the tracker a learned policy reads its tracks by, on validation.
+"""`python -m studies.sensing.tune_learned_tracker`: the tracker a learned policy reads its tracks by, on validation.
 
-    python -m jaxplan.tune_learned_tracker --policy runs/mixture-pqn-rerun --seed-index ensemble --level medium
+    python -m studies.sensing.tune_learned_tracker --policy runs/mixture-pqn-rerun --seed-index ensemble --level medium
 
-The planners' trackers were tuned per sensing level (`jaxplan.tune_trackers`); a learned policy's `+tracks`
-column (`jaxplan.noise_study --tracks`) reads the tracks of an alpha-beta tracker too, and this gives it the same
-chance: every point of `GRID` (and the tracker's defaults) plays the same validation episodes of every suite
+The planners' trackers were tuned per sensing level (`studies.sensing.tune_trackers`); a learned policy's `+tracks`
+column (`studies.sensing.noise_study --tracks`) reads the tracks of an alpha-beta tracker too, and this gives it
+the same chance: every point of `GRID` (and the tracker's defaults) plays the same validation episodes of every suite
 scenario at one level, all points in one vmapped program per scenario, never the test split. The score is the
 mean success over scenarios, ties to the smaller mean deviation, as for the planners. Writes a JSON record
 (every point's per-scenario success) to --out; `noise_study --tracker-from` plays its choice at its level
@@ -33,7 +33,7 @@ from studies.sensing import noise_study
 
 GRID: dict[str, tuple[float, ...]] = dict(alpha=(0.4, 0.7, 1.0), beta=(0.1, 0.3), gate=(0.5, 1.5),
                                           confirm_hits=(2.0,))
-"""A smaller grid than the planners' (`jaxplan.tune_trackers.GRID`): a network's rollout costs more than a
+"""A smaller grid than the planners' (`studies.sensing.tune_trackers.GRID`): a network's rollout costs more than a
 planner's; confirm_hits stays at its default 2, which three of the four planners' medium choices share."""
 
 

@@ -1,12 +1,13 @@
-"""`python -m jaxplan.tune_trackers`: choose each planner's tracker gains per sensing level, on validation.
+"""`python -m studies.sensing.tune_trackers`: choose each planner's tracker gains per sensing level, on validation.
 
 Each planner keeps the parameters tuned on perfect perception (`jaxplan.evaluation.planners.TUNED`); what is
-chosen here is the alpha-beta tracker it reads (`jaxplan.evaluation.tracking`): gains, gate and confirmation,
+chosen here is the alpha-beta tracker it reads (`jaxplan.evaluation.perception`): gains, gate and confirmation,
 separately for every noisy level of `jaxplan.world.sensing.LEVELS`, as a robotics engineer who knows
 their sensor would. Every grid point and level runs the same validation episodes of every suite
 scenario (never the test split), all in one vmapped program per planner and scenario. The score
 is the mean success over scenarios, ties to the smaller mean deviation, as in
-`jaxplan.tune_planners`. Writes docs/tracker_tuning.json; `jaxplan.evaluation.perception.TUNED` holds the choice
+`studies.planners.tune_planners`. Writes docs/tracker_tuning.json; `jaxplan.evaluation.perception.TUNED` holds the
+choice
 (a test checks the two agree).
 """
 
@@ -64,7 +65,8 @@ def tune(name: str, episodes: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parsed = parse_tuning_args("python -m jaxplan.tune_trackers", __doc__, "docs/tracker_tuning.json", TUNABLE, argv)
+    parsed = parse_tuning_args("python -m studies.sensing.tune_trackers", __doc__, "docs/tracker_tuning.json", TUNABLE,
+                               argv)
     if parsed is None:
         return 2
     args, names = parsed

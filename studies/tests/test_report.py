@@ -1,4 +1,4 @@
-"""`jaxplan.report`'s verdicts on small hand-made results: a bar reads "reached" only where every part of it
+"""`studies.report`'s verdicts on small hand-made results: a bar reads "reached" only where every part of it
 holds, and the headline member is chosen from validation figures alone."""
 
 from studies import report
