@@ -85,6 +85,9 @@ def test_gymnasium_env_passes_the_checker_and_ends_on_the_terminal_frame():
     np.testing.assert_array_equal(obs, np.asarray(inner.env.observe(inner._state, inner.params)))  # not a reset
     assert -6.0 <= reward <= 10.0 and set(info) == {"success", "collision", "state_error", "distance_to_reference",
                                                    "clearance"}
+    with pytest.raises(RuntimeError, match=r"the episode has ended \(terminated or truncated\): call reset\(\)"):
+        inner.step(1)  # not a step on from the terminal state
+    inner.reset(seed=6)
     with pytest.raises(ValueError, match=r"actions must be integers in \[0, 8\]"):
         inner.step(9)
 

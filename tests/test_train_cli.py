@@ -308,7 +308,7 @@ def test_a_run_folder_holds_one_run(finished_run, tmp_path, capsys):
     copy = str(tmp_path / "copy")
     shutil.copytree(finished_run, copy)
     run_folder.check_new_run_dir(copy, overwrite=True)
-    assert not os.path.exists(copy)  # --overwrite: the old run is gone before the new one starts
+    assert set(os.listdir(copy)) <= {".lock"}  # --overwrite: the old run is gone before the new one starts
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "mine.txt").write_text("not a run")
     with pytest.raises(ValueError, match="holds no run"):

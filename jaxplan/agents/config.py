@@ -150,6 +150,11 @@ def _validate(config: TrainConfig) -> None:
     def need(ok: bool, field: str, allowed: str) -> None:
         require(config, ok, field, allowed)
 
+    for field in dataclasses.fields(TrainConfig):  # counts and sizes reach the device as int32
+        value = getattr(config, field.name)
+        if type(field.default) is int and isinstance(value, int) and not isinstance(value, bool):
+            need(-2**31 < value < 2**31, field.name, "an integer below 2**31 (the device counts in int32)")
+
     for field in ("num_envs", "total_env_steps", "env_steps_per_update", "buffer_size", "batch_size", "n_step",
                   "target_update_period", "rollout_steps", "num_epochs", "num_minibatches", "num_seeds",
                   "log_every", "checkpoint_every", "hidden"):

@@ -67,20 +67,45 @@ def add_member_argument(parser: argparse.ArgumentParser, allowed: tuple[str, ...
                         help="which member of a multi-seed run: an index, " + ", ".join(words[w] for w in allowed))
 
 
+def _json_without_repeats(pairs: list[tuple[str, object]]) -> dict:
+    """A JSON object, refusing a key given twice (json would keep the last silently)."""
+    keys = [key for key, _ in pairs]
+    repeated = sorted({key for key in keys if keys.count(key) > 1})
+    if repeated:
+        raise ValueError(f"field(s) {repeated} given more than once")
+    return dict(pairs)
+
+
+def _yaml_without_repeats(text: str) -> object:
+    """YAML's safe load, refusing a key given twice in one mapping (PyYAML keeps the last silently)."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+        keys = [loader.construct_object(key, deep=True) for key, _ in node.value]
+        repeated = sorted({str(key) for key in keys if keys.count(key) > 1})
+        if repeated:
+            raise ValueError(f"field(s) {repeated} given more than once (line {node.start_mark.line + 1})")
+        return loader.construct_mapping(node, deep=True)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    try:
+        return yaml.load(text, Loader=Loader)  # noqa: S506 -- a SafeLoader subclass
+    except yaml.YAMLError as error:
+        raise ValueError(str(error).replace("\n", " ")) from error
+
+
 def read_config_file(path: str) -> dict:
     """A --config file's fields: JSON (a run's config.json) or YAML."""
     try:
         with open(path) as f:
             text = f.read()
         if path.endswith((".yaml", ".yml")):
-            import yaml
-
-            try:
-                values = yaml.safe_load(text)
-            except yaml.YAMLError as error:
-                raise ValueError(str(error).replace("\n", " ")) from error
+            values = _yaml_without_repeats(text)
         else:
-            values = json.loads(text)
+            values = json.loads(text, object_pairs_hook=_json_without_repeats)
     except (OSError, ValueError) as error:  # JSON's parse errors are ValueErrors
         raise ValueError(f"--config {path}: {getattr(error, 'strerror', None) or error}") from error
     if not isinstance(values, dict):

@@ -34,12 +34,23 @@ def build_parser():
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    held: list = []  # the sweep folder's lock, released however the sweep ends
+    try:
+        return _run(args, held)
+    finally:
+        for lock in held:
+            lock.release()
+
+
+def _run(args, held: list) -> int:
     try:
         if args.resume:
             sweep_dir = args.resume
             config = read_config(sweep_dir)
             train_cli.check_resume_flags(args, config)
             mesh = train_cli.join_devices(args)
+            if jax.process_index() == 0:  # one writer per folder
+                held.append(run_folder.hold(sweep_dir))
             trainer = distributed.sharded_trainer(config, mesh)
             with open(os.path.join(sweep_dir, "sweep.json")) as f:
                 settings = json.load(f)["settings"]
@@ -53,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
             settings = grid(config, sets, trainer.env_params)
             sweep_dir = run_folder.default_run_dir(config, root="sweeps")
             if jax.process_index() == 0:
+                run_folder.check_new_run_dir(sweep_dir, args.overwrite, remove=False)
+                held.append(run_folder.hold(sweep_dir))
                 run_folder.check_new_run_dir(sweep_dir, args.overwrite)
     except (ValueError, OSError) as error:
         return fail(error)

@@ -19,7 +19,7 @@ from jaxplan.training import checkpoint, distributed, loggers
 from jaxplan.training.fine_tune import initial_params
 from jaxplan.training.loop import Diverged, train
 from jaxplan.training.memory import check_memory
-from jaxplan.training.run_folder import check_new_run_dir, default_run_dir, write_config
+from jaxplan.training.run_folder import check_new_run_dir, default_run_dir, hold, write_config
 from jaxplan.world.registry import registered
 
 
@@ -121,6 +121,15 @@ def join_devices(args: argparse.Namespace) -> Mesh:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    held: list = []  # the run folder's lock, released however the run ends
+    try:
+        return _run(args, held)
+    finally:
+        for lock in held:
+            lock.release()
+
+
+def _run(args: argparse.Namespace, held: list) -> int:
     try:  # everything that can reject the user's input; failures later are bugs and keep their traceback
         if args.resume:
             if not os.path.isfile(os.path.join(args.resume, "config.json")):
@@ -132,10 +141,13 @@ def main(argv: list[str] | None = None) -> int:
         else:
             config = config_from_args(args)
             run_dir = default_run_dir(config)
-            if jax.process_index() == 0:
-                check_new_run_dir(run_dir, args.overwrite)
+            check_new_run_dir(run_dir, args.overwrite, remove=False)  # nothing deleted before the folder is held
         log = loggers.parse_kinds(args.log)
         mesh = join_devices(args)
+        if jax.process_index() == 0:  # one writer per run folder: process 0 holds it until this process ends
+            held.append(hold(run_dir))
+            if not args.resume:
+                check_new_run_dir(run_dir, args.overwrite)
         trainer = distributed.sharded_trainer(config, mesh)
         check_memory(trainer, config, mesh)
         if config.init_params and not args.resume:

@@ -86,21 +86,26 @@ class GymnasiumEnv(gymnasium.Env):
         programs = compiled(env, batched=False)
         self._reset, self._step, self._observe = programs["reset"], programs["step"], programs["observe"]
         self._state = self._key = None
+        self._ended = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         self._key = jax.random.key(int(self.np_random.integers(2**31 - 1)))
         self._key, reset_key = jax.random.split(self._key)
         self._state = self._reset(reset_key, self.params)
+        self._ended = False
         return self._frame(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         if self._state is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended:  # the world would step on from a collision or the goal, as if nothing had ended
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         action = _check_actions(action, self.action_space.n)
         self._key, step_key = jax.random.split(self._key)
         self._state, reward, terminated, truncated, info = self._step(step_key, self._state, jnp.int32(action),
                                                                       self.params)
+        self._ended = bool(terminated) or bool(truncated)
         return (self._frame(), float(reward), bool(terminated), bool(truncated),
                 {k: np.asarray(info[k]).item() for k in INFO_KEYS})
 

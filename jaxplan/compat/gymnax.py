@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import jax
@@ -23,7 +24,8 @@ def is_gymnax_name(name: str) -> bool:
 
 def make(name: str, **overrides: Any) -> tuple[Any, Any]:
     """`(env, params)` of the gymnax environment `gymnax:<id>`, with fields of its params overridden;
-    ValueError for an unknown id or field, or when gymnax is not installed."""
+    ValueError for an unknown id or field, a value that is not a finite number where the field holds one,
+    or when gymnax is not installed."""
     env_id = name.removeprefix(PREFIX)
     try:
         import gymnax
@@ -35,6 +37,11 @@ def make(name: str, **overrides: Any) -> tuple[Any, Any]:
     unknown = sorted(set(overrides) - {field.name for field in dataclasses.fields(params)})
     if unknown:
         raise ValueError(f"unknown field(s) {unknown} of {env_id}'s params ({type(params).__name__})")
+    for field, value in overrides.items():
+        default = getattr(params, field)
+        if isinstance(default, bool | int | float) or getattr(default, "ndim", None) == 0:
+            if not isinstance(value, bool | int | float) or not math.isfinite(value):
+                raise ValueError(f"{env_id}'s params.{field} must be a finite number, got {value!r}")
     return env, params.replace(**overrides)
 
 

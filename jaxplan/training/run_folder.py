@@ -22,19 +22,63 @@ def default_run_dir(config: TrainConfig, root: str = "runs") -> str:
     return config.run_dir or os.path.join(root, f"{config.env}-{time.strftime('%Y%m%d-%H%M%S')}")
 
 
-def check_new_run_dir(run_dir: str, overwrite: bool) -> None:
-    """ValueError unless `run_dir` is new or empty: a second run into a run's folder would mix the two. With
-    `overwrite`, a previous run's folder (it has a config.json) is removed first; any other folder is refused."""
+LOCK = ".lock"
+"""The file in a run folder that its one writer holds locked (`hold`)."""
+
+
+class Held:
+    """An exclusive lock on a run folder, held while this object lives (or until `release`); the OS lets go of
+    it when the process dies, however it dies, so a killed run never blocks the next."""
+
+    def __init__(self, run_dir: str):
+        import fcntl
+
+        os.makedirs(run_dir, exist_ok=True)
+        self.path = os.path.join(run_dir, LOCK)
+        self._file = open(self.path, "a+")  # noqa: SIM115 -- held open for the run's life
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            holder = self._file.read().strip() or "unknown"
+            self._file.close()
+            raise ValueError(f"{run_dir} is being written by another run (process {holder}, which holds {self.path});"
+                             " wait for it to end, or give another --run-dir") from None
+        self._file.seek(0)
+        self._file.truncate()
+        self._file.write(str(os.getpid()))
+        self._file.flush()
+
+    def release(self) -> None:
+        self._file.close()
+
+
+def hold(run_dir: str) -> Held:
+    """The one-writer lock of `run_dir` (made if new); ValueError naming the holder's process if another has it."""
     if os.path.exists(run_dir) and not os.path.isdir(run_dir):
         raise ValueError(f"--run-dir {run_dir} is a file, not a folder")
-    if not os.path.isdir(run_dir) or not os.listdir(run_dir):
+    return Held(run_dir)
+
+
+def check_new_run_dir(run_dir: str, overwrite: bool, remove: bool = True) -> None:
+    """ValueError unless `run_dir` is new or empty (its lock aside): a second run into a run's folder would mix the
+    two. With `overwrite`, a previous run's folder (it has a config.json) is emptied first, its lock kept (unless
+    `remove` is False: only checked, for a check before the folder's lock is held); any other folder is refused."""
+    if os.path.exists(run_dir) and not os.path.isdir(run_dir):
+        raise ValueError(f"--run-dir {run_dir} is a file, not a folder")
+    entries = [name for name in os.listdir(run_dir) if name != LOCK] if os.path.isdir(run_dir) else []
+    if not entries:
         return
     if not overwrite:
         raise ValueError(f"--run-dir {run_dir} is not empty: continue it with --resume {run_dir}, or replace it "
                          "with --overwrite")
     if not os.path.isfile(os.path.join(run_dir, "config.json")):
         raise ValueError(f"--overwrite: {run_dir} holds no run (no config.json); refusing to delete it")
-    shutil.rmtree(run_dir)
+    if not remove:
+        return
+    for name in entries:
+        path = os.path.join(run_dir, name)
+        shutil.rmtree(path) if os.path.isdir(path) and not os.path.islink(path) else os.remove(path)
 
 
 def write_config(run_dir: str, config: TrainConfig) -> None:

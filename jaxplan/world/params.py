@@ -152,9 +152,22 @@ def _check(params: EnvParams, name: str, ok: Any, allowed: str) -> None:
         raise ValueError(f"EnvParams.{name} must be {allowed}, got {getattr(params, name)!r}")
 
 
+def _is_number(value: Any) -> bool:
+    """A real number (or an array of them, or a value being traced): not a string, None, complex or object."""
+    if isinstance(value, jax.core.Tracer):
+        return True
+    if isinstance(value, bool | int | float | np.integer | np.floating | np.bool_):
+        return True
+    return isinstance(value, np.ndarray | jax.Array) and np.dtype(value.dtype).kind in "biuf"
+
+
 def _validate(params: EnvParams) -> None:
     """Raise ValueError naming the field for any value outside its range. Values being traced (params
     built inside jit) cannot be checked here: build params outside jit, or pass them in as arguments."""
+    for field in dataclasses.fields(EnvParams):  # a number where a number belongs, before any range
+        value = getattr(params, field.name)
+        if isinstance(field.default, bool | int | float) and not _is_number(value):
+            raise ValueError(f"EnvParams.{field.name} must be a real number, got {value!r}")
     positive = lambda v: np.isfinite(v) & (v > 0)  # noqa: E731
     for field in dataclasses.fields(EnvParams):
         if field.metadata.get("pytree_node", True):  # every traced number: NaN or inf is never a setting
