@@ -45,6 +45,17 @@ def one_line_errors(main: Callable[..., int]) -> Callable[..., int]:
     return wrapped
 
 
+def releasing(run: Callable[[argparse.Namespace, list], int], args: argparse.Namespace) -> int:
+    """`run(args, held)`, then every lock `run` appended to `held` released, however it ended (a run folder's
+    one-writer lock, `jaxplan.training.run_folder.hold`)."""
+    held: list = []
+    try:
+        return run(args, held)
+    finally:
+        for lock in held:
+            lock.release()
+
+
 def member(text: str, allowed: tuple[str, ...] = ("all", ENSEMBLE, CHOSEN)) -> int | str:
     """--seed-index: a member's index (an integer >= 0) or one of `allowed`'s words."""
     if text in allowed:

@@ -18,7 +18,7 @@ import jax
 from jaxplan.agents.common import TRACED_FIELDS
 from jaxplan.agents.config import read_config
 from jaxplan.cli import train as train_cli
-from jaxplan.cli.common import fail
+from jaxplan.cli.common import fail, releasing
 from jaxplan.training import distributed, loop, run_folder
 from jaxplan.training.sweep import grid, keep_average_if_swept, member_inputs, parse_set, write_outputs
 
@@ -33,13 +33,7 @@ def build_parser():
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    held: list = []  # the sweep folder's lock, released however the sweep ends
-    try:
-        return _run(args, held)
-    finally:
-        for lock in held:
-            lock.release()
+    return releasing(_run, build_parser().parse_args(argv))  # the sweep folder's lock goes however it ends
 
 
 def _run(args, held: list) -> int:

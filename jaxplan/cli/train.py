@@ -14,7 +14,7 @@ from jax.sharding import Mesh
 
 from jaxplan.agents.config import TrainConfig, config_from_dict, json_tuples, read_config
 from jaxplan.agents.presets import DESCRIPTIONS, PRESETS
-from jaxplan.cli.common import OneLineParser, fail, read_config_file
+from jaxplan.cli.common import OneLineParser, fail, read_config_file, releasing
 from jaxplan.training import checkpoint, distributed, loggers
 from jaxplan.training.fine_tune import initial_params
 from jaxplan.training.loop import Diverged, train
@@ -120,13 +120,7 @@ def join_devices(args: argparse.Namespace) -> Mesh:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    held: list = []  # the run folder's lock, released however the run ends
-    try:
-        return _run(args, held)
-    finally:
-        for lock in held:
-            lock.release()
+    return releasing(_run, build_parser().parse_args(argv))  # the run folder's lock goes however the run ends
 
 
 def _run(args: argparse.Namespace, held: list) -> int:
