@@ -12,8 +12,9 @@ import json
 import sys
 from collections.abc import Callable
 
-ENSEMBLE = "ensemble"  # jaxplan.deploy.run_policy.ENSEMBLE: every member's mean Q, one policy
-CHOSEN = "chosen"  # the member the run's own validation check ranks first (jaxplan.evaluation.selection)
+from jaxplan.deploy.methods import CHOSEN  # the member the run's own validation check ranks first
+from jaxplan.deploy.run_policy import ENSEMBLE  # every member's mean Q, one policy
+
 USER_ERRORS = (ValueError, OSError)
 
 
