@@ -41,7 +41,14 @@ def test_env_params_are_refused_by_name_or_step_finitely(field, value):
         return
     obs, state, reward, terminated, truncated, info = step(jax.random.key(0), params)
     assert obs.shape == (80, 80, 3) and np.isfinite(float(reward)), (field, value, reward)
-    assert bool(info["state_error"]) == (not np.all(np.isfinite(np.asarray(state.robot_pos))))
+    final = info["final_state"]  # the state the step ended in (`state` may be the next episode's start)
+    if bool(info["state_error"]):  # broken: ended as a collision, never a success, with the collision reward
+        assert bool(terminated) and bool(info["collision"]) and not bool(info["success"]), (field, value)
+        assert float(reward) == params.collision_reward, (field, value, reward)
+    else:  # not flagged: a world whose every position is a finite number
+        assert np.all(np.isfinite(np.asarray(final.robot_pos))), (field, value)
+        active = np.asarray(final.obstacle_active)
+        assert np.all(np.isfinite(np.asarray(final.obstacle_pos)[active])), (field, value)
 
 
 INT_FIELDS = ["num_envs", "total_env_steps", "learning_starts", "buffer_size", "batch_size", "n_step",

@@ -5,7 +5,6 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-import chex
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -15,6 +14,18 @@ from jaxplan.world.geometry import polyline_distance
 from jaxplan.world.params import EnvParams
 from jaxplan.world.scenarios import ScenarioFn
 from jaxplan.world.state import EnvState
+
+
+def check_state(state: EnvState, like: EnvState, env_name: str) -> None:
+    """ValueError naming the first field whose shape differs from this env's own states (`like`): a state of
+    another scenario (a different number of obstacle slots), or a batch of states given to an unbatched step."""
+    if not isinstance(state, EnvState):
+        raise ValueError(f"state must be an EnvState, got {type(state).__name__}")
+    for (path, leaf), want in zip(jax.tree_util.tree_flatten_with_path(state)[0], jax.tree.leaves(like)):
+        if jnp.shape(leaf) != jnp.shape(want):
+            raise ValueError(f"state.{jax.tree_util.keystr(path).lstrip('.')} has shape {jnp.shape(leaf)}, but the "
+                             f"{env_name} env's states have {jnp.shape(want)} (a state of another scenario, or a "
+                             "batch given to an unbatched step?)")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -83,7 +94,9 @@ class Environment:
         vmap it cannot raise: there JAX's indexing takes the last action for a too-large index and counts
         a negative one from the end, so a traced caller must keep its actions in range (jaxplan's agents
         and planners produce only in-range actions)."""
-        chex.assert_rank(action, 0)
+        if jnp.ndim(action) != 0:
+            raise ValueError(f"action must be one env's action, a scalar, got shape {jnp.shape(action)} (vmap step "
+                             "over a batch of envs)")
         if not isinstance(action, jax.core.Tracer):
             value = np.asarray(action)
             if not np.issubdtype(value.dtype, np.integer) or not 0 <= int(value) < params.num_actions:
@@ -91,10 +104,13 @@ class Environment:
         stepped = self.step_env(jax.random.split(key)[0], state, action, params)
         # A non-finite state (a NaN from a custom part or a bad start) ends the episode as a collision, never
         # as a success, with a finite reward, and is flagged: it must not run on as a silent NaN episode.
+        # Positions so far out that the reward overflows (a robot at 1e30 m) count as broken too.
+        raw_reward = self.reward(state, action, stepped, params)
         broken = ~(jnp.all(jnp.isfinite(stepped.robot_pos)) &
-                   jnp.all(jnp.isfinite(stepped.obstacle_pos) | ~stepped.obstacle_active[:, None]))
+                   jnp.all(jnp.isfinite(stepped.obstacle_pos) | ~stepped.obstacle_active[:, None]) &
+                   jnp.isfinite(raw_reward))
         stepped = stepped.replace(collided=stepped.collided | broken, reached_goal=stepped.reached_goal & ~broken)
-        reward = jnp.where(broken, jnp.float32(params.collision_reward), self.reward(state, action, stepped, params))
+        reward = jnp.where(broken, jnp.float32(params.collision_reward), raw_reward)
         terminated, truncated = self.episode_end(stepped, params)
         info = {
             "state_error": broken,
@@ -115,9 +131,10 @@ class Environment:
         is the state the old episode ended in, for bootstrapping. The sensor runs once.
         """
         params = self.default_params if params is None else params
+        fresh = self.reset_for_step(key, params)
+        check_state(state, fresh, self.name)
         stepped, reward, terminated, truncated, info = self.transition(key, state, action, params)
         done = terminated | truncated
-        fresh = self.reset_for_step(key, params)
         next_state = jax.tree.map(lambda new, old: jnp.where(done, new, old), fresh, stepped)
         if self.final_observation:
             info["final_observation"] = self.sensor(stepped, params)

@@ -158,7 +158,9 @@ def _is_number(value: Any) -> bool:
         return True
     if isinstance(value, bool | int | float | np.integer | np.floating | np.bool_):
         return True
-    return isinstance(value, np.ndarray | jax.Array) and np.dtype(value.dtype).kind in "biuf"
+    # Arrays, and what JAX puts in a pytree's leaves while it compiles (shapes and dtypes, e.g. ShapeDtypeStruct).
+    dtype = getattr(value, "dtype", None)
+    return dtype is not None and not isinstance(value, str) and np.dtype(dtype).kind in "biuf"
 
 
 def _validate(params: EnvParams) -> None:
