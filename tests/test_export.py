@@ -128,7 +128,7 @@ def test_export_refuses_what_it_cannot_serve(tmp_path, capsys):
     assert "not a run folder" in capsys.readouterr().err
 
 
-def test_a_damaged_params_file_falls_back_to_the_previous_one(finished_run, tmp_path):
+def test_an_older_save_loads_by_its_step_and_a_damaged_one_is_refused_not_replaced(finished_run, tmp_path):
     import shutil
 
     run_dir = str(tmp_path / "run")
@@ -137,14 +137,12 @@ def test_a_damaged_params_file_falls_back_to_the_previous_one(finished_run, tmp_
     newest, previous = checkpoint.params_steps(params_dir)[-1], checkpoint.params_steps(params_dir)[-2]
     with open(os.path.join(params_dir, f"{newest}.msgpack"), "r+b") as f:
         f.truncate(100)
-    with pytest.warns(UserWarning, match=f"{newest}.msgpack does not match its digest"):
-        run = policy.load(run_dir)
-    assert run.step == previous
-    # Asked for by its step, an older save loads as itself; the damaged one is refused, not replaced.
     older = policy.load(run_dir, at_step=previous)
     assert older.step == previous
-    chex.assert_trees_all_equal(older.params, run.params)
+    chex.assert_trees_all_equal(older.params, policy.load(finished_run, at_step=previous).params)
     with pytest.raises(ValueError, match=f"env step {newest} is unreadable"):
         policy.load(run_dir, at_step=newest)
+    with pytest.raises(ValueError, match=f"{newest}.msgpack does not match its digest"):
+        policy.load(run_dir)  # never the older one in its place (tests/test_faults.py: --resume writes it again)
     with pytest.raises(ValueError, match="no params file of env step 7"):
         policy.load(run_dir, at_step=7)

@@ -374,7 +374,7 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
     poisoned = jax.tree.map(lambda x: np.full_like(x, np.nan), raw)
     checkpoint.save_params(os.path.join(run_dir, "params"), 96, poisoned, {**meta, "env_steps": 96})
     with pytest.raises(ValueError, match="non-finite parameters"):
-        policy.load(run_dir)
+        policy.load(run_dir, at_step=96)
 
 
 def test_bad_flag_value_from_the_shell():

@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import sys
 from collections.abc import Callable
 
 from jaxplan.deploy.methods import CHOSEN  # the member the run's own validation check ranks first
 from jaxplan.deploy.run_policy import ENSEMBLE  # every member's mean Q, one policy
+from jaxplan.training import checkpoint, stopping
 
 USER_ERRORS = (ValueError, OSError)
 
@@ -52,9 +54,33 @@ def releasing(run: Callable[[argparse.Namespace, list], int], args: argparse.Nam
     held: list = []
     try:
         return run(args, held)
+    except KeyboardInterrupt:  # Ctrl-C before or after the training loop, where nothing is left to save
+        sys.stderr.write("interrupted\n")
+        return 130
     finally:
         for lock in held:
             lock.release()
+
+
+ENDED_EARLY = (stopping.Stopped, checkpoint.WriteFailed, KeyboardInterrupt)
+
+
+def ended_early(error: BaseException, run_dir: str, command: str = "train") -> int:
+    """One line and the exit code for a run that ended before it finished (`ENDED_EARLY`): stopped by a signal
+    after writing a checkpoint (143 for SIGTERM, 130 for SIGINT), a second Ctrl-C (130), or a write the disk
+    refused (2); each names the last complete checkpoint and how to continue."""
+    if isinstance(error, stopping.Stopped):
+        sys.stderr.write(f"{error}\n")
+        return error.code
+    ckpt_dir = os.path.join(run_dir, "checkpoints")
+    last = checkpoint.latest_step(ckpt_dir)
+    kept = (f"the last complete checkpoint is {ckpt_dir}/{last}; continue with: jaxplan {command} --resume {run_dir}"
+            if last is not None else "no checkpoint was complete")
+    if isinstance(error, KeyboardInterrupt):
+        sys.stderr.write(f"interrupted without a checkpoint of the chunk; {kept}\n")
+        return 130
+    sys.stderr.write(f"error: {str(error).splitlines()[0]}; {kept}\n")
+    return 2
 
 
 def member(text: str, allowed: tuple[str, ...] = ("all", ENSEMBLE, CHOSEN)) -> int | str:

@@ -96,6 +96,10 @@ def main(argv: list[str] | None = None) -> int:
         repeated = sorted({label for label in labels if labels.count(label) > 1})
         if repeated:
             raise ValueError(f"--policy: {', '.join(repeated)} given more than once (each label is one column)")
+        for method in methods:  # which save each learned policy plays: its run's newest complete step
+            if "env_steps" in method.source:
+                print(f"{method.label}: {method.source['run_dir']} at env step {method.source['env_steps']:,}",
+                      file=sys.stderr)
         os.makedirs(args.out, exist_ok=True)
         if args.split == "test":
             log_test_look(args.test_log, methods, suite, args.episodes, args.out)

@@ -18,8 +18,8 @@ import jax
 from jaxplan.agents.common import TRACED_FIELDS
 from jaxplan.agents.config import read_config
 from jaxplan.cli import train as train_cli
-from jaxplan.cli.common import fail, releasing
-from jaxplan.training import distributed, loop, run_folder
+from jaxplan.cli.common import ENDED_EARLY, ended_early, fail, releasing
+from jaxplan.training import checkpoint, distributed, loop, memory, run_folder
 from jaxplan.training.sweep import grid, keep_average_if_swept, member_inputs, parse_set, write_outputs
 
 
@@ -63,17 +63,23 @@ def _run(args, held: list) -> int:
                 run_folder.check_new_run_dir(sweep_dir, args.overwrite)
     except (ValueError, OSError) as error:
         return fail(error)
-    if not args.resume and jax.process_index() == 0:
+    if not args.resume and jax.process_index() == 0:  # sweep.json first: config.json makes the folder a run's
+        checkpoint.write_atomic(os.path.join(sweep_dir, "sweep.json"), json.dumps({"settings": settings, "members": [
+            {"member": i * config.num_seeds + s, "setting": i, "seed_index": s}
+            for i in range(len(settings)) for s in range(config.num_seeds)]}, indent=2).encode())
         run_folder.write_config(sweep_dir, config)
-        with open(os.path.join(sweep_dir, "sweep.json"), "w") as f:
-            json.dump({"settings": settings, "members": [
-                {"member": i * config.num_seeds + s, "setting": i, "seed_index": s}
-                for i in range(len(settings)) for s in range(config.num_seeds)]}, f, indent=2)
     print(f"sweep folder: {sweep_dir} ({len(settings)} settings x {config.num_seeds} seed(s) in one program)",
           file=sys.stderr)
     keys, hypers = member_inputs(config, settings, trainer.env_params)
-    results = loop.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers,
-                          mesh=mesh, stop_on_divergence=False)  # a diverging setting is one of the results
+    try:
+        results = loop.train(config, sweep_dir, resume=bool(args.resume), trainer=trainer, keys=keys, hypers=hypers,
+                              mesh=mesh, stop_on_divergence=False)  # a diverging setting is one of the results
+    except ENDED_EARLY as error:
+        return ended_early(error, sweep_dir, "sweep")
+    except memory.TooLarge as error:
+        if not args.resume and jax.process_index() == 0:
+            run_folder.forget_new_run(sweep_dir)
+        return fail(error)
     if jax.process_index() != 0:
         return 0
     for row in write_outputs(sweep_dir, config, settings, results):

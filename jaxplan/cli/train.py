@@ -14,12 +14,12 @@ from jax.sharding import Mesh
 
 from jaxplan.agents.config import TrainConfig, config_from_dict, json_tuples, read_config
 from jaxplan.agents.presets import DESCRIPTIONS, PRESETS
-from jaxplan.cli.common import OneLineParser, fail, read_config_file, releasing
-from jaxplan.training import checkpoint, distributed, loggers
+from jaxplan.cli.common import ENDED_EARLY, OneLineParser, ended_early, fail, read_config_file, releasing
+from jaxplan.training import distributed, loggers
 from jaxplan.training.fine_tune import initial_params
 from jaxplan.training.loop import Diverged, train
-from jaxplan.training.memory import check_memory
-from jaxplan.training.run_folder import check_new_run_dir, default_run_dir, hold, write_config
+from jaxplan.training.memory import TooLarge, check_memory
+from jaxplan.training.run_folder import check_new_run_dir, default_run_dir, forget_new_run, hold, write_config
 from jaxplan.world.registry import registered
 
 
@@ -130,8 +130,6 @@ def _run(args: argparse.Namespace, held: list) -> int:
                 raise ValueError(f"--resume: {args.resume} is not a run folder (no config.json)")
             config, run_dir = read_config(args.resume), args.resume
             check_resume_flags(args, config)
-            if checkpoint.latest_step(os.path.join(run_dir, "checkpoints")) is None:
-                raise ValueError(f"--resume: no checkpoint in {run_dir}/checkpoints")
         else:
             config = config_from_args(args)
             run_dir = default_run_dir(config)
@@ -157,6 +155,12 @@ def _run(args: argparse.Namespace, held: list) -> int:
     except Diverged as error:
         sys.stderr.write(f"error: {error}\n")
         return 3
+    except ENDED_EARLY as error:
+        return ended_early(error, run_dir)
+    except TooLarge as error:  # the compiled chunk's own memory analysis, before the state is allocated
+        if not args.resume and jax.process_index() == 0:
+            forget_new_run(run_dir)
+        return fail(error)
     except (ValueError, OSError) as error:
         if not args.resume:  # a fresh run's input was checked above: anything else is a bug, with its traceback
             raise

@@ -15,6 +15,7 @@ Several hosts join one runtime through `jax.distributed.initialize` (`initialize
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -62,7 +63,19 @@ def sharded_trainer(config: TrainConfig, mesh: Mesh, env: Any = None, env_params
         # Its reset switches between scenarios under vmap; shard_map's check that the branches agree
         # on what varies across devices fails there (a fixed field in one, key-drawn in another).
         raise ValueError("TrainConfig.env 'mixture' cannot be split over devices yet: use --devices 1")
+    if env is None and env_params is None:
+        try:
+            return _config_trainer(config, mesh)
+        except TypeError:  # a config holding a list somewhere is not hashable: a trainer of its own
+            pass
     return make_train(config, env, env_params, Shards(DATA, mesh.size) if mesh.size > 1 else ONE_BLOCK)
+
+
+@functools.lru_cache(maxsize=8)
+def _config_trainer(config: TrainConfig, mesh: Mesh) -> Trainer:
+    """One trainer per config and mesh in a process: a second run of the same config (a resume, a test, a notebook)
+    reuses the programs traced for the first (`sharded_run`, `member_init`) instead of tracing them again."""
+    return make_train(config, None, None, Shards(DATA, mesh.size) if mesh.size > 1 else ONE_BLOCK)
 
 
 def state_specs(state: Any, member_axis: bool = True) -> Any:
@@ -101,9 +114,24 @@ def sharded_init(trainer: Trainer, mesh: Mesh, keys: jax.Array, hypers: Any = No
     return jax.jit(init, out_shardings=shardings(mesh, specs))(keys, hypers)
 
 
+def abstract_init(trainer: Trainer, mesh: Mesh, keys: jax.Array, hypers: Any = None) -> Any:
+    """`sharded_init`'s state as shapes, dtypes and shardings, nothing allocated: what a program compiles for."""
+    shapes = jax.eval_shape(member_init(trainer, hypers is not None), keys, hypers)
+    return jax.tree.map(lambda leaf, sharding: jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=sharding),
+                        shapes, shardings(mesh, state_specs(shapes)))
+
+
 def sharded_run(trainer: Trainer, mesh: Mesh, state: Any, num_iterations: int, with_hypers: bool):
     """`run(state, first_iteration, hypers) -> (state, metrics)`: `num_iterations` vectorised
     steps of every member, each device on its block of envs; metrics are the whole run's."""
+    runs = trainer.__dict__.setdefault("_runs", {})  # beside the frozen fields, as member_init's cache
+    key = (mesh, num_iterations, with_hypers)
+    if key not in runs:
+        runs[key] = _sharded_run(trainer, mesh, state, num_iterations, with_hypers)
+    return runs[key]
+
+
+def _sharded_run(trainer: Trainer, mesh: Mesh, state: Any, num_iterations: int, with_hypers: bool):
     member_axis = 0 if with_hypers else None
     body = jax.vmap(lambda s, first, hyper: trainer.run(s, first, num_iterations, hyper),
                     in_axes=(0, None, member_axis))
@@ -117,3 +145,12 @@ def sharded_run(trainer: Trainer, mesh: Mesh, state: Any, num_iterations: int, w
 def to_host(tree: Any) -> Any:
     """NumPy copies of replicated arrays (metrics, parameters), readable on every process."""
     return jax.tree.map(lambda x: np.asarray(x.addressable_data(0)) if isinstance(x, jax.Array) else x, tree)
+
+
+def any_process(flag: bool) -> bool:
+    """`flag` of any process (every process must call it; only a single process skips the exchange)."""
+    if jax.process_count() == 1:
+        return flag
+    from jax.experimental import multihost_utils
+
+    return bool(np.max(multihost_utils.process_allgather(np.int32(flag))))

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import csv
 import functools
+import io
 import json
 import os
 
 import numpy as np
+
+from jaxplan.training import checkpoint
 
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates",
@@ -50,12 +53,11 @@ def mean_over_seeds(rows: list[dict], name: str) -> float | None:
 
 def write_metrics(run_dir: str, rows: list[dict]) -> None:
     """metrics.jsonl (the record) and metrics.csv (for spreadsheets), rewritten whole, atomically."""
-    for name, write in (("metrics.jsonl", lambda f: f.writelines(json.dumps(r) + "\n" for r in rows)),
-                        ("metrics.csv", lambda f: _csv(f, rows))):
-        path = os.path.join(run_dir, name)
-        with open(path + ".tmp", "w") as f:
-            write(f)
-        os.replace(path + ".tmp", path)
+    text = io.StringIO()
+    _csv(text, rows)
+    lines = "".join(json.dumps(r) + "\n" for r in rows)
+    checkpoint.write_atomic(os.path.join(run_dir, "metrics.jsonl"), lines.encode())
+    checkpoint.write_atomic(os.path.join(run_dir, "metrics.csv"), text.getvalue().encode())
 
 
 def _csv(f, rows: list[dict]) -> None:

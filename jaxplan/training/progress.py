@@ -18,14 +18,17 @@ class Progress:
 
     def wait_for_first_chunk(self, done: int = 0) -> None:
         """Until the first update, a bar every `every_s` seconds saying the first chunk (its compile included) is
-        still running, so a run is seen alive long before its first chunk ends."""
+        still running, so a run is seen alive long before its first chunk ends; `done` (steps already trained,
+        a resumed run's) may be set later through `self.done`."""
         started = time.perf_counter()
+        self.done = done
 
         def beat() -> None:
             while not self._first.wait(self.every_s):
                 with self._lock:
                     if self._first.is_set():
                         return
+                    done = self.done
                     self._write(f"[{'.' * 24}] {100 * done / self.total:5.1f}% {done}/{self.total} | compiling and "
                                 f"running the first chunk, {time.perf_counter() - started:.0f} s so far")
 

@@ -7,7 +7,6 @@ import json
 import os
 import shutil
 import time
-import warnings
 from typing import Any
 
 import jax
@@ -84,8 +83,16 @@ def check_new_run_dir(run_dir: str, overwrite: bool, remove: bool = True) -> Non
 def write_config(run_dir: str, config: TrainConfig) -> None:
     """Make a new run folder and record the config it starts with (what `--resume` reads)."""
     os.makedirs(run_dir, exist_ok=True)
-    with open(os.path.join(run_dir, "config.json"), "w") as f:
-        json.dump(dataclasses.asdict(config), f, indent=2)
+    text = json.dumps(dataclasses.asdict(config), indent=2)
+    checkpoint.write_atomic(os.path.join(run_dir, "config.json"), text.encode())
+
+
+def forget_new_run(run_dir: str) -> None:
+    """A new run that never started (refused before its first chunk) leaves its folder empty again: its config.json
+    and a sweep's sweep.json removed, so the same --run-dir can be given again."""
+    for name in ("config.json", "sweep.json"):
+        if os.path.isfile(os.path.join(run_dir, name)):
+            os.remove(os.path.join(run_dir, name))
 
 
 def params_dir(run_dir: str, average: bool) -> str:
@@ -130,31 +137,40 @@ def _into(like: Any, raw: Any, seeds: int, source: str) -> Any:
 
 def read_params(run_dir: str, trainer: Any, members: int, average: bool, at_step: int | None = None
                 ) -> tuple[Any, int, dict]:
-    """(parameters stacked over `members`, env step, save metadata) of `run_dir`'s newest intact params file (or
-    the one of env step `at_step`), shaped as `trainer`'s network; from the checkpoints themselves for runs older
-    than params files. `average` reads the Polyak average's folder. ValueError naming what is missing."""
+    """(parameters stacked over `members`, env step, save metadata) of the params file of `run_dir`'s newest
+    complete checkpoint step (or of env step `at_step`), shaped as `trainer`'s network; a folder of params files
+    alone (a packaged policy) gives its newest; runs older than params files read the checkpoint itself.
+    `average` reads the Polyak average's folder. ValueError (one line) naming what is missing or damaged: an
+    older step is never used in place of the newest complete one."""
     like = jax.eval_shape(trainer.network.init, jax.random.key(0), example_obs(trainer))
     folder = params_dir(run_dir, average)
     ckpt_dir = os.path.join(run_dir, "checkpoints")
-    stacked, problems, step, meta = None, [], None, {}
-    saved = checkpoint.params_steps(folder)
-    if at_step is not None and at_step not in saved:
-        raise ValueError(f"{folder} has no params file of env step {at_step}; saved: {saved}")
-    for step in [at_step] if at_step is not None else reversed(saved):  # the newest intact params file
+    if at_step is not None:
+        if at_step not in checkpoint.params_steps(folder):
+            raise ValueError(f"{folder} has no params file of env step {at_step}; saved: "
+                             f"{checkpoint.params_steps(folder)}")
         try:
-            raw, meta = checkpoint.load_params(folder, step)
-            stacked = _into(like, raw, seeds=members, source=f"{folder}/{step}.msgpack")
-            break
+            raw, meta = checkpoint.load_params(folder, at_step)
         except ValueError as error:
-            problems.append(str(error))
-    if at_step is not None and stacked is None:
-        raise ValueError(f"the params file of env step {at_step} is unreadable: {problems[0]}")
-    if problems:
-        warnings.warn(f"skipped unreadable params file(s): {'; '.join(problems)}", stacklevel=3)
-    if stacked is None:  # no params file (older runs) or none intact: the checkpoints themselves
-        if checkpoint.latest_step(ckpt_dir) is None:
-            raise ValueError(f"no checkpoint in {ckpt_dir}")
+            raise ValueError(f"the params file of env step {at_step} is unreadable: {error}") from None
+        return _into(like, raw, seeds=members, source=f"{folder}/{at_step}.msgpack"), at_step, meta
+    step = checkpoint.latest_step(ckpt_dir)
+    if step is None:
+        incomplete = checkpoint.incomplete_steps(ckpt_dir)
+        if incomplete:
+            raise ValueError(f"{ckpt_dir} has no complete checkpoint (step {incomplete[-1]} has no digest: the run "
+                             f"stopped while writing it); continue the run with --resume {run_dir}")
+        saved = checkpoint.params_steps(folder)
+        if not saved:
+            raise ValueError(f"no checkpoint in {ckpt_dir} and no params file in {folder}")
+        step = saved[-1]  # a folder of params files alone
+    elif not os.path.isdir(folder):  # a run older than params files: the checkpoint itself
         step, state, meta = checkpoint.restore_latest(
             ckpt_dir, jax.eval_shape(jax.vmap(trainer.init), jax.random.split(jax.random.key(0), members)))
-        stacked = state.ema_params if average else state.params
-    return stacked, step, meta
+        return (state.ema_params if average else state.params), step, meta
+    try:
+        raw, meta = checkpoint.load_params(folder, step)
+    except ValueError as error:
+        raise ValueError(f"{error}; it belongs to step {step}, the run's newest complete checkpoint, which "
+                         f"`jaxplan train --resume {run_dir}` writes it again from") from None
+    return _into(like, raw, seeds=members, source=f"{folder}/{step}.msgpack"), step, meta
