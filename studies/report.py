@@ -45,6 +45,7 @@ SOURCES = {
     "tracks_validation": "docs/ablations/tracks_training",  # a folder: one noise study at medium per candidate
     "sensing_cost": "benchmarks/results/sensing_cost.json",
     "first_run": "benchmarks/results/first_run.json",
+    "kill_loop": "benchmarks/results/kill_loop.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -875,8 +876,24 @@ def first_run(record: dict | None) -> str:
             f"(`{SOURCES['first_run']}`, `{record['command']}`).")
 
 
+def kill_loop(record: dict | None) -> str:
+    """What the kill -9 loop found, from its record."""
+    if record is None:
+        return "Not yet run (`python benchmarks/kill_loop.py` writes the record)."
+    killed = [k for k in record["kills"] if k["killed"]]
+    v = record["verdicts"]
+    same = ("identical to" if record["identical"] else "different from")
+    return (f"On {where(record)}, a tiny run killed with SIGKILL at {len(killed)} moments, each drawn at random "
+            f"between its process's start and {record['window_s']:.0f} s past its start-up ({record['startup_s']:.0f} "
+            f"s to the first progress line), and resumed with `--resume` after each, ended "
+            f"{same} the uninterrupted run: its {len(v['params_steps'])} params files, metrics rows, eval.json, final "
+            f"TrainState and list of files; evaluation of the folder plays step {v['evaluation_plays_step']:,}, its newest "
+            f"(`{SOURCES['kill_loop']}`, `{record['command']}`).")
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
+    "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),
     "performance-headline": lambda: performance_headline(load("train"), load_if_made("threshold")),
     "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third")),
     "comparison": lambda: comparison(load("results")),
