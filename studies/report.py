@@ -887,8 +887,8 @@ def kill_loop(record: dict | None) -> str:
             f"between its process's start and {record['window_s']:.0f} s past its start-up ({record['startup_s']:.0f} "
             f"s to the first progress line), and resumed with `--resume` after each, ended "
             f"{same} the uninterrupted run: its {len(v['params_steps'])} params files, metrics rows, eval.json, final "
-            f"TrainState and list of files; evaluation of the folder plays step {v['evaluation_plays_step']:,}, its newest "
-            f"(`{SOURCES['kill_loop']}`, `{record['command']}`).")
+            f"TrainState and list of files; evaluation of the folder plays step {v['evaluation_plays_step']:,}, its "
+            f"newest (`{SOURCES['kill_loop']}`, `{record['command']}`).")
 
 
 BLOCKS: dict[str, Callable[[], str]] = {

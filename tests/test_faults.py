@@ -199,17 +199,19 @@ def _on_disk(folder):
 
 
 def test_a_full_disk_is_one_line_naming_the_path_and_the_free_space_and_keeps_the_last_checkpoint(finished_run,
-                                                                                                   tmp_path, capsys):
-    """Finding 5: a full disk gave 450 to 930 lines of tracebacks ending in 'Event loop is closed'."""
+                                                                                                   tmp_path):
+    """Finding 5: a full disk gave 450 to 930 lines of tracebacks ending in 'Event loop is closed'. A real process:
+    orbax's threads report late (at collection, at exit), where an in-process test would not see them."""
     disk = str(tmp_path / "disk")
     first = (_on_disk(os.path.join(finished_run, "checkpoints", "32")) +
              _on_disk(os.path.join(finished_run, "params")) // 3)
     _mount_tmpfs(disk, f"{2 * first // 1024 + 64}k")  # room for the first step or two, not for three
     try:
         run_dir = os.path.join(disk, "run")
-        code = train_cli.main([*TINY_RUN, "--run-dir", run_dir])
-        err = capsys.readouterr().err.strip().splitlines()
-        assert code == 2, err
+        done = subprocess.run([sys.executable, "-m", "jaxplan.train", *TINY_RUN, "--run-dir", run_dir],
+                              capture_output=True, text=True, timeout=300)
+        err = [line for line in done.stderr.strip().splitlines() if not line.startswith("[")]  # progress aside
+        assert done.returncode == 2, done.stderr[-3000:]
         assert err[-1].startswith(f"error: could not write {run_dir}/") and "No space left on device" in err[-1]
         assert " MB free there)" in err[-1]
         ckpt_dir = os.path.join(run_dir, "checkpoints")
@@ -217,7 +219,7 @@ def test_a_full_disk_is_one_line_naming_the_path_and_the_free_space_and_keeps_th
         assert last in (32, 64), err  # the disk filled before the run's end, after its first step
         assert err[-1].endswith(f"the last complete checkpoint is {ckpt_dir}/{last}; continue with: "
                                 f"jaxplan train --resume {run_dir}")
-        assert not any("Traceback" in line for line in err), err
+        assert len(err) == 3, err  # the run folder, the compile, the error: nothing else
         checkpoint.verify(ckpt_dir, last)
         assert checkpoint.files_intact(ckpt_dir, last) and checkpoint.incomplete_steps(ckpt_dir) == []
         leftovers = [n for _, _, ns in os.walk(run_dir) for n in ns if n.endswith(".tmp")]

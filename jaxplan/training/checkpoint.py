@@ -99,9 +99,10 @@ def _orbax_leftover(unraisable: Any) -> bool:
 
 
 def _quiet_orbax_leftovers() -> None:
-    """From the first save on, Python's 'Exception ignored in' reports of what a failed orbax save leaves behind
-    are dropped (during the save or whenever collected; every other report goes on to the hook before): a failed
-    save is reported once, in one line, by `save_state`'s caller."""
+    """From the first save on, what a failed orbax save leaves behind stays quiet: Python's 'Exception ignored in'
+    reports of its leftovers (during the save or whenever collected; every other report goes on to the hook
+    before) and the error records of its threads (`_OrbaxErrors`). A failed save is reported once, in one line,
+    by `save_state`'s caller."""
     previous = sys.unraisablehook
     if not getattr(previous, "drops_orbax_leftovers", False):
         def hook(unraisable: Any) -> None:
@@ -110,22 +111,27 @@ def _quiet_orbax_leftovers() -> None:
 
         hook.drops_orbax_leftovers = True
         sys.unraisablehook = hook
+        for name in ("absl", "asyncio"):  # a traceback per writer thread; 'Task exception was never retrieved'
+            logging.getLogger(name).addFilter(_OrbaxErrors())
 
 
-class _Quiet(logging.Filter):
-    """Drops orbax's log records of the exceptions its writer threads raise: `save_state` reports the failure
-    once, in one line, instead of a traceback per thread."""
+class _OrbaxErrors(logging.Filter):
+    """Drops the error records of orbax's writer threads (absl's, logged from orbax's files) and asyncio's reports
+    of orbax tasks whose exception nobody retrieved: a failed save is reported once, in one line, by the caller."""
+
+    failed = False  # a save has failed in this process: from then on, asyncio's lost exceptions are orbax's
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return record.levelno < logging.ERROR
+        message = record.getMessage()
+        from_orbax = "orbax" in record.pathname or "orbax" in message or (
+            _OrbaxErrors.failed and record.name == "asyncio" and "exception was never retrieved" in message)
+        return not (from_orbax and record.levelno >= logging.ERROR)
 
 
 def save_state(directory: str, step: int, state: Any, meta: dict) -> None:
     """Part 1 of a checkpoint step: `state` (a pytree of arrays) and `meta` (JSON) as `<directory>/<step>`; the
     step is not complete until `commit`. WriteFailed (one line) when the disk refuses it; what orbax left of the
     step is removed, the steps before it stay as they were."""
-    quiet, absl = _Quiet(), logging.getLogger("absl")
-    absl.addFilter(quiet)
     _quiet_orbax_leftovers()
     try:
         with _manager(directory) as manager:
@@ -135,10 +141,12 @@ def save_state(directory: str, step: int, state: Any, meta: dict) -> None:
     except Exception as error:  # noqa: BLE001 -- orbax wraps the disk's error in its own kinds
         if jax.process_index() == 0:
             _remove_step_folders(directory, step)
-        gc.collect()  # orbax's leftovers now, while their reports are dropped
+        # What orbax's writer threads leave after a failure, collected now, its reports dropped: their coroutines
+        # that will never be awaited included (the run is about to end with one line).
+        warnings.filterwarnings("ignore", message=r"coroutine .* was never awaited", category=RuntimeWarning)
+        _OrbaxErrors.failed = True
+        gc.collect()
         raise write_failed(os.path.join(directory, str(step)), error) from error
-    finally:
-        absl.removeFilter(quiet)
     crash_point("state_saved")
 
 
