@@ -75,15 +75,20 @@ def save_step(run_dir: str, env_steps: int, state: Any, meta: dict, keep_params:
     files (process 0), then the step's record. A crash before the record leaves a step `checkpoint.tidy` removes."""
     ckpt_dir = os.path.join(run_dir, "checkpoints")
     checkpoint.save_state(ckpt_dir, env_steps, state, meta)
-    files = []
+    files = ()
     if jax.process_index() == 0:
-        saved = {"env_steps": env_steps, "wall_s": meta["wall_s"], "num_seeds": seeds}
-        for folder, params in params_folders(state).items():
-            path = checkpoint.save_params(os.path.join(run_dir, folder), env_steps, distributed.to_host(params),
-                                          saved, keep=keep_params)
-            files.append(os.path.relpath(path, run_dir))
+        files = _save_params_files(run_dir, env_steps, state, meta["wall_s"], keep_params, seeds)
         checkpoint.crash_point("params_saved")
-    checkpoint.commit(ckpt_dir, env_steps, tuple(files))
+    checkpoint.commit(ckpt_dir, env_steps, files)
+
+
+def _save_params_files(run_dir: str, step: int, state: Any, wall_s: float, keep_params: int, seeds: int
+                       ) -> tuple[str, ...]:
+    """Part 2 of step `step`: a params file per folder the run saves; their paths, relative to `run_dir`."""
+    meta = {"env_steps": step, "wall_s": wall_s, "num_seeds": seeds}
+    return tuple(os.path.relpath(checkpoint.save_params(os.path.join(run_dir, folder), step,
+                                                        distributed.to_host(params), meta, keep=keep_params), run_dir)
+                 for folder, params in params_folders(state).items())
 
 
 def _params_intact(run_dir: str, step: int, state: Any) -> bool:
@@ -111,12 +116,8 @@ def _restore(run_dir: str, state: Any, config: TrainConfig, seeds: int) -> tuple
     if writer and not _params_intact(run_dir, step, state):
         print(f"{run_dir}: the params files of step {step} were missing or damaged; written again from its "
               "checkpoint", file=sys.stderr)
-        save_files = {"env_steps": step, "wall_s": meta["wall_s"], "num_seeds": seeds}
-        files = [os.path.relpath(checkpoint.save_params(os.path.join(run_dir, folder), step,
-                                                        distributed.to_host(params), save_files,
-                                                        keep=config.keep_params), run_dir)
-                 for folder, params in params_folders(state).items()]
-        checkpoint.commit(ckpt_dir, step, tuple(files))
+        checkpoint.commit(ckpt_dir, step,
+                          _save_params_files(run_dir, step, state, meta["wall_s"], config.keep_params, seeds))
     print(f"resuming {run_dir} at env step {step}", file=sys.stderr)
     return state, int(meta["iteration"]), float(meta["wall_s"])
 
