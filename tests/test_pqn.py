@@ -1,6 +1,7 @@
 """PQN on probe environments with known Q, its targets against a hand loop, and its config checks."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 from probes import Probe, ProbeParams
 
-from jaxplan.agents import common, make_train, pqn
+from jaxplan.agents import common, losses, make_train, pqn
 from jaxplan.agents.config import TrainConfig
 
 # Uniform behaviour (epsilon 1) and actions that do not matter: Peng's Q(lambda) targets are then
@@ -37,17 +38,37 @@ def test_probe_q_values(kind, observations, expected):
     assert int(state.updates) == 4_096 // 64 * 4 * 8  # rollouts x epochs x minibatches
 
 
-def test_targets_bootstrap_from_final_observations_by_hand():
-    trainer = make_train(PROBE_CONFIG, env=Probe("two_step", num_actions=2))
+def _consistent_rollout(trainer, params, steps, envs, seed):
+    """A rollout of one-number observations as a real one is: each step's observation is the last step's
+    final observation unless that step ended, and "value" is max Q of the observation acted on."""
+    rng = np.random.default_rng(seed)
+    terminated = rng.random((steps, envs)) < 0.2
+    truncated = (rng.random((steps, envs)) < 0.2) & ~terminated
+    final = rng.normal(size=(steps, envs, 1)).astype(np.float32)
+    obs = np.empty_like(final)
+    obs[0] = rng.normal(size=(envs, 1))
+    for t in range(1, steps):
+        fresh = rng.normal(size=(envs, 1)).astype(np.float32)
+        obs[t] = np.where((terminated[t - 1] | truncated[t - 1])[:, None], fresh, final[t - 1])
+    done_last = (terminated[-1] | truncated[-1])[:, None]
+    next_obs = np.where(done_last, rng.normal(size=(envs, 1)).astype(np.float32), final[-1])
+    value = jnp.max(trainer.network.apply(params, jnp.asarray(obs.reshape(-1, 1))), -1).reshape(steps, envs)
+    rollout = {"obs": jnp.asarray(obs), "action": jnp.asarray(rng.integers(0, 2, (steps, envs)), jnp.int32),
+               "reward": jnp.asarray(rng.normal(size=(steps, envs)), jnp.float32),
+               "terminated": jnp.asarray(terminated), "truncated": jnp.asarray(truncated), "value": value,
+               "final": jnp.asarray(final)}
+    return rollout, jnp.asarray(next_obs)
+
+
+@pytest.mark.parametrize("steps, envs", [(8, 8), (16, 4)])  # (16, 4): more truncations than one block of envs
+def test_targets_bootstrap_from_final_observations_by_hand(steps, envs):
+    config = dataclasses.replace(PROBE_CONFIG, num_envs=envs, rollout_steps=steps, num_minibatches=4)
+    trainer = make_train(config, env=Probe("two_step", num_actions=2))
     params = trainer.init(jax.random.key(0)).params
-    steps, envs = 8, 8
-    rng = np.random.default_rng(0)
-    rollout = {"reward": jnp.asarray(rng.normal(size=(steps, envs)), jnp.float32),
-               "terminated": jnp.asarray(rng.random((steps, envs)) < 0.2),
-               "final_obs": jnp.asarray(rng.normal(size=(steps, envs, 1)), jnp.float32)}
-    rollout["truncated"] = jnp.asarray(rng.random((steps, envs)) < 0.2) & ~rollout["terminated"]
-    got = np.asarray(pqn.targets(trainer, common.hyperparams(PROBE_CONFIG), params, rollout))
-    v = np.asarray(jnp.max(trainer.network.apply(params, rollout["final_obs"].reshape(-1, 1)), -1)).reshape(steps, envs)
+    rollout, next_obs = _consistent_rollout(trainer, params, steps, envs, seed=steps)
+    got = np.asarray(pqn.targets(trainer, common.hyperparams(config), params, rollout, next_obs))
+    # The reference is the definition: every step bootstraps from a forward of its own final observation.
+    v = np.asarray(jnp.max(trainer.network.apply(params, rollout["final"].reshape(-1, 1)), -1)).reshape(steps, envs)
     r, term, trunc = (np.asarray(rollout[k]) for k in ("reward", "terminated", "truncated"))
     gamma, lam = 0.5, 0.65
     expected = np.zeros((steps, envs))
@@ -63,6 +84,7 @@ def test_targets_bootstrap_from_final_observations_by_hand():
             expected[t, e] = g_next = g
     np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
     assert term.any() and trunc.any()
+    assert trunc.sum() > envs or steps == 8  # the (16, 4) case values its truncations in several blocks
 
 
 def _random_rollout(config, seed):
@@ -73,7 +95,8 @@ def _random_rollout(config, seed):
             "action": jnp.asarray(rng.integers(0, 2, shape), jnp.int32),
             "reward": jnp.asarray(rng.normal(size=shape), jnp.float32),
             "terminated": jnp.asarray(rng.random(shape) < 0.2), "truncated": jnp.zeros(shape, bool),
-            "final_obs": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32)}
+            "value": jnp.asarray(rng.normal(size=shape), jnp.float32),
+            "final": jnp.asarray(rng.normal(size=(*shape, 1)), jnp.float32)}
 
 
 def test_the_parameter_average_follows_each_gradient_step_and_never_steers_learning():
@@ -243,3 +266,35 @@ def test_teacher_labels_the_true_state_and_teaching_raises_agreement():
 def test_bad_teacher_config_names_the_field(overrides, message):
     with pytest.raises(ValueError, match=message):  # the planner's name is checked where the trainer is made
         make_train(dataclasses.replace(TEACHER_CONFIG, **overrides))
+
+
+def test_targets_on_the_ball_world_equal_a_forward_of_every_final_observation():
+    # Short episodes and random actions: the rollout holds collisions, goals cut short and truncations.
+    config = TrainConfig(algorithm="pqn", env="crossing", env_overrides=(("max_steps", 6),), num_envs=8,
+                         rollout_steps=16, num_epochs=1, num_minibatches=4, total_env_steps=128, log_every=128,
+                         checkpoint_every=128, epsilon_end=1.0, epsilon_start=1.0, layer_norm=True,
+                         conv_features=(8, 8, 8), hidden=32, eval_episodes=0)
+    trainer = make_train(config)
+    hyper = common.hyperparams(config)
+
+    @jax.jit
+    def rollout_and_targets(key):
+        state = trainer.init(key)
+        iterations = jnp.arange(config.rollout_steps, dtype=jnp.int32)
+        state, (rollout, _) = jax.lax.scan(functools.partial(pqn.collect_step, trainer, hyper), state, iterations)
+        got = pqn.targets(trainer, hyper, state.params, rollout, state.obs)
+        # Today's definition: render every step's final state, forward every one.
+        final_obs = jax.vmap(trainer.observe_final, in_axes=(0, None))(rollout["final"], trainer.env_params)
+        v_t = jax.lax.map(lambda obs: jnp.max(trainer.network.apply(state.params, obs), -1), final_obs)
+        discount_t = hyper.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
+        lambda_t = hyper.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
+        expected = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)(rollout["reward"], discount_t, v_t, lambda_t)
+        # And the acting values are those of the observations acted on.
+        acted = jax.lax.map(lambda obs: jnp.max(trainer.network.apply(state.params, obs), -1), rollout["obs"])
+        return got, expected, rollout["terminated"], rollout["truncated"], rollout["value"], acted
+
+    got, expected, terminated, truncated, value, acted = jax.tree.map(np.asarray, rollout_and_targets(
+        jax.random.key(3)))
+    assert terminated.sum() >= 1 and truncated.sum() > config.num_envs  # several blocks of truncations
+    np.testing.assert_allclose(value, acted, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-5)

@@ -7,6 +7,11 @@ takes `num_epochs` passes of `num_minibatches` gradient steps over the rollout, 
 Terminations and truncations stay apart: a truncated step bootstraps from the episode's final
 observation and its return does not run into the next episode.
 
+The parameters do not change during a rollout, so the targets' bootstrap values are the Q values
+the rollout already computed to act: a step that did not end an episode bootstraps from the next
+step's acting forward, and only a truncated step needs a forward of its own, on its final
+observation, rendered just for it (`bootstrap_values`). A terminated step bootstraps from nothing.
+
 `make_train(config)` returns a `Trainer` with the same `init`, `run` and `train` as DQN's,
 so the CLI, checkpoints, resume and evaluation are shared. `run` takes vectorised env steps
 in whole rollouts.
@@ -60,7 +65,10 @@ class Trainer:
     env_params: Any
     network: QNetwork
     optimizer: optax.GradientTransformation
-    final_observation: Callable[[dict, Any], jax.Array]  # (info, env_params) -> the step's final observation
+    # What a step keeps to bootstrap a truncation from: (info) -> the final state (the ball world) or observation,
+    # and (those, env_params) -> their observations; only truncated steps' are ever rendered.
+    final_of: Callable[[dict], Any]
+    observe_final: Callable[[Any, Any], jax.Array]
     teacher: Callable | None = None  # a planner (key, state, params) -> action on the true state, or None
     # How the envs are split over devices (jaxplan.training.distributed); one block by default.
     shards: Shards = ONE_BLOCK
@@ -110,21 +118,32 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
     """A PQN Trainer for `config`; `env` (with `env_params`) overrides `config.env`; `shards` splits
     the envs, the rollout and each minibatch into equal blocks over a mesh axis (`jaxplan.training.distributed`).
 
-    The ball world's final observations are rendered from `info["final_state"]`; any other
-    gymnax-style env must give `info["final_observation"]`.
+    The ball world's final observations are rendered from `info["final_state"]`, for truncated steps
+    only; any other gymnax-style env must give `info["final_observation"]`.
     """
     common.check_names(config, env_given=env is not None)
     if env is None:
         env, env_params = make(config.env, **dict(config.env_overrides))
     elif env_params is None:
         env_params = env.default_params
-    def final_observation(info, params):
-        if "final_observation" in info:  # the env rendered it (gymnax's envs do)
+    if hasattr(env, "observe"):  # the ball world: keep the final state, render it only where a step truncated
+        def final_of(info):
+            return info["final_state"] if "final_state" in info else info["final_observation"]
+
+        def observe_final(final, params):
+            if isinstance(final, jax.Array):
+                return final
+            return jax.vmap(env.observe, in_axes=(0, None))(final, params)
+    else:
+        def final_of(info):
+            if "final_observation" not in info:
+                raise ValueError("PQN needs info['final_observation'] (or info['final_state'] and env.observe) "
+                                 "from env.step, to bootstrap at truncations")
             return info["final_observation"]
-        if "final_state" in info and hasattr(env, "observe"):  # the ball world: render only what is needed
-            return jax.vmap(env.observe, in_axes=(0, None))(info["final_state"], params)
-        raise ValueError("PQN needs info['final_observation'] (or info['final_state'] and env.observe) from "
-                         "env.step, to bootstrap at truncations")
+
+        def observe_final(final, params):
+            del params
+            return final
 
     network = common.make_network(config, env.action_space(env_params).n)
     common.check_shards(config, shards)
@@ -135,8 +154,8 @@ def make_train(config: TrainConfig, env: Any = None, env_params: Any = None, sha
         )
 
         teacher = PLANNERS[config.teacher]
-    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_observation, teacher,
-                   shards)
+    return Trainer(config, env, env_params, network, common.make_optimizer(config), final_of, observe_final,
+                   teacher, shards)
 
 
 def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
@@ -144,13 +163,15 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     """Act epsilon-greedily in every env and step it; the transition and the step's tallies."""
     key, key_act, key_step = jax.random.split(jax.random.wrap_key_data(state.key), 3)
     epsilon = common.epsilon(hyper, iteration * trainer.config.num_envs, trainer.config.total_env_steps)
-    actions = common.epsilon_greedy(key_act, trainer.network.apply(state.params, state.obs), epsilon, trainer.shards)
+    q = trainer.network.apply(state.params, state.obs)
+    actions = common.epsilon_greedy(key_act, q, epsilon, trainer.shards)
     env_params = common.env_params(trainer, hyper)
     step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
     obs, env_state, reward, terminated, truncated, info = step(
         trainer.shards.block(jax.random.split(key_step, trainer.config.num_envs)), state.env_state, actions, env_params)
+    # The value of the observation acted on (the previous step's bootstrap value) and what a truncation needs.
     transition = {"obs": state.obs, "action": actions, "reward": reward, "terminated": terminated,
-                  "truncated": truncated, "final_obs": trainer.final_observation(info, env_params)}
+                  "truncated": truncated, "value": jnp.max(q, -1), "final": trainer.final_of(info)}
     if trainer.teacher is not None:  # labelled from the state the observation was drawn from: DAgger's states
         teacher_keys = trainer.shards.block(jax.random.split(jax.random.fold_in(key_act, 1), trainer.config.num_envs))
         transition["teacher_action"] = jax.vmap(trainer.teacher, in_axes=(0, 0, None))(
@@ -163,10 +184,40 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     return state, (transition, metrics)
 
 
-def targets(trainer: Trainer, hyper: common.Hyperparams, params: Any, rollout: dict) -> jax.Array:
-    """(rollout_steps, num_envs) Q(lambda) targets of a rollout, from the network as it is now
-    (a step of every env at a time: one compiled shape, whatever the rollout's length)."""
-    v_t = jax.lax.map(lambda obs: jnp.max(trainer.network.apply(params, obs), -1), rollout["final_obs"])
+def bootstrap_values(trainer: Trainer, params: Any, rollout: dict, next_obs: jax.Array, env_params: Any) -> jax.Array:
+    """(rollout_steps, num_envs) max_a Q of the state each step led to, from the rollout's own params.
+
+    A step that did not end its episode led to the next step's observation, whose value the next
+    step's acting forward computed (`rollout["value"]`); the last step's is one forward of `next_obs`,
+    the observations after the rollout. A truncated step led to its final state: those are gathered,
+    rendered and valued in blocks of `local_envs`, as many blocks as there are truncations (none in
+    most rollouts). A terminated step's value is never used (its discount is 0) and is left as found.
+    """
+    value_of = lambda obs: jnp.max(trainer.network.apply(params, obs), -1)  # noqa: E731
+    v_t = jnp.concatenate([rollout["value"][1:], value_of(next_obs)[None]])
+    truncated = rollout["truncated"].reshape(-1)
+    size, block = truncated.shape[0], trainer.local_envs
+    count = jnp.sum(truncated.astype(jnp.int32))
+    # The truncated steps' flat indices first, then `size` (a slot past the end that absorbs the padding).
+    where = jnp.nonzero(truncated, size=size + block, fill_value=size)[0]
+    finals = jax.tree.map(lambda x: x.reshape(size, *x.shape[2:]), rollout["final"])
+
+    def value_block(i, values):
+        index = jax.lax.dynamic_slice_in_dim(where, i * block, block)
+        final = jax.tree.map(lambda x: x[jnp.minimum(index, size - 1)], finals)
+        return values.at[index].set(value_of(trainer.observe_final(final, env_params)))
+
+    values = jnp.concatenate([v_t.reshape(-1), jnp.zeros(1, v_t.dtype)])
+    values = jax.lax.fori_loop(0, (count + block - 1) // block, value_block, values)
+    return values[:size].reshape(v_t.shape)
+
+
+def targets(trainer: Trainer, hyper: common.Hyperparams, params: Any, rollout: dict, next_obs: jax.Array,
+            env_params: Any = None) -> jax.Array:
+    """(rollout_steps, num_envs) Q(lambda) targets of a rollout collected with `params`, whose envs
+    are at `next_obs` after it (`bootstrap_values`)."""
+    env_params = common.env_params(trainer, hyper) if env_params is None else env_params
+    v_t = bootstrap_values(trainer, params, rollout, next_obs, env_params)
     discount_t = hyper.gamma * (1.0 - rollout["terminated"].astype(jnp.float32))
     lambda_t = hyper.q_lambda * (1.0 - rollout["truncated"].astype(jnp.float32))
     returns = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)
@@ -195,7 +246,7 @@ def learn(trainer: Trainer, hyper: common.Hyperparams, state: TrainState, rollou
     devices, each minibatch is the whole run's (gathered from every block of envs), each device
     differentiates its block of it, and the gradients are averaged."""
     config, shards = trainer.config, trainer.shards
-    g_t = targets(trainer, hyper, state.params, rollout)
+    g_t = targets(trainer, hyper, state.params, rollout, state.obs)
     columns = {"obs": rollout["obs"], "action": rollout["action"], "target": g_t}  # (rollout_steps, envs, ...)
     if "teacher_action" in rollout:
         columns["teacher_action"] = rollout["teacher_action"]
