@@ -113,6 +113,22 @@ def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices
         assert json.load(f)["seed_0"]["crossing"] == json.load(g)["seed_0"]["crossing"]
 
 
+@pytest.mark.xdist_group("four_devices")
+def test_the_mixture_recipe_trains_on_four_devices(tmp_path):
+    # The mixture draws a scenario per episode; every component is drawn and one selected, so shard_map sees one
+    # program whatever the components fix or draw. The recipe's own flags, cut to a few rollouts.
+    run = str(tmp_path / "mixture")
+    tiny = ["--num-envs", "8", "--rollout-steps", "4", "--num-minibatches", "2", "--total-env-steps", "64",
+            "--log-every", "32", "--checkpoint-every", "64", "--conv-features", "8,8,8", "--hidden", "32",
+            "--eval-episodes", "0"]
+    err = _run(["-m", "jaxplan.train", "--preset", "mixture-pqn", *tiny, "--devices", "4", "--run-dir", run],
+               _env(4)).stderr
+    assert "(4 device(s), 1 process(es))" in err
+    rows = _metrics(run)
+    assert [r["env_steps"] for r in rows] == [32, 64] and rows[-1]["updates"] > 0
+    assert all(np.isfinite(r["loss"]) for r in rows)
+
+
 BAD_DEVICE_FLAGS = [
     (["--devices", "4", "--algorithm", "pqn", "--num-envs", "6", "--rollout-steps", "4", "--num-minibatches", "2",
       "--log-every", "24", "--checkpoint-every", "24", "--total-env-steps", "48"],
@@ -120,7 +136,6 @@ BAD_DEVICE_FLAGS = [
     (["--devices", "4", "--batch-size", "6"], "TrainConfig.batch_size must give batches of a multiple"),
     (["--devices", "5"], "--devices must be in [1, 4]"),
     (["--coordinator", "127.0.0.1:1234"], "go together"),
-    (["--devices", "2", "--preset", "mixture-pqn"], "TrainConfig.env 'mixture' cannot be split over devices yet"),
 ]
 
 # Every refusal in one process with 4 forced devices (one start of JAX, not five): the CLI's main per

@@ -59,10 +59,6 @@ def make_mesh(devices: int | None = None) -> Mesh:
 def sharded_trainer(config: TrainConfig, mesh: Mesh, env: Any = None, env_params: Any = None) -> Trainer:
     """The config's learner, its envs split over the mesh's data axis (ValueError if they do not
     divide). On a mesh of one device, one block: the plain program, with no collectives."""
-    if mesh.size > 1 and env is None and config.env == "mixture":
-        # Its reset switches between scenarios under vmap; shard_map's check that the branches agree
-        # on what varies across devices fails there (a fixed field in one, key-drawn in another).
-        raise ValueError("TrainConfig.env 'mixture' cannot be split over devices yet: use --devices 1")
     if env is None and env_params is None:
         try:
             return _config_trainer(config, mesh)

@@ -307,9 +307,10 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
     def scenario(key: jax.Array, params: EnvParams) -> EnvState:
         key_pick, key_world = jax.random.split(key)
         index = jax.random.choice(key_pick, len(components), p=jnp.asarray(probabilities))
-        branches = [lambda k, fn=fn, overrides=overrides: fn(k, params.replace(**overrides))
-                    for fn, overrides in components]
-        return jax.lax.switch(index, branches, key_world)
+        # Every component drawn, one picked: under vmap (one draw per env) a switch would do the same, and a
+        # select, unlike a switch, lets the components differ in what varies across devices under shard_map.
+        states = [fn(key_world, params.replace(**overrides)) for fn, overrides in components]
+        return jax.tree.map(lambda *leaves: jax.lax.select_n(index, *leaves), *states)
 
     return scenario
 
