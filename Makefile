@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 RUN ?= runs/quickstart
 
-.PHONY: install test lint train evaluate readme bench-env bench-train bench-update bench-threshold bench-scaling \
+.PHONY: install test lint train evaluate readme bench-env bench-profile bench-train bench-update bench-threshold bench-scaling \
 	bench-compat bench-sensing bench-suite clean
 
 install: $(STAMP)
@@ -42,6 +42,10 @@ readme: $(STAMP)
 
 bench-env: $(STAMP)
 	$(PY) benchmarks/env_throughput.py
+
+# Where each learner's time goes: every phase of an env step as its own compiled program, against the whole.
+bench-profile: $(STAMP)
+	$(PY) benchmarks/learner_profile.py
 
 # The PyTorch baseline is optional: without torch the benchmark skips that comparison.
 bench-train: $(STAMP)

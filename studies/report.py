@@ -46,6 +46,7 @@ SOURCES = {
     "sensing_cost": "benchmarks/results/sensing_cost.json",
     "first_run": "benchmarks/results/first_run.json",
     "kill_loop": "benchmarks/results/kill_loop.json",
+    "profile": "benchmarks/results/learner_profile.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -355,6 +356,32 @@ def env_throughput(results: dict) -> str:
             f"{results['write_bandwidth_bytes_per_s'] / 1e9:.2f} GB/s, "
             f"{_num(results['write_bandwidth_bytes_per_s'] / results['observation_bytes'])} observations/s.\n\n"
             + _table(header, rows))
+
+
+PROFILE_PHASES = ("env_dynamics", "sensor", "acting_forward", "bootstrap", "sampling_gathering", "forward_backward",
+                  "optimiser")
+
+
+def learner_profile(record: dict | None) -> str:
+    """Each learner's share of time per phase, from `benchmarks/learner_profile.py`'s record."""
+    if record is None:
+        return "Not yet run (`python benchmarks/learner_profile.py` writes the record)."
+
+    def cell(row: dict, name: str) -> str:
+        phase = row["phases"].get(name)
+        if phase is None:
+            return "-"
+        rate = f" ({phase['gflops_per_s']:.0f} GFLOP/s)" if "gflops_per_s" in phase else ""
+        return f"{100 * phase['share']:.0f}%{rate}"
+
+    rows = [[r["algorithm"], r["torso"], r["env"], _num(r["env_steps_per_s"]), f"{r['learner_gflops_per_s']:.0f}",
+             *(cell(r, name) for name in PROFILE_PHASES), f"{r['phases_sum_over_whole']:.2f}"]
+            for r in record["rows"]]
+    header = ["learner", "torso", "env", "env steps/s", "GFLOP/s", *(n.replace("_", " ") for n in PROFILE_PHASES),
+              "sum / whole"]
+    return (f"`{record['command']}`, {record['statistic']} of {record['repeats']} timed runs of each phase's own "
+            f"program and of the whole; {where(record)}. Shares are of the whole learner's time per env step; "
+            "\"sum / whole\" checks the phases against it (`" + SOURCES["profile"] + "`).\n\n" + _table(header, rows))
 
 
 def train_throughput(results: dict) -> str:
@@ -905,6 +932,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "tuning": lambda: tuning_edges(load("tuning")),
     "runs": lambda: runs(load("runs")),
     "env-throughput": lambda: env_throughput(load("env")),
+    "learner-profile": lambda: learner_profile(load_if_made("profile")),
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),
