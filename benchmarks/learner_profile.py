@@ -247,9 +247,12 @@ def measure(algorithm: str, torso: str, env_name: str, config: TrainConfig, quic
             row["gflops_per_s"] = per_item[FLOPS_PER_ITEM[name]] * items / seconds / 1e9
         rows[name] = row
     total = sum(r["seconds_per_env_step"] for r in rows.values())
+    # The work a learner must do per env step: the acting forward and its share of the training passes (and DQN's
+    # bootstrap forwards), not forwards it repeats (4bb3db5's PQN valued every final observation a second time).
+    needed = (fwd + config.num_epochs * per_item["train"] if algorithm == "pqn" else flops.per_env_step(config))
     return {"algorithm": algorithm, "torso": torso, "env": env_name, "num_envs": config.num_envs, **shapes,
             "env_steps_per_s": 1 / whole_per_env_step, "phases": rows, "phases_sum_over_whole": total /
-            whole_per_env_step, "learner_gflops_per_s": flops.per_env_step(config) / whole_per_env_step / 1e9}
+            whole_per_env_step, "learner_gflops_per_s": needed / whole_per_env_step / 1e9}
 
 
 def main() -> None:

@@ -47,10 +47,13 @@ SOURCES = {
     "first_run": "benchmarks/results/first_run.json",
     "kill_loop": "benchmarks/results/kill_loop.json",
     "profile": "benchmarks/results/learner_profile.json",
+    "pqn_speed": "studies/learner_speed/pqn_speed.json",
+    "onednn_prototype": "studies/learner_speed/onednn_prototype/result.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
-             "docs/compute_per_step.md", "studies/planners/README.md", "studies/sensing/README.md")
+             "docs/compute_per_step.md", "studies/planners/README.md", "studies/sensing/README.md",
+             "studies/learner_speed/README.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
 PLANNER_TEXT = {
     "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
@@ -382,6 +385,35 @@ def learner_profile(record: dict | None) -> str:
     return (f"`{record['command']}`, {record['statistic']} of {record['repeats']} timed runs of each phase's own "
             f"program and of the whole; {where(record)}. Shares are of the whole learner's time per env step; "
             "\"sum / whole\" checks the phases against it (`" + SOURCES["profile"] + "`).\n\n" + _table(header, rows))
+
+
+def pqn_speed(record: dict | None) -> str:
+    """PQN's env steps/s here against the baseline checkout, from `studies/learner_speed/pqn_speed_ab.py`."""
+    if record is None:
+        return "Not yet run (`python studies/learner_speed/pqn_speed_ab.py --baseline DIR` writes the record)."
+    base = record["baseline_commit"][:7]
+    rows = [[f"`{r['preset']}`", _num(r["baseline_env_steps_per_s"]), _num(r["env_steps_per_s"]), f"{r['ratio']:.2f}x"]
+            for r in record["rows"]]
+    return (f"Env steps/s of the whole learner, {record['statistic']} over {record['rounds']} alternating rounds of "
+            f"a fresh process per checkout; {where(record)}; baseline {base} (`{SOURCES['pqn_speed']}`).\n\n"
+            + _table(["preset", f"{base} env steps/s", "this commit", "ratio"], rows))
+
+
+def onednn_prototype(record: dict | None) -> str:
+    """The oneDNN prototype against the patches path, from its `compare.py` record."""
+    if record is None:
+        return "Not yet run (`python studies/learner_speed/onednn_prototype/compare.py` writes the record)."
+    rows = {(r["impl"], r["batch"]): r for r in record["rows"]}
+    table = []
+    for batch in sorted({b for _, b in rows}):
+        for kind in ("train", "act"):
+            ours, theirs = (rows[(impl, batch)][f"{kind}_samples_per_s"] for impl in ("patches", "onednn"))
+            table.append([str(batch), _num(ours), _num(theirs), f"{theirs / ours:.2f}x", kind])
+    worst = max(max(layer["output"], layer["input_gradient"]) for layer in record["layers"])
+    return (f"Samples/s of the small torso with LayerNorm, {record['statistic']} of {record['repeats']} timed calls; "
+            f"{where(record)}. Each prototype conv equals `lax.conv` to {worst:.0e} (outputs and input gradients) "
+            f"on the torso's three shapes (`{SOURCES['onednn_prototype']}`).\n\n"
+            + _table(["batch", "patches", "oneDNN prototype", "ratio", "pass"], table))
 
 
 def train_throughput(results: dict) -> str:
@@ -933,6 +965,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "runs": lambda: runs(load("runs")),
     "env-throughput": lambda: env_throughput(load("env")),
     "learner-profile": lambda: learner_profile(load_if_made("profile")),
+    "pqn-speed": lambda: pqn_speed(load_if_made("pqn_speed")),
+    "onednn-prototype": lambda: onednn_prototype(load_if_made("onednn_prototype")),
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),

@@ -1,0 +1,22 @@
+# The learner-speed study's steps (issue 33); run from this folder: `make STEP`. Each recipe runs from the
+# repository root. BASE is a checkout of the baseline commit (`git worktree add /tmp/base 4bb3db5`).
+include ../common.mk
+BASE ?= /tmp/base
+
+.PHONY: profile speed-ab onednn-build onednn-compare
+
+# Every phase of DQN's and PQN's env step against the whole: benchmarks/results/learner_profile.json.
+profile:
+	cd $(ROOT) && $(PY) benchmarks/learner_profile.py
+
+# PQN's whole-learner env steps/s on this checkout and on BASE, alternating: studies/learner_speed/pqn_speed.json.
+speed-ab:
+	cd $(ROOT) && $(PY) studies/learner_speed/pqn_speed_ab.py --baseline $(BASE)
+
+# The oneDNN prototype's library (needs `apt-get install libdnnl-dev` and g++).
+onednn-build:
+	cd $(ROOT) && PYTHON=$(PY) bash studies/learner_speed/onednn_prototype/build.sh
+
+# The prototype against the patches path: studies/learner_speed/onednn_prototype/result.json.
+onednn-compare: onednn-build
+	cd $(ROOT) && $(PY) studies/learner_speed/onednn_prototype/compare.py
