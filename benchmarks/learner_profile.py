@@ -39,7 +39,6 @@ import jax
 import jax.numpy as jnp
 
 sys.path.insert(0, os.path.dirname(__file__))
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))  # studies.report renders the table
 import flops  # noqa: E402
 from timing import REPEATS, median_seconds, write_record  # noqa: E402
 
@@ -270,9 +269,14 @@ def main() -> None:
         print(f"{algorithm} {torso:6s} {env_name:8s}: {row['env_steps_per_s']:7.0f} env steps/s, phases sum "
               f"{row['phases_sum_over_whole']:.2f}x the whole; top: " +
               ", ".join(f"{name} {100 * r['share']:.0f}%" for name, r in top), flush=True)
-    from studies import report
-
-    write_record(args.out, "make bench-profile", args.quick, repeats, report.learner_profile, rows=rows)
+    # studies.report renders the table; it needs this checkout's jaxplan (not a baseline's on PYTHONPATH).
+    sys.path.append(os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    try:
+        from studies import report
+        render = report.learner_profile
+    except ImportError:
+        render = lambda record: "(no table: studies.report needs this checkout's jaxplan)"  # noqa: E731
+    write_record(args.out, "make bench-profile", args.quick, repeats, render, rows=rows)
 
 
 if __name__ == "__main__":
