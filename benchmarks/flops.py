@@ -7,7 +7,10 @@ learner spends on each env step it collects.
 
 from __future__ import annotations
 
-from jaxplan.agents.config import TrainConfig
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # annotations only: the profile also runs against a baseline checkout's jaxplan
+    from jaxplan.agents.config import TrainConfig
 
 KERNELS, STRIDES = (8, 4, 3), (4, 2, 1)  # the torso's, as jaxplan.agents.networks.QNetwork builds it
 
