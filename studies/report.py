@@ -48,6 +48,7 @@ SOURCES = {
     "kill_loop": "benchmarks/results/kill_loop.json",
     "profile": "benchmarks/results/learner_profile.json",
     "pqn_speed": "studies/learner_speed/pqn_speed.json",
+    "profile_baseline": "studies/learner_speed/learner_profile_4bb3db5.json",
     "onednn_prototype": "studies/learner_speed/onednn_prototype/result.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
@@ -365,7 +366,7 @@ PROFILE_PHASES = ("env_dynamics", "sensor", "acting_forward", "bootstrap", "samp
                   "optimiser")
 
 
-def learner_profile(record: dict | None) -> str:
+def learner_profile(record: dict | None, source: str = "profile") -> str:
     """Each learner's share of time per phase, from `benchmarks/learner_profile.py`'s record."""
     if record is None:
         return "Not yet run (`python benchmarks/learner_profile.py` writes the record)."
@@ -384,7 +385,7 @@ def learner_profile(record: dict | None) -> str:
               "sum / whole"]
     return (f"`{record['command']}`, {record['statistic']} of {record['repeats']} timed runs of each phase's own "
             f"program and of the whole; {where(record)}. Shares are of the whole learner's time per env step; "
-            "\"sum / whole\" checks the phases against it (`" + SOURCES["profile"] + "`).\n\n" + _table(header, rows))
+            "\"sum / whole\" checks the phases against it (`" + SOURCES[source] + "`).\n\n" + _table(header, rows))
 
 
 def pqn_speed(record: dict | None) -> str:
@@ -966,6 +967,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "env-throughput": lambda: env_throughput(load("env")),
     "learner-profile": lambda: learner_profile(load_if_made("profile")),
     "pqn-speed": lambda: pqn_speed(load_if_made("pqn_speed")),
+    "learner-profile-baseline": lambda: learner_profile(load_if_made("profile_baseline"), "profile_baseline"),
     "onednn-prototype": lambda: onednn_prototype(load_if_made("onednn_prototype")),
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),

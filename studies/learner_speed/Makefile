@@ -3,11 +3,16 @@
 include ../common.mk
 BASE ?= /tmp/base
 
-.PHONY: profile speed-ab onednn-build onednn-compare
+.PHONY: profile profile-baseline speed-ab onednn-build onednn-compare
 
 # Every phase of DQN's and PQN's env step against the whole: benchmarks/results/learner_profile.json.
 profile:
 	cd $(ROOT) && $(PY) benchmarks/learner_profile.py
+
+# The same for PQN on BASE's jaxplan: studies/learner_speed/learner_profile_4bb3db5.json.
+profile-baseline:
+	cd $(ROOT) && PYTHONPATH=$(BASE) $(PY) benchmarks/learner_profile.py --algorithms pqn \
+		--out studies/learner_speed/learner_profile_4bb3db5.json
 
 # PQN's whole-learner env steps/s on this checkout and on BASE, alternating: studies/learner_speed/pqn_speed.json.
 speed-ab:
