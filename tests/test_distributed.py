@@ -113,7 +113,7 @@ def test_cli_on_four_devices_resumes_on_fewer(four_device_run, tmp_path, devices
         assert json.load(f)["seed_0"]["crossing"] == json.load(g)["seed_0"]["crossing"]
 
 
-@pytest.mark.xdist_group("four_devices")
+@pytest.mark.xdist_group("four_devices_mixture")  # shares no program with the crossing runs: a worker of its own
 def test_the_mixture_recipe_trains_on_four_devices(tmp_path):
     # The mixture draws a scenario per episode; every component is drawn and one selected, so shard_map sees one
     # program whatever the components fix or draw. The recipe's own flags, cut to a few rollouts.
