@@ -39,16 +39,17 @@ def _no_sensor(state, params):
     return jnp.zeros((1,), jnp.uint8) + state.time.astype(jnp.uint8)
 
 
-def jax_steps(env, params, num_envs: int, steps: int, repeats: int) -> dict:
-    """Env steps/s of `steps` vmapped env.step calls in one scan; observations land in the carry."""
+def jax_steps(env, params, num_envs: int, steps: int, repeats: int, vmapped: bool = False) -> dict:
+    """Env steps/s of `steps` batched steps in one scan (`env.step_batch`, or with `vmapped` the unbatched
+    `env.step` under vmap, as a gymnax user writes it); observations land in the carry."""
+    step = jax.vmap(env.step, in_axes=(0, 0, 0, None)) if vmapped else env.step_batch
 
     def run(key, states, obs):
         def body(carry, key):
             states, _ = carry
             key_act, key_step = jax.random.split(key)
             actions = jax.random.randint(key_act, (num_envs,), 0, params.num_actions)
-            obs, states, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                jax.random.split(key_step, num_envs), states, actions, params)
+            obs, states, *_ = step(jax.random.split(key_step, num_envs), states, actions, params)
             return (states, obs), None
 
         return jax.lax.scan(body, (states, obs), jax.random.split(key, steps))[0]
@@ -86,6 +87,7 @@ def measure(obstacles: int, num_envs: int, quick: bool, repeats: int) -> dict:
         "obstacles": obstacles, "num_envs": num_envs, "jax_steps": steps, "numpy_steps": np_steps,
         "jax_steps_per_s": full["steps_per_s"], "jax_compile_s": full["compile_s"],
         "jax_no_sensor_steps_per_s": jax_steps(blind, params, num_envs, steps, repeats)["steps_per_s"],
+        "jax_vmap_step_steps_per_s": jax_steps(env, params, num_envs, steps, repeats, vmapped=True)["steps_per_s"],
         "numpy_steps_per_s": numpy_steps(env, params, num_envs, np_steps, repeats, render=True),
         "numpy_no_sensor_steps_per_s": numpy_steps(env, params, num_envs, np_steps, repeats, render=False),
     }

@@ -38,7 +38,7 @@ def main(quick: bool = False) -> None:
     env, params = jaxplan.make("two_crossing", obstacle_speed_max=0.8)  # any EnvParams field can be overridden
     num_envs, steps = 8, 20 if quick else 200
     reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
-    step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))  # resets finished episodes itself
+    step = jax.jit(env.step_batch)  # vmap(env.step)'s values; resets finished episodes itself
     key, reset_key = jax.random.split(jax.random.key(0))
     obs, state = reset(jax.random.split(reset_key, num_envs), params)
     total, ended = jnp.zeros(num_envs), 0

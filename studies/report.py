@@ -48,6 +48,7 @@ SOURCES = {
     "kill_loop": "benchmarks/results/kill_loop.json",
     "profile": "benchmarks/results/learner_profile.json",
     "pqn_speed": "studies/learner_speed/pqn_speed.json",
+    "env_speed": "studies/learner_speed/env_speed.json",
     "profile_baseline": "studies/learner_speed/learner_profile_4bb3db5.json",
     "onednn_prototype": "studies/learner_speed/onednn_prototype/result.json",
 }
@@ -349,12 +350,14 @@ def runs(records: dict) -> str:
 
 
 def env_throughput(results: dict) -> str:
-    rows = [[str(r["obstacles"]), str(r["num_envs"]), _num(r["jax_steps_per_s"]), _num(r["numpy_steps_per_s"]),
-             f"{r['speedup_vs_numpy']:.1f}x", f"{100 * r['jax_sensor_share']:.0f}%",
+    # Records before `Environment.step_batch` timed vmap(env.step) alone, in the JAX column.
+    rows = [[str(r["obstacles"]), str(r["num_envs"]), _num(r["jax_steps_per_s"]),
+             _num(r["jax_vmap_step_steps_per_s"]) if "jax_vmap_step_steps_per_s" in r else "-",
+             _num(r["numpy_steps_per_s"]), f"{r['speedup_vs_numpy']:.1f}x", f"{100 * r['jax_sensor_share']:.0f}%",
              f"{100 * r['numpy_sensor_share']:.0f}%", f"{100 * r['fraction_of_write_bound']:.1f}%",
              f"{r['jax_compile_s']:.1f}"] for r in results["rows"]]
-    header = ["obstacles", "envs", "JAX steps/s", "NumPy steps/s", "ratio", "JAX sensor share", "NumPy sensor share",
-              "% of write bound", "compile s"]
+    header = ["obstacles", "envs", "JAX steps/s", "JAX vmap(step) steps/s", "NumPy steps/s", "ratio",
+              "JAX sensor share", "NumPy sensor share", "% of write bound", "compile s"]
     return (f"`{results['command']}`, {results['statistic']} of {results['repeats']} timed runs per side; "
             f"{where(results)}. Write bound: filling a 512 MB buffer at "
             f"{results['write_bandwidth_bytes_per_s'] / 1e9:.2f} GB/s, "
@@ -398,6 +401,21 @@ def pqn_speed(record: dict | None) -> str:
     return (f"Env steps/s of the whole learner, {record['statistic']} over {record['rounds']} alternating rounds of "
             f"a fresh process per checkout; {where(record)}; baseline {base} (`{SOURCES['pqn_speed']}`).\n\n"
             + _table(["preset", f"{base} env steps/s", "this commit", "ratio"], rows))
+
+
+def env_speed(record: dict | None) -> str:
+    """The world's batched steps/s here against the baseline checkout, from `studies/learner_speed/env_speed_ab.py`."""
+    if record is None:
+        return "Not yet run (`python studies/learner_speed/env_speed_ab.py --baseline DIR` writes the record)."
+    base = record["baseline_commit"][:7]
+    rows = [[str(r["obstacles"]), str(r["num_envs"]), _num(r["baseline_steps_per_s"]), _num(r["steps_per_s"]),
+             f"{r['ratio']:.2f}x"] for r in record["rows"]]
+    frames = "the same" if record["frames_equal"] else "NOT the same"
+    return (f"Env steps/s of the batched step (scenario `random`), {record['statistic']} over {record['rounds']} "
+            f"alternating rounds of a fresh process per checkout; {where(record)}; baseline {base} "
+            f"(`{SOURCES['env_speed']}`). Frames of a 60-step rollout of 64 envs with many episode ends on "
+            f"{', '.join(record['frames_sha256']['this'][0])}: {frames} on both checkouts (SHA-256).\n\n"
+            + _table(["obstacles", "envs", f"{base} steps/s", "this commit", "ratio"], rows))
 
 
 def onednn_prototype(record: dict | None) -> str:
@@ -967,6 +985,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "env-throughput": lambda: env_throughput(load("env")),
     "learner-profile": lambda: learner_profile(load_if_made("profile")),
     "pqn-speed": lambda: pqn_speed(load_if_made("pqn_speed")),
+    "env-speed": lambda: env_speed(load_if_made("env_speed")),
     "learner-profile-baseline": lambda: learner_profile(load_if_made("profile_baseline"), "profile_baseline"),
     "onednn-prototype": lambda: onednn_prototype(load_if_made("onednn_prototype")),
     "train-throughput": lambda: train_throughput(load("train")),

@@ -50,6 +50,53 @@ def test_vmapped_step_equals_per_env_steps(crossing):
         chex.assert_trees_all_close(jax.tree.map(pick, batched), single, atol=1e-5)
 
 
+def _steps(step, env, params, num_envs, steps=30):
+    """`steps` batched random-action steps from fresh resets: (frames, rewards, terminated, truncated, states,
+    final observations) per step."""
+    obs, states = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.key(0), num_envs), params)
+
+    def body(carry, key):
+        states, _ = carry
+        key_act, key_step = jax.random.split(key)
+        actions = jax.random.randint(key_act, (num_envs,), 0, params.num_actions)
+        obs, states, reward, terminated, truncated, info = step(jax.random.split(key_step, num_envs), states,
+                                                               actions, params)
+        return (states, obs), (obs, reward, terminated, truncated, states, info["final_observation"])
+
+    return jax.jit(lambda s, o: jax.lax.scan(body, (s, o), jax.random.split(jax.random.key(1), steps))[1])(states, obs)
+
+
+@pytest.mark.parametrize("name,num_envs", [("random", 20), ("crossing", 64)])
+def test_step_batch_equals_the_vmapped_step(name, num_envs):
+    """Episodes cut at 5 steps: many end at once (more than one block of resets) and some between."""
+    import dataclasses
+
+    from jaxplan.world.environment import reset_block
+
+    env, params = jaxplan.make(name, **({"num_obstacles": 8, "max_obstacles": 8} if name == "random" else {}))
+    env, params = dataclasses.replace(env, final_observation=True), params.replace(max_steps=5)
+    vmapped = _steps(jax.vmap(env.step, in_axes=(0, 0, 0, None)), env, params, num_envs)
+    batched = _steps(env.step_batch, env, params, num_envs)
+    ends = vmapped[2] | vmapped[3]
+    assert int(ends.sum()) > 3 * num_envs
+    assert int(ends.sum(1).max()) > reset_block(num_envs)
+    for same in (0, 2, 3, 5):  # frames, episode ends and final frames to the bit
+        np.testing.assert_array_equal(batched[same], vmapped[same])
+    # Rewards and states to float rounding: XLA fuses the two programs' float ops differently.
+    chex.assert_trees_all_close(batched[1], vmapped[1], atol=1e-5)
+    chex.assert_trees_all_close(batched[4], vmapped[4], atol=1e-4)
+
+
+def test_step_batch_refuses_mismatched_batches(crossing):
+    env, params = crossing
+    keys = jax.random.split(jax.random.key(0), 4)
+    _, states = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, params)
+    with pytest.raises(ValueError, match=r"actions must be one per env, shape \(num_envs,\)"):
+        env.step_batch(keys, states, jnp.zeros((4, 1), jnp.int32), params)
+    with pytest.raises(ValueError, match="states must hold one row per action"):
+        env.step_batch(keys[:3], states, jnp.zeros(3, jnp.int32), params)
+
+
 def test_step_and_reset_compile_once(crossing):
     env, params = crossing
     counted_reset = jax.jit(chex.assert_max_traces(env.reset, n=1))

@@ -106,3 +106,17 @@ def test_outside_the_arena():
     # x < 0 for columns c < 29.5 (x = -2.95 + 0.1 c); y < 0 for rows r > 49.5.
     assert (image[:, :29] == 255).all() and (image[50:, :] == 255).all()
     assert (image[:50, 30:] == 0).all()
+
+
+def test_polyline_runs_equal_the_capsules_of_consecutive_points():
+    """Each point's disk computed once gives the capsules' intervals to the bit, repeated tail points included."""
+    from jaxplan.world import render as raster
+
+    for seed in range(4):
+        points = jax.random.uniform(jax.random.key(seed), (8, 2), minval=0.0, maxval=10.0)
+        points = points.at[5:].set(points[4])  # padded as new_state pads a short path
+        row_y = jnp.linspace(-1.0, 11.0, 80)
+        by_pairs = jax.jit(raster.capsule_runs)(points[:-1], points[1:], jnp.float32(0.2), row_y)
+        shared = jax.jit(raster.polyline_runs)(points, jnp.float32(0.2), row_y)
+        for a, b in zip(shared, by_pairs):
+            np.testing.assert_array_equal(a, b)

@@ -25,7 +25,7 @@ from jaxplan.agents.replay import ReplayBuffer, ReplayState, make_replay_buffer
 from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.compat.by_name import make
 from jaxplan.pytree import select
-from jaxplan.world.environment import Environment
+from jaxplan.world.environment import Environment, batched_step
 
 
 @struct.dataclass
@@ -186,7 +186,7 @@ def init_state(trainer: Trainer, key: jax.Array, env_params: Any) -> TrainState:
 def _env_step(trainer: Trainer, env_params, env_state, obs, actions, key):
     """One vectorised step and the replay item it makes."""
     step_keys = trainer.shards.block(jax.random.split(key, trainer.config.num_envs))
-    step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
+    step = batched_step(trainer.env)
     next_obs, env_state, reward, terminated, truncated, info = step(step_keys, env_state, actions, env_params)
     item = trainer.codec.encode(obs, step_keys, actions, reward, terminated, truncated, info)
     return item, (next_obs, env_state, reward, terminated, truncated, info)

@@ -34,6 +34,7 @@ from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.networks import QNetwork
 from jaxplan.agents.shards import ONE_BLOCK, Shards
 from jaxplan.compat.by_name import make
+from jaxplan.world.environment import batched_step
 
 
 @struct.dataclass
@@ -166,7 +167,7 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
     q = trainer.network.apply(state.params, state.obs)
     actions = common.epsilon_greedy(key_act, q, epsilon, trainer.shards)
     env_params = common.env_params(trainer, hyper)
-    step = jax.vmap(trainer.env.step, in_axes=(0, 0, 0, None))
+    step = batched_step(trainer.env)
     obs, env_state, reward, terminated, truncated, info = step(
         trainer.shards.block(jax.random.split(key_step, trainer.config.num_envs)), state.env_state, actions, env_params)
     # The value of the observation acted on (the previous step's bootstrap value) and what a truncation needs.

@@ -50,7 +50,7 @@ def compiled(env: Environment, batched: bool) -> dict[str, Callable]:
     if key not in _COMPILED:
         if batched:
             _COMPILED[key] = {"reset": jax.jit(jax.vmap(env.reset, in_axes=(0, None))),
-                              "step": jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None))),
+                              "step": jax.jit(env.step_batch),
                               "observe": jax.jit(jax.vmap(env.observe, in_axes=(0, None)))}
         else:
             _COMPILED[key] = {"reset": jax.jit(env.reset_env), "step": jax.jit(env.transition),

@@ -17,7 +17,7 @@ from flax import struct
 
 from jaxplan.pytree import select
 from jaxplan.world import dynamics
-from jaxplan.world.environment import Environment
+from jaxplan.world.environment import Environment, batched_step
 from jaxplan.world.geometry import polyline_distance
 from jaxplan.world.params import EnvParams
 from jaxplan.world.state import EnvState
@@ -240,8 +240,7 @@ def episode_returns(env, params, act: Callable[[jax.Array], jax.Array], key: jax
     def body(carry):
         obs, states, returns, lengths, live, t = carry
         step_keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(run_keys, t)
-        obs, states, reward, terminated, truncated, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-            step_keys, states, act(obs), params)
+        obs, states, reward, terminated, truncated, _ = batched_step(env)(step_keys, states, act(obs), params)
         returns = returns + jnp.where(live, reward, 0.0)
         lengths = lengths + live.astype(jnp.int32)
         return obs, states, returns, lengths, live & ~(terminated | truncated), t + 1

@@ -28,6 +28,18 @@ def check_state(state: EnvState, like: EnvState, env_name: str) -> None:
                              "batch given to an unbatched step?)")
 
 
+def reset_block(num_envs: int) -> int:
+    """Envs reset together by `Environment.step_batch`: a sixteenth of the batch (fewer blocks when many end at
+    once, little wasted work when one does)."""
+    return max(1, num_envs // 16)
+
+
+def batched_step(env: Any) -> Any:
+    """`(keys, states, actions, params) -> env.step's outputs, batched`: `env.step_batch` where the env has one
+    (jaxplan's `Environment`), else `jax.vmap(env.step, in_axes=(0, 0, 0, None))` (a gymnax env)."""
+    return getattr(env, "step_batch", None) or jax.vmap(env.step, in_axes=(0, 0, 0, None))
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Environment:
     """A ball world made of four replaceable parts, each a plain function.
@@ -139,6 +151,44 @@ class Environment:
         if self.final_observation:
             info["final_observation"] = self.sensor(stepped, params)
         return self.sensor(next_state, params), next_state, reward, terminated, truncated, info
+
+    def step_batch(
+        self, keys: jax.Array, states: EnvState, actions: jax.Array, params: EnvParams | None = None
+    ) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, jax.Array, dict[str, Any]]:
+        """`step` over a batch of envs: the values of `jax.vmap(step, in_axes=(0, 0, 0, None))` to the bit.
+
+        Under vmap `step` draws every env's reset state at every step and keeps it where an episode
+        ended; here the reset is drawn only for the envs whose episode ended, gathered in blocks of
+        `reset_block(num_envs)` envs, as many blocks as there are endings (none at most steps).
+        """
+        params = self.default_params if params is None else params
+        if jnp.ndim(actions) != 1:
+            raise ValueError(f"actions must be one per env, shape (num_envs,), got shape {jnp.shape(actions)}")
+        num_envs = actions.shape[0]
+        rows = {jnp.shape(leaf)[:1] for leaf in jax.tree.leaves(states)}
+        if rows != {(num_envs,)}:
+            raise ValueError(f"states must hold one row per action ({num_envs} envs), got leading shapes "
+                             f"{sorted(rows)}")
+        check_state(jax.eval_shape(lambda batch: jax.tree.map(lambda leaf: leaf[0], batch), states),
+                    jax.eval_shape(self.reset_for_step, keys[0], params), self.name)
+        stepped, reward, terminated, truncated, info = jax.vmap(self.transition, in_axes=(0, 0, 0, None))(
+            keys, states, actions, params)
+        done = terminated | truncated
+        block = reset_block(num_envs)
+        # Indices of the ended envs first, then num_envs (out of range: the scatter drops them).
+        ended = jnp.nonzero(done, size=num_envs + block, fill_value=num_envs)[0]
+
+        def reset_block_of(index: jax.Array, batch: EnvState) -> EnvState:
+            rows = jax.lax.dynamic_slice(ended, (index * block,), (block,))
+            fresh = jax.vmap(self.reset_for_step, in_axes=(0, None))(keys[jnp.minimum(rows, num_envs - 1)], params)
+            return jax.tree.map(lambda old, new: old.at[rows].set(new, mode="drop"), batch, fresh)
+
+        count = jnp.sum(done.astype(jnp.int32))
+        next_state = jax.lax.fori_loop(0, (count + block - 1) // block, reset_block_of, stepped)
+        sense = jax.vmap(self.sensor, in_axes=(0, None))
+        if self.final_observation:
+            info["final_observation"] = sense(stepped, params)
+        return sense(next_state, params), next_state, reward, terminated, truncated, info
 
     def action_space(self, params: EnvParams | None = None) -> Any:
         """The actions' space (gymnax's class once gymnax is imported: `jaxplan.world.spaces`)."""

@@ -60,13 +60,9 @@ def disk_runs(centre: jax.Array, radius: jax.Array, row_y: jax.Array,
     return jnp.where(half2 >= 0, lo, _BIG), jnp.where(half2 >= 0, hi, -_BIG)
 
 
-def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array,
-                 row_y: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """x-interval of thick segments (M, 2) -> (M, 2), half widths () or (M,), on each row line: two (M, R) arrays.
-
-    A capsule is two end disks and a rectangle; its intersection with a line is convex,
-    so the hull of the three pieces' intervals is exact.
-    """
+def _rectangle_runs(seg_start: jax.Array, seg_end: jax.Array, width: jax.Array,
+                    row_y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """x-interval of the rectangle of each capsule (M, 2) -> (M, 2), half widths (M,): two (M, R) arrays."""
     along = seg_end - seg_start
     length = jnp.linalg.norm(along, axis=-1, keepdims=True)
     unit = jnp.where(length > 1e-9, along / jnp.maximum(length, 1e-9), jnp.array([1.0, 0.0]))
@@ -74,14 +70,33 @@ def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array
     dy = row_y[None, :] - seg_start[:, 1:2]
     # Rectangle: 0 <= (p - a).u <= length and |(p - a).n| <= w, n = (-uy, ux), p = (x, y).
     lo_along, hi_along = _slab(ux, -dy * uy, length - dy * uy)
-    width = jnp.broadcast_to(half_width, seg_start.shape[:1])
     lo_across, hi_across = _slab(-uy, -width[:, None] - dy * ux, width[:, None] - dy * ux)
-    rect = _normalise_empty(jnp.maximum(lo_along, lo_across) + seg_start[:, 0:1],
+    return _normalise_empty(jnp.maximum(lo_along, lo_across) + seg_start[:, 0:1],
                             jnp.minimum(hi_along, hi_across) + seg_start[:, 0:1])
+
+
+def capsule_runs(seg_start: jax.Array, seg_end: jax.Array, half_width: jax.Array,
+                 row_y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """x-interval of thick segments (M, 2) -> (M, 2), half widths () or (M,), on each row line: two (M, R) arrays.
+
+    A capsule is two end disks and a rectangle; its intersection with a line is convex,
+    so the hull of the three pieces' intervals is exact.
+    """
+    width = jnp.broadcast_to(half_width, seg_start.shape[:1])
+    rect = _rectangle_runs(seg_start, seg_end, width, row_y)
     start = disk_runs(seg_start, width, row_y)
     end = disk_runs(seg_end, width, row_y)
     return (jnp.minimum(jnp.minimum(start[0], end[0]), rect[0]),
             jnp.maximum(jnp.maximum(start[1], end[1]), rect[1]))
+
+
+def polyline_runs(points: jax.Array, half_width: jax.Array, row_y: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """`capsule_runs(points[:-1], points[1:], ...)` of a polyline (K, 2), two (K - 1, R) arrays, with each
+    point's disk computed once (one segment's end is the next one's start): the same values."""
+    width = jnp.broadcast_to(half_width, points.shape[:1])
+    rect = _rectangle_runs(points[:-1], points[1:], width[1:], row_y)
+    lo, hi = disk_runs(points, width, row_y)
+    return (jnp.minimum(jnp.minimum(lo[:-1], lo[1:]), rect[0]), jnp.maximum(jnp.maximum(hi[:-1], hi[1:]), rect[1]))
 
 
 def runs_to_bits(lo: jax.Array, hi: jax.Array, first_col_x: jax.Array, params: EnvParams) -> jax.Array:
@@ -94,17 +109,15 @@ def runs_to_bits(lo: jax.Array, hi: jax.Array, first_col_x: jax.Array, params: E
     size = params.image_size
     first = jnp.clip(jnp.ceil((lo - first_col_x) / params.pixel_size), 0, size).astype(jnp.int32)
     last = jnp.clip(jnp.floor((hi - first_col_x) / params.pixel_size), -1, size - 1).astype(jnp.int32)
+    base = jnp.arange(0, size, _WORD, dtype=jnp.int32)[:, None, None]  # (words, 1, 1)
+    below_first = jnp.clip(first[None] - base, 0, _WORD).astype(jnp.uint32)
+    below_end = jnp.clip(last[None] + 1 - base, 0, _WORD).astype(jnp.uint32)
     one = jnp.uint32(1)
-    words = []
-    for base in range(0, size, _WORD):
-        below_first = jnp.clip(first - base, 0, _WORD).astype(jnp.uint32)
-        below_end = jnp.clip(last + 1 - base, 0, _WORD).astype(jnp.uint32)
-        # (1 << k) - 1 sets the k lowest bits; XLA defines 1 << 32 as 0, so k = 32 sets all.
-        bits = ((one << below_end) - one) & ~((one << below_first) - one)
-        # An unrolled OR, not a reduce: XLA's CPU backend vectorises a fused reduce over a
-        # short axis only for some lengths (8 yes, 7 no: six times slower).
-        words.append(functools.reduce(jnp.bitwise_or, [bits[m] for m in range(bits.shape[0])]))
-    return jnp.stack(words)
+    # (1 << k) - 1 sets the k lowest bits; XLA defines 1 << 32 as 0, so k = 32 sets all.
+    bits = ((one << below_end) - one) & ~((one << below_first) - one)  # (words, M, R)
+    # An unrolled OR, not a reduce: XLA's CPU backend vectorises a fused reduce over a
+    # short axis only for some lengths (8 yes, 7 no: six times slower).
+    return functools.reduce(jnp.bitwise_or, [bits[:, m] for m in range(bits.shape[1])])
 
 
 def bits_to_pixels(bits: jax.Array, size: int) -> jax.Array:
@@ -151,7 +164,7 @@ def _layers(state: EnvState, params: EnvParams, row_y: jax.Array) -> dict[str, C
         "obstacles": lambda: obstacles(*sensing.perceived_obstacles(state)),
         "obstacles_prev": lambda: obstacles(*sensing.perceived_prev_obstacles(state)),
         "obstacles_motion": obstacles_motion,
-        "path": lambda: capsule_runs(state.path[:-1], state.path[1:], half_width, row_y),
+        "path": lambda: polyline_runs(state.path, half_width, row_y),
         "goal": lambda: disk_runs(state.goal[None], jnp.reshape(params.goal_radius, (1,)), row_y),
         "outside": outside,
     }

@@ -3,7 +3,7 @@
 include ../common.mk
 BASE ?= /tmp/base
 
-.PHONY: profile profile-baseline speed-ab onednn-build onednn-compare
+.PHONY: profile profile-baseline speed-ab env-speed-ab onednn-build onednn-compare
 
 # Every phase of DQN's and PQN's env step against the whole: benchmarks/results/learner_profile.json.
 profile:
@@ -17,6 +17,11 @@ profile-baseline:
 # PQN's whole-learner env steps/s on this checkout and on BASE, alternating: studies/learner_speed/pqn_speed.json.
 speed-ab:
 	cd $(ROOT) && $(PY) studies/learner_speed/pqn_speed_ab.py --baseline $(BASE)
+
+# The world's batched steps/s on this checkout and on BASE, alternating, and their frames' hashes:
+# studies/learner_speed/env_speed.json.
+env-speed-ab:
+	cd $(ROOT) && $(PY) studies/learner_speed/env_speed_ab.py --baseline $(BASE)
 
 # The oneDNN prototype's library (needs `apt-get install libdnnl-dev` and g++).
 onednn-build:

@@ -4,6 +4,7 @@ their figures equal their files."""
 import pathlib
 import re
 
+import jax
 import numpy as np
 import pytest
 
@@ -48,6 +49,9 @@ def test_custom_environment_example_runs():
     after = np.linalg.norm(state.obstacle_pos - start.robot_pos, axis=-1)
     np.testing.assert_allclose(before - after, params.obstacle_speed_min * params.dt, atol=1e-5)
     assert namespace["batch_reward"].shape == (4,)
+    env, keys, states = namespace["env"], namespace["keys"], namespace["states"]
+    vmapped = jax.vmap(env.step)(keys, states, np.zeros(4, np.int32))[2]
+    np.testing.assert_allclose(namespace["batch_reward"], vmapped, atol=1e-5)
 
 
 def test_generated_blocks_equal_their_files():
