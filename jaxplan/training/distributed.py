@@ -27,7 +27,7 @@ from jax.sharding import PartitionSpec as P
 from jaxplan.agents import Shards, Trainer, make_train
 from jaxplan.agents.config import TrainConfig
 from jaxplan.agents.shards import ONE_BLOCK
-from jaxplan.training import checkpoint
+from jaxplan.training import checkpoint, program_cache
 
 DATA = "data"
 PER_ENV = ("env_state", "obs", "episode_return", "episode_length", "replay/items")
@@ -107,7 +107,8 @@ def sharded_init(trainer: Trainer, mesh: Mesh, keys: jax.Array, hypers: Any = No
     `state_specs` says."""
     init = member_init(trainer, hypers is not None)
     specs = state_specs(jax.eval_shape(init, keys, hypers))
-    return jax.jit(init, out_shardings=shardings(mesh, specs))(keys, hypers)
+    program = jax.jit(init, out_shardings=shardings(mesh, specs)).lower(keys, hypers)
+    return program_cache.compile(program)(keys, hypers)
 
 
 def abstract_init(trainer: Trainer, mesh: Mesh, keys: jax.Array, hypers: Any = None) -> Any:

@@ -25,7 +25,7 @@ from jaxplan.agents import Trainer, seed_keys
 from jaxplan.agents.common import Hyperparams
 from jaxplan.agents.config import TrainConfig
 from jaxplan.evaluation import splits
-from jaxplan.training import checkpoint, distributed, loggers, memory, stopping
+from jaxplan.training import checkpoint, distributed, loggers, memory, program_cache, stopping
 from jaxplan.training.fine_tune import start_from
 from jaxplan.training.metrics import chunk_rows, mean_over_seeds, read_metrics, write_metrics
 from jaxplan.training.progress import Progress
@@ -161,7 +161,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
         # allocates) is checked first, and the chunks run this very program.
         abstract = distributed.abstract_init(trainer, mesh, keys, hypers)
         run = distributed.sharded_run(trainer, mesh, abstract, config.chunk_iterations, hypers is not None)
-        run = run.lower(abstract, np.int32(0), hypers).compile()
+        run = program_cache.compile(run.lower(abstract, np.int32(0), hypers))
         memory.check_program(run, config, mesh)
         state = distributed.sharded_init(trainer, mesh, keys, hypers)
         iteration, rows, wall_before = 0, [], 0.0

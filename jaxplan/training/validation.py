@@ -8,6 +8,7 @@ import jax
 
 from jaxplan.agents import Trainer
 from jaxplan.evaluation import rollouts, splits
+from jaxplan.training import program_cache
 from jaxplan.world.environment import Environment
 from jaxplan.world.registry import evaluation_suite, make
 
@@ -40,9 +41,11 @@ def evaluate_policy(trainer: Trainer, params: Any, episodes: int) -> dict:
     if not isinstance(trainer.env, Environment):  # not the ball world: greedy returns, no success flags
         return _evaluate_returns(trainer, params, episodes, results)
     for scenario, (env, env_params) in evaluation_scenarios(trainer).items():
-        rollout = greedy_rollout(trainer, env, env_params, episodes)
+        key = splits.scenario_key("validation", scenario)
+        first = jax.tree.map(lambda x: x[0], params)
+        rollout = program_cache.compile(greedy_rollout(trainer, env, env_params, episodes).lower(first, key))
         for seed in range(seeds):
-            stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), splits.scenario_key("validation", scenario))
+            stats = rollout(jax.tree.map(lambda x, s=seed: x[s], params), key)
             results[f"seed_{seed}"][scenario] = rollouts.summarise(stats, dt=float(env_params.dt))
     return results
 
