@@ -51,6 +51,11 @@ SOURCES = {
     "env_speed": "studies/learner_speed/env_speed.json",
     "profile_baseline": "studies/learner_speed/learner_profile_4bb3db5.json",
     "onednn_prototype": "studies/learner_speed/onednn_prototype/result.json",
+    "threshold_screen": "studies/learner_speed/threshold_screen.json",
+    "threshold_ab": "studies/learner_speed/threshold_ab.json",
+    "payoff_eval": "studies/learner_speed/payoff/eval.json",
+    "payoff_results": "studies/learner_speed/payoff/results.json",
+    "rerun_eval": "docs/runs/mixture-pqn-rerun/eval.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -418,6 +423,124 @@ def env_speed(record: dict | None) -> str:
             + _table(["obstacles", "envs", f"{base} steps/s", "this commit", "ratio"], rows))
 
 
+def _seconds(value: float | None) -> str:
+    return "not reached" if value is None else f"{value:.1f}"
+
+
+def threshold_screen(record: dict | None) -> str:
+    """The pqn-preset variants' time to threshold, compile included, from `threshold_ab.py screen`."""
+    if record is None:
+        return "Not yet run (`python studies/learner_speed/threshold_ab.py screen` writes the record)."
+    rows = []
+    for r in record["rows"]:
+        seeds = r["run"]["seeds"]
+        steps = " / ".join("-" if s["env_steps_to_threshold"] is None else _num(s["env_steps_to_threshold"])
+                           for s in seeds)
+        each = " / ".join(_seconds(s["seconds_to_threshold"]) for s in seeds)
+        overrides = ", ".join(f"{k}={v}" for k, v in r["overrides"].items()) or "(the preset)"
+        rows.append([f"`{r['candidate']}`", overrides, f"{r['setup_s']:.1f}", steps, each,
+                     _seconds(r["seconds_to_threshold"])])
+    return (f"Seconds to {100 * record['threshold']:.0f}% greedy success on crossing's {record['episodes']} validation "
+            f"episodes, setup (trainer, init and first chunk compiled) included, seeds "
+            f"{', '.join(map(str, record['seeds']))} each; {where(record)} (`{SOURCES['threshold_screen']}`). "
+            f"Chosen by the rule in `threshold_ab.py`: `{record['chosen']}`.\n\n"
+            + _table(["setting", "overrides of `pqn`", "setup s", "env steps to threshold, per seed",
+                      "seconds per seed", "median s"], rows))
+
+
+def threshold_ab(record: dict | None) -> str:
+    """This checkout against the baseline's preset on fresh seeds, cold and warm, from `threshold_ab.py confirm`."""
+    if record is None:
+        return "Not yet run (`python studies/learner_speed/threshold_ab.py confirm ...` writes the record)."
+    base = record["baseline_commit"][:7]
+    mine = f"this commit, `{record['candidate']}`" if record["candidate"] != "preset" else "this commit, `pqn`"
+    sides = (("baseline", f"{base}, `pqn`", "cold"), ("this", mine, "cold"),
+             ("baseline_warm", f"{base}, `pqn`", "warm: JAX's persistent compilation cache"),
+             ("this_warm", mine, "warm: jaxplan's program cache"))
+    rows = []
+    for side, label, compiled in sides:
+        r = record[side]
+        rows.append([label, compiled, f"{r['setup_s']:.1f}", _seconds(r["train_s_to_threshold"]),
+                     _seconds(r["seconds_to_threshold"]),
+                     "-" if r["env_steps_to_threshold"] is None else _num(r["env_steps_to_threshold"])])
+
+    def ratio(value: float | None) -> str:
+        return "not measured (a side missed the threshold)" if value is None else f"{value:.2f}x"
+
+    return (f"Seconds to {100 * record['threshold']:.0f}% greedy success on crossing's {record['episodes']} validation "
+            f"episodes, {record['statistic']} (seeds {', '.join(map(str, record['seeds']))}, {record['rounds']} "
+            f"alternating rounds of a fresh process per checkout and cache); {where(record)} "
+            f"(`{SOURCES['threshold_ab']}`). Time to threshold, setup included, against the baseline's: "
+            f"{ratio(record['speedup'])} cold, {ratio(record['speedup_warm'])} warm (a second run of the config, its "
+            "programs compiled by a first).\n\n"
+            + _table(["learner", "compiled programs", "setup s", "training s", "total s", "env steps"], rows))
+
+
+def payoff(mine: dict | None, paired: dict | None, rerun: dict) -> str:
+    """The mixture-pqn recipe trained longer against its rerun, per seed and scenario, and against the
+    velocity obstacle on the same validation episodes, from `make payoff`'s records."""
+    if mine is None or paired is None:
+        return "Not yet run (`make payoff` in studies/learner_speed writes the records)."
+    seeds = sorted(k for k in mine if k.startswith("seed_"))
+    scenarios = list(mine[seeds[0]])
+    rows = [[s, " / ".join(_pct(rerun[k][s]["success_rate"]) for k in seeds),
+             " / ".join(_pct(mine[k][s]["success_rate"]) for k in seeds)] for s in scenarios]
+    table = _table(["scenario", "rerun (491,520 env steps), seeds 0 / 1 / 2", "payoff run, seeds 0 / 1 / 2"], rows)
+    methods = paired["methods"]
+    members = [label for label in methods if "planner" not in methods[label]["source"]]
+    vo = methods["velocity_obstacle"]["scenarios"]
+    lines = []
+    for s in paired["scenarios"]:
+        low, high = vo[s]["success_ci95"]
+        cells = [methods[m]["scenarios"][s] for m in members]
+        each = ", ".join(f"{_pct(c['success_rate'])} ({_pct(c['success_ci95'][0])} to {_pct(c['success_ci95'][1])})"
+                         for c in cells)
+        below = sum(c["success_ci95"][1] < low for c in cells)
+        lines.append(f"- {s}: the velocity obstacle {_pct(vo[s]['success_rate'])} ({_pct(low)} to {_pct(high)}); "
+                     f"the payoff run's members {each}; {below} of {len(cells)} with an upper bound below the "
+                     "planner's lower bound")
+    return (f"Greedy success on {mine[seeds[0]][scenarios[0]]['episodes']} validation episodes per scenario "
+            f"(the runs' end-of-run checks; `{SOURCES['payoff_eval']}`, {where(mine)}, "
+            f"{mine['train_wall_s'] / 60:.0f} minutes of training; the rerun "
+            f"`{SOURCES['rerun_eval']}`).\n\n" + table + "\n\nOn the same validation episodes, with 95% Wilson "
+            f"intervals (`{SOURCES['payoff_results']}`, {paired['episodes']} episodes each):\n\n" + "\n".join(lines))
+
+
+def speed_bound(profile: dict | None, speed: dict | None, update: dict) -> str:
+    """How far PQN's env steps/s can go with the Q-network's passes as they are, and what the 3x bar asks of
+    them, from the profile (shares), the whole-learner A/B (today's ratio) and `make bench-update`."""
+    if profile is None or speed is None:
+        return "Not yet run (the profile and `pqn_speed_ab.py` write the records)."
+    row = next(r for r in profile["rows"] if (r["algorithm"], r["torso"], r["env"]) == ("pqn", "small", "crossing"))
+    shares = {name: phase["share"] for name, phase in row["phases"].items()}
+    total = sum(shares.values())
+    act, train = shares["acting_forward"] / total, shares["forward_backward"] / total
+    rest = 1.0 - act - train
+    today = next(r["ratio"] for r in speed["rows"] if r["preset"] == "pqn")
+    needed = (act + train) / (today / 3.0 - rest) if today / 3.0 > rest else float("inf")
+    text = (f"PQN's small torso on crossing spends {100 * (act + train):.0f}% of an env step in the Q-network's passes "
+            f"(acting forward {100 * act:.0f}%, training forward and backward {100 * train:.0f}%; "
+            f"`{SOURCES['profile']}`, {where(profile)}), and runs at {today:.2f}x the baseline's env steps/s "
+            f"(`{SOURCES['pqn_speed']}`). With every other phase free it would reach {today / (act + train):.2f}x; "
+            f"3x asks the two passes to run {needed:.1f}x as fast as they do now.")
+    if update["provenance"]["machine"]["cpu"] != profile["provenance"]["machine"]["cpu"]:
+        return text + (f" `make bench-update`'s record was measured on another machine ({where(update)}): no PyTorch "
+                       "rate to set beside it here.")
+
+    def best(framework: str, kind: str, batch: int) -> float:
+        return max(r["samples_per_s"] for r in update["rows"] if r["framework"] == framework and r["pass"] == kind
+                   and r["batch"] == batch and r["dtype"] == "float32")
+
+    act_batch = min(b for b in {r["batch"] for r in update["rows"] if r["pass"] == "act"} if b >= 32)
+    f_train, f_act = best("torch", "train", 32) / best("jax", "train", 32), \
+        best("torch", "act", act_batch) / best("jax", "act", act_batch)
+    at_torch = today / (rest + train / f_train + act / f_act)
+    return text + (f" On the same machine (`{SOURCES['update']}`, {where(update)}) PyTorch float32 runs the Nature "
+                   f"torso's training pass at batch 32 {f_train:.2f}x and its forward at batch {act_batch} "
+                   f"{f_act:.2f}x as fast as the best JAX path; the learner's passes at those ratios would put it "
+                   f"at {at_torch:.2f}x the baseline.")
+
+
 def onednn_prototype(record: dict | None) -> str:
     """The oneDNN prototype against the patches path, from its `compare.py` record."""
     if record is None:
@@ -513,29 +636,31 @@ def update_changes(results: dict) -> str:
 
 
 def update_bars(results: dict, train: dict | None = None) -> str:
-    """The bars of the update against PyTorch in the same run, with the best JAX variant at each batch,
-    and of the whole training loop against the SB3-style PyTorch DQN (`make bench-train`)."""
-    def best_jax(kind: str, batch: int) -> tuple[float, str]:
-        options = [(r["samples_per_s"], f"{r['impl']} {r['dtype']}") for r in results["rows"]
-                   if r["framework"] == "jax" and r["pass"] == kind and r["batch"] == batch]
-        return max(options)
+    """Issue 33's bar for the update, every pass and batch against the strongest PyTorch configuration in the
+    same run (float32 where this CPU emulates bfloat16), with the best JAX variant; and the whole training loop
+    against the SB3-style PyTorch DQN (`make bench-train`)."""
+    def best(framework: str, kind: str, batch: int) -> tuple[float, str] | None:
+        options = [(r["samples_per_s"], f"{r['impl']} {r['dtype']}" if framework == "jax" else r["dtype"])
+                   for r in results["rows"]
+                   if r["framework"] == framework and r["pass"] == kind and r["batch"] == batch]
+        return max(options) if options else None
 
     rows = []
-    for batch, torch_dtype, factor in ((512, "bfloat16", 1.0), (32, "float32", 1.5)):
-        torch = _speed(results, "torch", "oneDNN", torch_dtype, "train", batch)
-        if torch is None or not any(r["batch"] == batch for r in results["rows"]):
-            continue
-        speed, variant = best_jax("train", batch)
-        rows.append([f"update, batch {batch}: at least {factor:g}x PyTorch {torch_dtype}", f"{_num(torch * factor)}",
-                     f"{_num(speed)} ({variant}, {speed / torch:.2f}x)",
-                     "reached" if speed >= factor * torch else "missed"])
+    for kind in ("train", "act"):
+        for batch in sorted({r["batch"] for r in results["rows"] if r["pass"] == kind}):
+            torch, mine = best("torch", kind, batch), best("jax", kind, batch)
+            if torch is None or mine is None:
+                continue
+            rows.append([f"{kind}, batch {batch}: at least PyTorch's best ({torch[1]})", _num(torch[0]),
+                         f"{_num(mine[0])} ({mine[1]}, {mine[0] / torch[0]:.2f}x)",
+                         "reached" if mine[0] >= torch[0] else "missed"])
     if train and train.get("torch"):
         torch_steps = train["torch"]["env_steps_per_s"]
         ratio = train["fused_over_torch"]
         rows.append(["`make bench-train`, paper setting: at least 3x the SB3-style PyTorch DQN (env steps/s)",
                      _num(3 * torch_steps), f"{_num(ratio * torch_steps)} (fused, {ratio:.2f}x)",
                      "reached" if ratio >= 3 else "missed"])
-    return _table(["bar", "needed (per s)", "best JAX", ""], rows)
+    return _table(["bar", "needed (samples/s)", "best JAX", ""], rows)
 
 
 def threshold(record: dict | None) -> str:
@@ -988,6 +1113,10 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "env-speed": lambda: env_speed(load_if_made("env_speed")),
     "learner-profile-baseline": lambda: learner_profile(load_if_made("profile_baseline"), "profile_baseline"),
     "onednn-prototype": lambda: onednn_prototype(load_if_made("onednn_prototype")),
+    "threshold-screen": lambda: threshold_screen(load_if_made("threshold_screen")),
+    "threshold-ab": lambda: threshold_ab(load_if_made("threshold_ab")),
+    "payoff": lambda: payoff(load_if_made("payoff_eval"), load_if_made("payoff_results"), load("rerun_eval")),
+    "speed-bound": lambda: speed_bound(load_if_made("profile"), load_if_made("pqn_speed"), load("update")),
     "train-throughput": lambda: train_throughput(load("train")),
     "update-throughput": lambda: update_throughput(load("update")),
     "update-changes": lambda: update_changes(load("update")),

@@ -19,7 +19,9 @@ The rule, fixed before the screen ran: the candidate with the lowest median time
 (compile included) over seeds 0-2, among those whose every seed reached it, is chosen; if it is
 not at least 10% below the preset's `preset` entry in the same screen, the preset stays. The
 confirmation then trains the chosen setting and the baseline's preset on fresh seeds (3-5),
-alternating checkouts, so the reported ratio is not the screen's best-of-many.
+alternating checkouts, so the reported ratio is not the screen's best-of-many: cold (nothing compiled
+before, the bar) and warm (a second run of the config: this checkout's program cache against the
+baseline with JAX's persistent compilation cache, each filled by an untimed first run).
 Writes studies/learner_speed/threshold_screen.json or threshold_ab.json.
 """
 
@@ -28,9 +30,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
@@ -61,13 +65,17 @@ except ImportError:
     from jaxplan.config import PRESETS, TrainConfig
 overrides, seeds = json.loads(sys.argv[1]), [int(s) for s in sys.argv[2].split(",")]
 max_env_steps, threshold, episodes = int(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+try:  # the CLI's way of compiling where the checkout has one: through its cache of compiled programs
+    from jaxplan.training.program_cache import compile as compile_program
+except ImportError:
+    compile_program = lambda lowered: lowered.compile()
 imported = time.perf_counter()
 config = TrainConfig(**{**PRESETS["pqn"], "eval_episodes": 0, **overrides})
 trainer = make_train(config)
 chunk = config.chunk_iterations
-init = jax.jit(trainer.init).lower(jax.random.key(0)).compile()
+init = compile_program(jax.jit(trainer.init).lower(jax.random.key(0)))
 state = init(jax.random.key(0))
-run = jax.jit(lambda s, first: trainer.run(s, first, chunk)[0]).lower(state, jnp.int32(0)).compile()
+run = compile_program(jax.jit(lambda s, first: trainer.run(s, first, chunk)[0]).lower(state, jnp.int32(0)))
 jax.block_until_ready(state)
 setup_s = time.perf_counter() - imported
 policy_params = lambda s: getattr(s, "policy_params", s.params)
@@ -97,9 +105,14 @@ print(json.dumps(out))
 """
 
 
+COLD = {"JAXPLAN_PROGRAM_CACHE": "off"}
+
+
 def measure(checkout: str, overrides: dict, seeds: list[int], max_env_steps: int, threshold: float,
-            episodes: int) -> dict:
-    env = {**os.environ, "PYTHONPATH": checkout, "JAX_PLATFORMS": "cpu"}
+            episodes: int, environment: dict | None = None) -> dict:
+    """One fresh process's run of `seeds` on `checkout`; `environment` adds variables (the caches), cold by default."""
+    env = {key: value for key, value in os.environ.items() if not key.startswith("JAX_COMPILATION_CACHE")}
+    env.update({"PYTHONPATH": checkout, "JAX_PLATFORMS": "cpu", **(COLD if environment is None else environment)})
     args = [json.dumps(overrides), ",".join(map(str, seeds)), str(max_env_steps), str(threshold), str(episodes)]
     result = subprocess.run([sys.executable, "-c", CHILD, *args], env=env, cwd=checkout, capture_output=True,
                             text=True, timeout=3600)
@@ -174,25 +187,40 @@ def main() -> None:
     if not args.baseline or args.candidate not in CANDIDATES:
         raise SystemExit(f"confirm needs --baseline and --candidate, one of {', '.join(CANDIDATES)}")
     seeds = [3, 4, 5]
-    sides = {"baseline": (args.baseline, {}), "this": (ROOT, CANDIDATES[args.candidate])}
+    caches = tempfile.mkdtemp(prefix="threshold-ab-")
+    # Cold: nothing compiled before. Warm: a second run of the same config, its programs compiled by a first
+    # (untimed) one: this checkout through its program cache, the baseline through JAX's persistent cache,
+    # the strongest way a user of the baseline has to skip the compile.
+    jax_cache = {"JAX_COMPILATION_CACHE_DIR": os.path.join(caches, "jax"),
+                 "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0", **COLD}
+    sides = {"baseline": (args.baseline, {}, COLD), "this": (ROOT, CANDIDATES[args.candidate], COLD),
+             "baseline_warm": (args.baseline, {}, jax_cache),
+             "this_warm": (ROOT, CANDIDATES[args.candidate], {"JAXPLAN_PROGRAM_CACHE": os.path.join(caches, "ours")})}
+    for side in ("baseline_warm", "this_warm"):  # the first runs that fill the caches
+        checkout, overrides, environment = sides[side]
+        measure(checkout, overrides, seeds[:1], max_env_steps=5_120, threshold=1.1, episodes=1,
+                environment=environment)
     runs: dict[str, list] = {side: [] for side in sides}
     for round_ in range(args.rounds):
-        for side, (checkout, overrides) in sides.items():
-            runs[side].append(measure(checkout, overrides, seeds, **common))
+        for side, (checkout, overrides, environment) in sides.items():
+            runs[side].append(measure(checkout, overrides, seeds, **common, environment=environment))
             print(f"round {round_} {side}: {summary(runs[side][-1:])}", flush=True)
+    shutil.rmtree(caches, ignore_errors=True)
     results = {side: summary(r) for side, r in runs.items()}
-    ratio = (results["baseline"]["seconds_to_threshold"] / results["this"]["seconds_to_threshold"]
-             if results["baseline"]["reached"] and results["this"]["reached"] else None)
+
+    def speedup(mine: str, theirs: str) -> float | None:
+        a, b = results[theirs], results[mine]
+        return a["seconds_to_threshold"] / b["seconds_to_threshold"] if a["reached"] and b["reached"] else None
+
     record = {"provenance": provenance.provenance(), "command": "python studies/learner_speed/threshold_ab.py "
               f"confirm --baseline {args.baseline} --candidate {args.candidate}", **common, "seeds": seeds,
               "rounds": args.rounds, "statistic": "median over every seed of every round",
               "baseline_commit": commit_of(args.baseline), "candidate": args.candidate,
-              "overrides": CANDIDATES[args.candidate], "baseline": results["baseline"], "this": results["this"],
-              "speedup": ratio, "runs": runs}
+              "overrides": CANDIDATES[args.candidate], **results,
+              "speedup": speedup("this", "baseline"), "speedup_warm": speedup("this_warm", "baseline_warm"),
+              "runs": runs}
     write(os.path.join(here, "threshold_ab.json"), record)
-    print(f"baseline {results['baseline']['seconds_to_threshold']} s, this {results['this']['seconds_to_threshold']} s"
-          f", {ratio and round(ratio, 2)}x")
-
+    print(f"cold: {record['speedup']}x, warm: {record['speedup_warm']}x")
 
 if __name__ == "__main__":
     main()
