@@ -13,6 +13,7 @@ CHILD = """
 import importlib.util, pathlib, sys
 folder = pathlib.Path(sys.argv[1]).resolve()
 sys.path[:] = [str(folder)] + [p for p in sys.path if p not in ("", str(folder.parent))]
+OPTIONAL = ("torch",)
 failed = []
 for path in sorted(folder.glob("*.py")):
     spec = importlib.util.spec_from_file_location("bench_" + path.stem, path)
@@ -20,6 +21,9 @@ for path in sorted(folder.glob("*.py")):
         spec.loader.exec_module(importlib.util.module_from_spec(spec))
         if path.stem not in ("flops", "timing", "numpy_world"):
             import studies.report  # what write_record renders with, at the end of every run
+    except ModuleNotFoundError as error:
+        if error.name not in OPTIONAL:  # PyTorch, for the peer rows, is installed by the targets that use it
+            failed.append(f"{path.name}: {type(error).__name__}: {error}")
     except Exception as error:
         failed.append(f"{path.name}: {type(error).__name__}: {error}")
     sys.modules.pop("studies.report", None), sys.modules.pop("studies", None)

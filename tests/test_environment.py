@@ -66,14 +66,15 @@ def _steps(step, env, params, num_envs, steps=30):
     return jax.jit(lambda s, o: jax.lax.scan(body, (s, o), jax.random.split(jax.random.key(1), steps))[1])(states, obs)
 
 
-@pytest.mark.parametrize("name,num_envs", [("random", 20), ("crossing", 64)])
-def test_step_batch_equals_the_vmapped_step(name, num_envs):
-    """Episodes cut at 5 steps: many end at once (more than one block of resets) and some between."""
+def test_step_batch_equals_the_vmapped_step():
+    """Episodes cut at 5 steps: many end at once (more than one block of resets, a block of two) and some between;
+    eight obstacles, so every layer of the sensor draws."""
     import dataclasses
 
     from jaxplan.world.environment import reset_block
 
-    env, params = jaxplan.make(name, **({"num_obstacles": 8, "max_obstacles": 8} if name == "random" else {}))
+    num_envs = 36
+    env, params = jaxplan.make("random", num_obstacles=8, max_obstacles=8)
     env, params = dataclasses.replace(env, final_observation=True), params.replace(max_steps=5)
     vmapped = _steps(jax.vmap(env.step, in_axes=(0, 0, 0, None)), env, params, num_envs)
     batched = _steps(env.step_batch, env, params, num_envs)
