@@ -132,11 +132,6 @@ def summary(runs: list[dict]) -> dict:
             "setup_s": statistics.median(run["setup_s"] for run in runs)}
 
 
-def commit_of(checkout: str) -> str:
-    return subprocess.run(["git", "-C", checkout, "rev-parse", "HEAD"], capture_output=True, text=True,
-                          check=True).stdout.strip()
-
-
 def chosen(screen: list[dict]) -> str:
     """The screen's rule (the module's docstring): the fastest setting whose every seed reached the
     threshold, if it is at least 10% below the preset's; else the preset."""
@@ -168,6 +163,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=200)
     args = parser.parse_args()
     from jaxplan import provenance
+    from studies.learner_speed.pqn_speed_ab import commit_of
 
     here = os.path.join(ROOT, "studies", "learner_speed")
     common = dict(max_env_steps=args.max_env_steps, threshold=args.threshold, episodes=args.episodes)
