@@ -57,9 +57,9 @@ bench-update: $(STAMP)
 	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch rows"
 	$(PY) benchmarks/update_throughput.py
 
-# Wall-clock time to a greedy success rate on crossing's validation episodes: DQN default against PQN.
+# Time to a greedy success rate on crossing's validation episodes: the DQN and PQN presets, SB3 DQN and a PyTorch PQN.
 bench-threshold: $(STAMP)
-	$(PY) -m pip install --quiet torch==2.13.0 || echo "torch not installed: skipping the PyTorch estimate"
+	$(PY) -m pip install --quiet stable-baselines3==2.9.2 torch==2.13.0 || echo "torch not installed: skipping the PyTorch learners"
 	$(PY) benchmarks/time_to_threshold.py
 
 # Throughput against the device count (forced host devices on a CPU-only machine; --real on accelerators).

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from jaxplan.agents.config import TrainConfig, json_tuples
 from jaxplan.agents.presets import PRESETS
 from jaxplan.cli.common import OneLineParser
+from jaxplan.evaluation import comparison as paired_comparison
 from jaxplan.evaluation.selection import chosen_seed, mean_over, seed_names
 from jaxplan.provenance import REPO
 
@@ -56,11 +57,12 @@ SOURCES = {
     "payoff_eval": "studies/learner_speed/payoff/eval.json",
     "payoff_results": "studies/learner_speed/payoff/results.json",
     "rerun_eval": "docs/runs/mixture-pqn-rerun/eval.json",
+    "diagnosis": "studies/recipe/diagnosis.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
              "docs/compute_per_step.md", "studies/planners/README.md", "studies/sensing/README.md",
-             "studies/learner_speed/README.md")
+             "studies/learner_speed/README.md", "studies/recipe/README.md")
 BLOCK = re.compile(r"(<!-- generated:(?P<name>[\w-]+) -->\n)(?P<body>.*?)(<!-- /generated:(?P=name) -->)", re.S)
 PLANNER_TEXT = {
     "reference_follower": "heads for the point 1 m ahead on the reference; no avoidance",
@@ -165,6 +167,41 @@ def _rate_line(r: dict) -> str:
     return f"{_pct(r['success_rate'])}% [{_pct(low)}, {_pct(high)}]"
 
 
+def _points(value: float) -> str:
+    return f"{100 * value:+.1f}".replace("+0.0", "0.0").replace("-0.0", "0.0")
+
+
+def versus(entry: dict, other: dict) -> paired_comparison.Difference:
+    """One scenario's `entry` against `other` (summaries of the same episodes): paired where both hold the
+    per-episode outcomes, unpaired from the counts where a record predates them."""
+    return paired_comparison.compare(entry, other)
+
+
+def worded(difference: paired_comparison.Difference) -> str:
+    """The word and the difference in points with its 95% interval: "as good (-0.5 [-2.4, +1.3])"."""
+    return (f"{difference.word} ({_points(difference.difference)} [{_points(difference.low)}, "
+            f"{_points(difference.high)}]{'' if difference.paired else ', unpaired'})")
+
+
+WORDS_RULE = ("**better** where the 95% interval of the difference in success (learned minus planner, in points) "
+              "lies above 0, **as good** where its lower end lies above -3 points, **behind** otherwise; paired "
+              "over the same episodes (Newcombe's square-and-add interval), or unpaired from the counts where a "
+              "record predates per-episode outcomes")
+
+
+def against_planners(methods: dict, learned: str, scenarios: list[str]) -> dict[str, tuple[str, str,
+                                                                                           paired_comparison.Difference]]:
+    """Per scenario, `learned` against every planner of `methods` (those with a planner source): the word, the
+    planner and the difference of the strictest comparison (the lowest lower end)."""
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    out = {}
+    for s in scenarios:
+        mine = methods[learned]["scenarios"][s]
+        worst = min(((p, versus(mine, methods[p]["scenarios"][s])) for p in planners), key=lambda pd: pd[1].low)
+        out[s] = (worst[1].word, worst[0], worst[1])
+    return out
+
+
 def bars(results: dict) -> str:
     """The comparison's bars, each with the figure reached and whether that meets it."""
     methods = results["methods"]
@@ -192,16 +229,12 @@ def bars(results: dict) -> str:
             lines.append(f"- Trap, the learned policy succeeds in at least 90%, `{label}`: "
                          f"{verdict(r['success_rate'] >= 0.9)}: {_rate_line(r)}.")
     for label in learned:
-        behind = []
         trained_on = methods[label]["source"].get("trained_on")
-        judged = {s: r for s, r in methods[label]["scenarios"].items() if trained_on in ("mixture", s)}
-        for scenario, r in judged.items():
-            best = max(planners, key=lambda p, s=scenario: methods[p]["scenarios"].get(s, {}).get("success_rate", -1))
-            best_rate = methods[best]["scenarios"][scenario]["success_rate"]
-            if r["success_ci95"][1] < best_rate:
-                behind.append(f"{scenario} {_pct(r['success_rate'])}% against {best} {_pct(best_rate)}%")
-        lines.append(f"- `{label}` at least as good as the best classical planner on every scenario it was trained "
-                     f"for ({', '.join(judged)}; its 95% interval reaches the planner's rate): {verdict(not behind)}"
+        judged = [s for s in methods[label]["scenarios"] if trained_on in ("mixture", s)]
+        words = against_planners({p: methods[p] for p in planners} | {label: methods[label]}, label, judged)
+        behind = [f"{s} {worded(d)} against {p}" for s, (word, p, d) in words.items() if word == "behind"]
+        lines.append(f"- `{label}` at least as good as every classical planner on every scenario it was trained "
+                     f"for ({', '.join(judged)}; {WORDS_RULE}): {verdict(not behind)}"
                      + (f"; behind on {'; '.join(behind)}." if behind else "."))
     return "\n".join(lines)
 
@@ -213,7 +246,8 @@ HEADLINE_MINUTES = 60
 
 def headline(results: dict, records: dict) -> str:
     """The headline's bars for the one policy for every scenario, each member of its three-seed run, on the test
-    split: interval reaching the velocity obstacle everywhere, floors on the hard scenes, deviation, wall clock."""
+    split: at least as good as the velocity obstacle everywhere (`WORDS_RULE`), floors on the hard scenes, deviation,
+    wall clock."""
     methods, suite = results["methods"], results["scenarios"]
     members = sorted((label for label in _learned(methods)
                       if os.path.basename(os.path.normpath(methods[label]["source"]["run_dir"])) == HEADLINE),
@@ -243,15 +277,16 @@ def headline(results: dict, records: dict) -> str:
              f"in the run's own `eval.json`): seed {chosen}. The bars, for every member:"]
     for m in members:
         scenarios = methods[m]["scenarios"]
-        behind = [f"{s} {_rate_line(r)} against {_pct(vo[s]['success_rate'])}%" for s, r in scenarios.items()
-                  if r["success_ci95"][1] < vo[s]["success_rate"]]
+        words = {s: versus(r, vo[s]) for s, r in scenarios.items()}
+        behind = [f"{s} {_rate_line(r)} against {_pct(vo[s]['success_rate'])}%, {worded(words[s])}"
+                  for s, r in scenarios.items() if words[s].word == "behind"]
         short = [f"{s} {_pct(scenarios[s]['success_rate'])}% (floor {100 * floor:.0f}%)"
                  for s, floor in HEADLINE_FLOORS.items() if scenarios[s]["success_rate"] < floor]
         deviation, vo_deviation = mean_over(scenarios, "deviation_mean_m"), mean_over(vo, "deviation_mean_m")
         fast = wall_min <= HEADLINE_MINUTES
         ok = not behind and not short and deviation <= vo_deviation and fast
         mark = " (the headline member)" if methods[m]["source"]["seed_index"] == chosen else ""
-        lines.append(f"- `{m}`{mark}: {verdict(ok)}. Interval reaches the velocity obstacle's rate on "
+        lines.append(f"- `{m}`{mark}: {verdict(ok)}. At least as good as the velocity obstacle on "
                      f"{len(scenarios) - len(behind)} of {len(scenarios)} scenarios"
                      + (f" (behind on {'; '.join(behind)})" if behind else "")
                      + "; floors (95% on circle_crossing, random and clutter, 90% on the trap) "
@@ -680,36 +715,46 @@ def threshold(record: dict | None) -> str:
     table = []
     for r in record["rows"]:
         steps, seconds = r["env_steps_to_threshold"], r["seconds_to_threshold"]
-        how = ("estimate: the DQN default's env steps at this loop's measured env steps/s" if r["estimate"] else
-               f"compile {r['compile_s']} s apart; seeds' s: "
-               + ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "not reached" for x in r["seeds"]))
-        table.append([r["learner"] + (" (preset)" if is_preset(r) and not r["estimate"] else ""), r["torso"],
+        bare = r.get("seconds_to_threshold_no_compile")
+        each = ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "not reached" for x in r["seeds"])
+        table.append([r["learner"] + (" (preset)" if is_preset(r) else ""), r["framework"]
+                      + (f" {r['torch']}" if r.get("torch") else ""), r["torso"],
                       _num(r["flops_per_env_step"] / 1e6, 1), _num(steps) if steps else "not reached",
-                      _num(seconds, 1) if seconds else "not reached",
-                      _num(r["success_per_minute"], 2) if r["success_per_minute"] else "n/a", how])
+                      _num(seconds, 1) if seconds else "not reached", _num(bare, 1) if bare else "not reached",
+                      _num(r["compile_s"], 1), each,
+                      _num(r["success_per_minute"], 2) if r["success_per_minute"] else "n/a"])
     lines = [f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`. Greedy success of at "
              f"least {_pct(record['threshold'])}% on {record['episodes']} validation episodes of {record['env']}, "
-             f"checked after every chunk; medians over {len(record['rows'][0]['seeds'])} seed(s) per learner, "
-             "trained one after another; success per minute is the success rate at the threshold over the "
-             "training minutes to it.", "",
-             _table(["learner", "torso", "MFLOP per env step", "env steps to threshold", "training s to threshold",
-                     "success per minute", "how"], table)]
+             f"checked every 4,000-5,120 env steps (outside the timing); medians over "
+             f"{len(record['rows'][0]['seeds'])} seed(s) per learner, trained one after another. Every row trained "
+             "the task, none is an estimate; each counts every env step, the learning-start steps included, and "
+             "its setup (JAX: init and compile; PyTorch: envs, the adapter's compile, the network) once per seed. "
+             "Success per minute is the success rate at the threshold over the minutes to it, setup included.", "",
+             _table(["learner", "framework", "torso", "MFLOP per env step", "env steps to threshold",
+                     "s to threshold (setup included)", "s without setup", "setup s", "each seed's s (setup included)",
+                     "success per minute"], table)]
 
-    def preset_seconds(algorithm: str, framework: str) -> float | None:
+    def preset_row(algorithm: str, framework: str) -> dict | None:
         rows = [r for r in record["rows"] if r["algorithm"] == algorithm and r["framework"] == framework
                 and is_preset(r)]
-        return rows[0]["seconds_to_threshold"] if rows else None
+        return rows[0] if rows else None
 
-    pqn = preset_seconds("pqn", "jax")
+    pqn = preset_row("pqn", "jax")
     bars = []
-    for name, framework, need in (("the DQN default", "jax", 3), ("the PyTorch DQN (estimate)", "torch", 5)):
-        other = preset_seconds("dqn", framework)
-        if other and pqn:
-            bars.append(f"- The PQN preset at least {need}x faster than {name}: {other / pqn:.1f}x, "
-                        f"{'reached' if other / pqn >= need else 'missed'}.")
+    for name, algorithm, framework, need in (("the DQN default", "dqn", "jax", 3),
+                                             ("Stable-Baselines3's DQN", "dqn", "torch", 5),
+                                             ("the PyTorch PQN", "pqn", "torch", None)):
+        other = preset_row(algorithm, framework)
+        what = f"at least {need}x faster than {name}" if need else f"against {name}"
+        if other and pqn and other["seconds_to_threshold"] and pqn["seconds_to_threshold"]:
+            whole = other["seconds_to_threshold"] / pqn["seconds_to_threshold"]
+            bare = other["seconds_to_threshold_no_compile"] / pqn["seconds_to_threshold_no_compile"]
+            verdict = ("" if need is None else ", reached" if whole >= need else ", missed")
+            bars.append(f"- The PQN preset {what}: {whole:.1f}x with setup included{verdict} "
+                        f"({bare:.1f}x without).")
         else:
-            bars.append(f"- The PQN preset at least {need}x faster than {name}: not measured (no row trains the "
-                        "preset as the code has it now, or it did not reach the threshold).")
+            bars.append(f"- The PQN preset {what}: not measured (no row trains the preset as the code has it now, "
+                        "or a row did not reach the threshold on every seed).")
     return "\n".join(lines + [""] + bars)
 
 
@@ -720,13 +765,14 @@ def torso_table(record: dict | None) -> str:
     table = [[r["learner"], r["torso"], _num(r["flops_per_env_step"] / 1e6, 1),
               _num(r["env_steps_to_threshold"]) if r["env_steps_to_threshold"] else "not reached",
               _num(r["seconds_to_threshold"], 1) if r["seconds_to_threshold"] else "not reached",
+              _num(r["seconds_to_threshold_no_compile"], 1) if r["seconds_to_threshold_no_compile"] else "not reached",
               ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "-" for x in r["seeds"])]
-             for r in record["rows"] if not r["estimate"]]
-    return "\n".join([f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`: training seconds "
+             for r in record["rows"] if r["framework"] == "jax"]
+    return "\n".join([f"From `{SOURCES['threshold']}` ({where(record)}); `{record['command']}`: seconds "
                       f"to {_pct(record['threshold'])}% greedy success on {record['episodes']} validation episodes "
-                      "of crossing, median over seeds.", "",
+                      "of crossing, median over seeds, with and without init and compile.", "",
                       _table(["learner", "torso", "MFLOP per env step", "env steps to threshold",
-                              "training s to threshold", "each seed's s"], table)])
+                              "s to threshold", "s without compile", "each seed's s"], table)])
 
 
 def torso_choice(record: dict | None) -> str:
@@ -786,17 +832,39 @@ def tests(suite: dict | None) -> str:
             f"{suite['seconds'] / 60:.1f} min ({where(suite)}).")
 
 
+def test_reads(entries: list[dict]) -> dict[int, dict]:
+    """Per test root in the log's order: its reads (looks that started, stopped ones included) and whether a later
+    line retired it; a root's reads are the lines that name it and are neither notes nor retirements."""
+    roots: dict[int, dict] = {}
+    for e in entries:
+        if "note_on" in e:
+            continue
+        root = roots.setdefault(e["test_seed"], {"reads": [], "retired": None})
+        if e.get("retired"):
+            root["retired"] = e
+        else:
+            root["reads"].append(e)
+    return roots
+
+
 def test_log(entries: list[dict]) -> str:
-    """Every look at the test split, with any later note on it (a line `{"note_on": date, "note": ...}`)."""
-    looks = [e for e in entries if not e.get("retired") and "note_on" not in e]
-    notes = {e["note_on"]: e["note"] for e in entries if "note_on" in e}
-    lines = [f"{len(looks)} look(s) at the current test split are on record in `{SOURCES['test_log']}`:"]
-    for e in looks:
-        labels = ", ".join(p["label"] for p in e["policies"])
-        note = f" Note: {notes[e['date']]}" if e["date"] in notes else ""
-        lines.append(f"- {e['date'][:16].replace('T', ' ')} UTC, commit {(e['commit'] or 'unknown')[:10]}"
-                     f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
-                     f"scenario(s), {e['episodes']} episodes each.{note}")
+    """Every read of each test root, counted from the log, with the notes on each (lines `{"note_on": date, "note":
+    ...}` or `{"note_on": date, "read_and_after": ...}`: what the read was and which design steps followed it)."""
+    notes: dict[str, list[str]] = {}
+    for e in entries:
+        if "note_on" in e:
+            notes.setdefault(e["note_on"], []).append(
+                e["note"] if "note" in e else f"This read: {e['read_and_after']}")
+    lines = [f"From `{SOURCES['test_log']}`, every line of which a look writes before it plays:"]
+    for seed, root in test_reads(entries).items():
+        status = f"{root['retired']['note']} ({root['retired']['date']})" if root["retired"] else "in use"
+        lines.append(f"- Test root {seed}: **{len(root['reads'])} read(s)** on record; {status}")
+        for e in root["reads"]:
+            labels = ", ".join(p["label"] for p in e["policies"])
+            note = "".join(f" {n}" for n in notes.get(e["date"], []))
+            lines.append(f"  - {e['date'][:16].replace('T', ' ')} UTC, commit {(e['commit'] or 'unknown')[:10]}"
+                         f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
+                         f"scenario(s), {e['episodes']} episodes each.{note}")
     return "\n".join(lines)
 
 
@@ -848,22 +916,6 @@ def sensing_table(record: dict | None, source: str = "sensing") -> str:
                       _table(["sensing", "method", "reads", *suite], rows)])
 
 
-def reaching(methods: dict, learned: str, scenarios: list[str]) -> tuple[list[str], list[str]]:
-    """(scenarios where `learned`'s 95% interval reaches every planner's rate, "scenario (rate against the best
-    planner's)" for the others), over one level's `methods` of a noise study (planners are those with a source)."""
-    planners = [label for label, m in methods.items() if "planner" in m["source"]]
-    reached, missed = [], []
-    for s in scenarios:
-        mine = methods[learned]["scenarios"][s]
-        best = max(planners, key=lambda p: methods[p]["scenarios"][s]["success_rate"])
-        rate = methods[best]["scenarios"][s]["success_rate"]
-        if mine["success_ci95"][1] >= rate:
-            reached.append(s)
-        else:
-            missed.append(f"{s} ({_pct(mine['success_rate'])} against {best}'s {_pct(rate)})")
-    return reached, missed
-
-
 def _validation_studies(folder: str, level: str) -> tuple[dict[str, dict], dict[str, dict]]:
     """({name: record} of the noise studies under `folder`, {planner: its entry at `level`} over all of them)."""
     studies = {}
@@ -882,8 +934,9 @@ def _validation_studies(folder: str, level: str) -> tuple[dict[str, dict], dict[
 
 def validation_candidates(folder: str = "", level: str = "medium") -> list[dict]:
     """Every learned column that reads its tracks in the validation studies under `folder` (SOURCES's
-    tracks_validation), scored at `level` against every planner any of them played there: the scenarios its
-    interval reaches every planner's rate on, and its mean success; best first (most scenarios, then mean)."""
+    tracks_validation), scored at `level` against every planner any of them played there: the scenarios on which
+    it is at least as good as every planner (`WORDS_RULE`), and its mean success; best first (most such scenarios,
+    then mean)."""
     studies, planners = _validation_studies(folder or os.path.join(REPO, SOURCES["tracks_validation"]), level)
     return _ranked(studies, planners, level)
 
@@ -896,9 +949,12 @@ def _ranked(studies: dict[str, dict], planners: dict[str, dict], level: str) -> 
             entry = record["results"][level][label]
             if not entry["reads"].endswith("of the tracks"):
                 continue
-            reached, _ = reaching({**planners, label: entry}, label, record["scenarios"])
+            words = against_planners({**planners, label: entry}, label, record["scenarios"])
+            reached = [s for s, (word, _, _) in words.items() if word != "behind"]
             rates = [entry["scenarios"][s]["success_rate"] for s in record["scenarios"]]
-            rows.append({"label": label, "study": name, "reached": reached, "mean_success": sum(rates) / len(rates),
+            rows.append({"label": label, "study": name, "reached": reached, "words": {s: w for s, (w, _, _) in
+                                                                                     words.items()},
+                         "mean_success": sum(rates) / len(rates),
                          "rates": dict(zip(record["scenarios"], rates)), "episodes": record["episodes"],
                          "provenance": record["provenance"]})
     return sorted(rows, key=lambda r: (-len(r["reached"]), -r["mean_success"]))
@@ -916,12 +972,16 @@ def tracks_validation() -> str:
     table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
                                              for p, s in zip(best, scenarios)] + ["", ""]]
     table += [[("**" + r["label"] + "** (chosen)") if i == 0 else r["label"], f"`{r['study']}`"]
-             + [_pct(r["rates"][s]) + (" *" if s in r["reached"] else "") for s in scenarios]
+             + [f"{_pct(r['rates'][s])} ({r['words'][s]})" for s in scenarios]
              + [str(len(r["reached"])), _pct(r["mean_success"])] for i, r in enumerate(rows)]
     return "\n".join([f"From `{SOURCES['tracks_validation']}/*/results.json` (the chosen candidate's: "
                       f"{where(rows[0])}): the validation split at `medium`, {rows[0]['episodes']} episodes "
-                      "per scenario. Success %, * where the 95% interval reaches every tracked planner's rate:", "",
-                      _table(["candidate", "study", *scenarios, "scenarios reached", "mean success %"], table)])
+                      f"per scenario. Success % and the word against every tracked planner ({WORDS_RULE}); ranked by "
+                      "the scenarios at least as good, then mean success. These candidates were chosen in their "
+                      "time by an older rule (the interval's upper end reaching the best planner's rate, retired in "
+                      "issue 34); the words here are today's:", "",
+                      _table(["candidate", "study", *scenarios, "scenarios as good or better", "mean success %"],
+                             table)])
 
 
 def tracks_members() -> str:
@@ -949,8 +1009,8 @@ def sensing_table_and_verdict(source: str) -> str:
 
 
 def sensing_verdict(record: dict | None, comparison: dict) -> str:
-    """The zero-noise methods against the comparison's table; then, per level and scenario, whether each
-    learned policy's interval reaches every tracked planner's rate."""
+    """The zero-noise methods against the comparison's table; then, per level and scenario, each learned policy
+    against every tracked planner in the words of `WORDS_RULE`."""
     if record is None:
         return "Not yet run."
     lines = []
@@ -970,10 +1030,14 @@ def sensing_verdict(record: dict | None, comparison: dict) -> str:
                      + (f"; outside for {', '.join(outside)}" if outside else "") + ".")
     for level, methods in record["results"].items():
         for learned in _learned(methods):
-            reached, missed = reaching(methods, learned, record["scenarios"])
-            lines.append(f"- {level}, {learned}: reaches every planner on {len(reached)} of "
-                         f"{len(record['scenarios'])} scenarios" + (f" ({', '.join(reached)})" if reached else "")
-                         + (f"; behind on {'; '.join(missed)}" if missed else "") + ".")
+            words = against_planners(methods, learned, record["scenarios"])
+            counts = {w: [s for s, (word, _, _) in words.items() if word == w] for w in paired_comparison.WORDS}
+            behind = [f"{s} ({worded(words[s][2])} against {words[s][1]})" for s in counts["behind"]]
+            lines.append(f"- {level}, {learned}: better than every planner on {len(counts['better'])}, as good on "
+                         f"{len(counts['as good'])}, behind on {len(counts['behind'])} of "
+                         f"{len(record['scenarios'])} scenarios" + (f" ({'; '.join(behind)})" if behind else "") + ".")
+    if lines:
+        lines.append(f"- The words: {WORDS_RULE}.")
     return "\n".join(lines)
 
 
@@ -1002,11 +1066,11 @@ def sensing_cost(record: dict | None) -> str:
                       _table(["world", "env steps/s", "vs truth"], table)])
 
 
-def headline_table(results: dict, records: dict, noisy: dict | None) -> str:
+def headline_table(results: dict, records: dict, noisy: dict | None, log: list[dict]) -> str:
     """The README's one table: the best learned policies against the best planner per scenario, without noise (the
     test-split comparison's member of the one policy for every scenario chosen on validation) and at each noisy
     level of the sensing study's last look (its learned policy on its own tracks, the planners on tracked
-    detections). A learned rate is bold where its 95% interval reaches the best planner's."""
+    detections). Each cell has the word of the learned policy against every planner (`WORDS_RULE`)."""
     methods, suite = results["methods"], results["scenarios"]
     members = [label for label in _learned(methods)
                if os.path.basename(os.path.normpath(methods[label]["source"]["run_dir"])) == HEADLINE]
@@ -1018,15 +1082,27 @@ def headline_table(results: dict, records: dict, noisy: dict | None) -> str:
     def cell(entries: dict, learned: str, scenario: str) -> str:
         planners = [p for p in entries if p not in _learned(entries)]
         best = max(entries[p]["scenarios"][scenario]["success_rate"] for p in planners)
-        mine = entries[learned]["scenarios"][scenario]
-        rate = _pct(mine["success_rate"])
-        return f"{f'**{rate}**' if mine['success_ci95'][1] >= best else rate} / {_pct(best)}"
+        word, _, _ = against_planners({p: entries[p] for p in planners} | {learned: entries[learned]}, learned,
+                                      [scenario])[scenario]
+        return f"{_pct(entries[learned]['scenarios'][scenario]['success_rate'])} / {_pct(best)} {word}"
 
-    header, columns = ["scenario", "no noise"], [lambda s: cell(methods, clean, s)]
-    line = (f"Success %, the learned policy / the best planner on that scenario; **bold** where the learned policy's "
-            f"95% interval reaches the planner's rate. No noise: `{clean}` (one PQN for every scenario, the member "
+    ordered = sorted(members, key=lambda m: methods[m]["source"]["seed_index"])
+
+    def every_member(scenario: str) -> str:
+        rates = [methods[m]["scenarios"][scenario]["success_rate"] for m in ordered]
+        return " / ".join(_pct(r) for r in rates) + f" (mean {_pct(sum(rates) / len(rates))})"
+
+    seeds = ", ".join(f"seed {methods[m]['source']['seed_index']}" for m in ordered)
+    header = ["scenario", "no noise", f"no noise, every member ({seeds})"]
+    columns = [lambda s: cell(methods, clean, s), every_member]
+    reads = test_reads(log).get(results["test_seed"], {"reads": []})["reads"]
+    line = (f"**Development figures**: the test root they were drawn from (seed {results['test_seed']}) was read "
+            f"{len(reads)} times while designs changed after reads (`{SOURCES['test_log']}`), and is retired for "
+            "claims; the sealed final look will replace this table. "
+            f"Success %, the learned policy / the best planner on that scenario, and the learned policy's word "
+            f"against every planner: {WORDS_RULE}. No noise: `{clean}` (one PQN for every scenario, the member "
             f"chosen on validation) against every planner on the true state, {results['episodes']} {results['split']} "
-            f"episodes per scenario, from `{SOURCES['results']}`.")
+            f"episodes per scenario, from `{SOURCES['results']}`, with every member of its run beside it.")
     if noisy is not None:
         levels = [level for level in noisy["results"] if level != "none"]
         learned = _learned(noisy["results"][levels[0]])[0]
@@ -1049,19 +1125,32 @@ def performance_headline(train: dict, record: dict | None) -> str:
     def preset_row(preset: str) -> dict | None:
         """The row that trains `preset` with its own torso (the table also times other torsos)."""
         torso = PRESETS[preset].get("conv_features", TrainConfig().conv_features)
-        rows = [r for r in (record or {}).get("rows", []) if r["preset"] == preset and not r["estimate"]
+        rows = [r for r in (record or {}).get("rows", []) if r["preset"] == preset and r["framework"] == "jax"
                 and tuple(r["config"]["conv_features"]) == tuple(torso)]
         return rows[0] if rows else None
 
     pqn, dqn = preset_row("pqn"), preset_row("default")
     if pqn and dqn and pqn["seconds_to_threshold"] and dqn["seconds_to_threshold"]:
-        bare = dqn["seconds_to_threshold"] / pqn["seconds_to_threshold"]
-        whole = (dqn["seconds_to_threshold"] + dqn["compile_s"]) / (pqn["seconds_to_threshold"] + pqn["compile_s"])
+        whole = dqn["seconds_to_threshold"] / pqn["seconds_to_threshold"]
+        bare = dqn["seconds_to_threshold_no_compile"] / pqn["seconds_to_threshold_no_compile"]
         lines.append(f"The PQN preset reaches {_pct(record['threshold'])}% greedy success on {record['episodes']} "
-                     f"validation episodes of {record['env']} in {_num(pqn['seconds_to_threshold'], 1)} s of training, "
-                     f"the DQN default in {_num(dqn['seconds_to_threshold'], 1)} s: {bare:.1f}x with compile excluded, "
-                     f"{whole:.1f}x with each one's compile ({pqn['compile_s']} s and {dqn['compile_s']} s) counted "
-                     f"({where(record)}; `{SOURCES['threshold']}`).")
+                     f"validation episodes of {record['env']} in {_num(pqn['seconds_to_threshold'], 1)} s, compile "
+                     f"included, the DQN default in {_num(dqn['seconds_to_threshold'], 1)} s: {whole:.1f}x "
+                     f"({bare:.1f}x with compile excluded)")
+        sb3 = next((r for r in record["rows"] if r["framework"] == "torch" and r["algorithm"] == "dqn"
+                    and r["seconds_to_threshold"]), None)
+        if sb3:
+            ratio = sb3["seconds_to_threshold"] / pqn["seconds_to_threshold"]
+            lines[-1] += (f"; Stable-Baselines3's DQN (PyTorch {sb3['torch']}) takes "
+                          f"{_num(sb3['seconds_to_threshold'], 1)} s, {ratio:.1f}x the PQN preset's time")
+        peer = next((r for r in record["rows"] if r["framework"] == "torch" and r["algorithm"] == "pqn"
+                     and r["seconds_to_threshold"]), None)
+        if peer:
+            ratio = pqn["seconds_to_threshold"] / peer["seconds_to_threshold"]
+            seconds = _num(peer["seconds_to_threshold"], 1)
+            lines[-1] += f"; a compact PyTorch PQN with the preset's numbers takes {seconds} s: the JAX preset takes " \
+                         f"{ratio:.1f}x its time"
+        lines[-1] += f" ({where(record)}; `{SOURCES['threshold']}`)."
     return " ".join(lines) or "Not yet measured."
 
 
@@ -1094,11 +1183,75 @@ def kill_loop(record: dict | None) -> str:
             f"newest (`{SOURCES['kill_loop']}`, `{record['command']}`).")
 
 
+def confirm_new_episodes(confirm: dict | None, look: dict | None, log: list[dict]) -> str:
+    """The confirmation's episodes that its look had not played (200-499 of 500): counts are the confirmation's
+    less the look's, since episode i is the same episode in any batch and every method here is deterministic
+    given its episode's key (`rollouts`); compared from those counts alone (unpaired)."""
+    if confirm is None or look is None:
+        return "Not yet run."
+    assert confirm["seed"] == look["seed"] and confirm["episodes"] > look["episodes"]
+    new = confirm["episodes"] - look["episodes"]
+    methods, before = confirm["results"]["medium"], look["results"]["medium"]
+    count = lambda entry, n: round(entry["success_rate"] * n)  # noqa: E731
+    fresh = {label: {s: count(m["scenarios"][s], confirm["episodes"]) - count(before[label]["scenarios"][s],
+                                                                            look["episodes"])
+                     for s in confirm["scenarios"]} for label, m in methods.items()}
+    learned = _learned(methods)[0]
+    planners = [label for label in methods if label != learned]
+    earlier = [e for e in test_reads(log).get(confirm["seed"], {"reads": []})["reads"]
+               if e["date"] < confirm["provenance"]["date"]]
+    rows = []
+    for s in confirm["scenarios"]:
+        best = max(planners, key=lambda p, s=s: fresh[p][s])
+        worst = min((paired_comparison.unpaired(fresh[learned][s], new, fresh[p][s], new) for p in planners),
+                    key=lambda d: d.low)
+        rows.append([s, _pct(fresh[learned][s] / new), f"{_pct(fresh[best][s] / new)} ({best})", worded(worst)])
+    return "\n".join([f"The confirmation's {new} episodes that the look before it had not played (episodes "
+                      f"{look['episodes']} to {confirm['episodes'] - 1} at `medium`; each count is the "
+                      f"confirmation's less the look's, the first {look['episodes']} being the same episodes played "
+                      "the same way): success % and the word against every tracked planner (unpaired: these "
+                      f"records predate per-episode outcomes). Development figures all the same: this root had been "
+                      f"read {len(earlier)} times before the confirmation.", "",
+                      _table(["scenario", f"`{learned}`", "best tracked planner", "word (strictest planner)"], rows)])
+
+
+def diagnosis(record: dict | None) -> str:
+    """Per member of a run, where it fails on validation (studies/recipe/diagnose.py), and its training curve."""
+    if record is None:
+        return "Not yet run (`make diagnose` writes the record)."
+    rows = []
+    for member, scenarios in record["members"].items():
+        for s, r in scenarios.items():
+            if r["success_rate"] == 1.0:
+                continue
+            stall, hit = r["stall"], r["collision"]
+            progress = lambda d: "" if d["progress_median"] is None else f"{100 * d['progress_median']:.0f}%"  # noqa: E731
+            near = lambda d: "" if d["obstacles_near_median"] is None else f"{d['obstacles_near_median']:g}"  # noqa: E731
+            rows.append([f"seed {member}", s, _pct(r["success_rate"]), str(hit["count"]), progress(hit), near(hit),
+                         str(stall["count"]), progress(stall), near(stall)])
+    curves = [[f"seed {m}", _pct(c["best_success"]), _pct(c["last_success"]),
+               "" if c["epsilon_at_50"] is None else f"{c['epsilon_at_50']:.2f}",
+               "" if c["epsilon_at_80"] is None else f"{c['epsilon_at_80']:.2f}", f"{c['mean_q'][-1]:.2f}"]
+              for m, c in record["curves"].items()]
+    return "\n".join([
+        f"From `{SOURCES['diagnosis']}` ({where(record)}), `{record['command']}`: `{record['run']}`, each member "
+        f"greedy on the first {record['episodes']} validation episodes of every suite scenario (scenarios a member "
+        "passes every time are left out). Progress is the share of the start-to-goal distance covered when the "
+        "episode ended; near, the obstacles within 1.5 m of the robot then (medians over the failures):", "",
+        _table(["member", "scenario", "success %", "collisions", "progress at collision", "near at collision",
+                "stalls", "progress at stall", "near at stall"], rows), "",
+        "Training curve, pooled over the mixture (the trainer logs no per-scenario figure): success % of the "
+        "training episodes, best and last log; epsilon when success first passed 50% and 80%; the last mean Q:", "",
+        _table(["member", "best success %", "last success %", "epsilon at 50%", "epsilon at 80%", "last mean Q"],
+               curves)])
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
     "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),
     "performance-headline": lambda: performance_headline(load("train"), load_if_made("threshold")),
-    "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third")),
+    "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third"),
+                                             load("test_log")),
     "comparison": lambda: comparison(load("results")),
     "deterministic": lambda: deterministic(load("results")),
     "bars": lambda: bars(load("results")),
@@ -1142,6 +1295,9 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-third-verdict": lambda: sensing_verdict(load_if_made("sensing_third"), load("results")),
     "tracks-members": tracks_members,
     "sensing-third-confirm": lambda: sensing_table_and_verdict("sensing_third_confirm"),
+    "diagnosis": lambda: diagnosis(load_if_made("diagnosis")),
+    "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
+                                                        load_if_made("sensing_third"), load("test_log")),
 }
 
 

@@ -36,3 +36,35 @@ def test_every_benchmark_imports_as_a_script():
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == "ok", result.stdout
+
+
+def test_every_seed_is_charged_its_setup_and_a_row_is_reached_only_when_every_seed_is():
+    import importlib.util
+    import os
+
+    folder = str(ROOT / "benchmarks")
+    spec = importlib.util.spec_from_file_location("bench_time_to_threshold", os.path.join(folder,
+                                                                                         "time_to_threshold.py"))
+    saved_path, saved_cache = list(sys.path), os.environ.get("JAXPLAN_PROGRAM_CACHE")
+    sys.path.insert(0, folder)
+    try:
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:  # the script puts its folder on the path and turns the program cache off: both undone
+        sys.path[:] = saved_path
+        if saved_cache is None:
+            os.environ.pop("JAXPLAN_PROGRAM_CACHE", None)
+        else:
+            os.environ["JAXPLAN_PROGRAM_CACHE"] = saved_cache
+    seed = lambda setup, bare, reached=True: {  # noqa: E731
+        "reached": reached, "setup_s": setup, "seconds_to_threshold": setup + bare if reached else None,
+        "seconds_to_threshold_no_compile": bare if reached else None,
+        "env_steps_to_threshold": 1000 if reached else None, "success_at_threshold": 0.96 if reached else None}
+    # Later seeds found the adapter compiled (1 s of setup, not 6): each is charged the first, cold one.
+    charged = module.cold_setup([seed(6.0, 30.0), seed(1.0, 40.0), seed(1.0, 50.0)])
+    assert [s["seconds_to_threshold"] for s in charged] == [36.0, 46.0, 56.0]
+    assert [s["setup_s_measured"] for s in charged] == [6.0, 1.0, 1.0]
+    row = module.summary(charged)
+    assert row["reached"] and row["seconds_to_threshold"] == 46.0 and row["seconds_to_threshold_no_compile"] == 40.0
+    missed = module.summary(module.cold_setup([seed(6.0, 30.0), seed(1.0, 40.0, reached=False)]))
+    assert not missed["reached"] and missed["seconds_to_threshold"] is None

@@ -49,8 +49,13 @@ def test_both_methods_side_by_side_with_the_deterministic_cases(results_dir, fin
         r = method["scenarios"]["crossing"]
         assert r["episodes"] == 8 and r["decisions_per_s"] > 0
         assert r["success_rate"] + r["collision_rate"] + r["timeout_rate"] == pytest.approx(1.0)
-        low, high = r["success_ci95"]
-        assert low <= r["success_rate"] <= high
+        # Each episode's outcome in order, and the interval is Wilson's for that count: the two roots in p of
+        # (rate - p)^2 = z^2 p (1 - p) / n, solved here apart from the code under test.
+        assert len(r["outcomes"]) == 8 and r["outcomes"].count("S") == round(r["success_rate"] * 8)
+        assert r["outcomes"].count("C") == round(r["collision_rate"] * 8)
+        z2, n, rate = 1.959964**2, 8, r["success_rate"]
+        roots = sorted(np.roots([1 + z2 / n, -(2 * rate + z2 / n), rate**2]).real)
+        assert r["success_ci95"] == pytest.approx(roots, abs=1e-4)
         assert len(method["head_on_grid"]) == len(suite.HEAD_ON_SPEEDS) * len(suite.HEAD_ON_DELAYS)
     # No avoidance: the follower meets every exactly head-on ball.
     follower = results["methods"]["reference_follower"]

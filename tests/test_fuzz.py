@@ -4,6 +4,7 @@ documented one-line ValueError naming a field; never another exception, a NaN ep
 import dataclasses
 import functools
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -23,6 +24,21 @@ FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthChe
 FUZZ_CONFIGS = settings(FUZZ, max_examples=20)  # each accepted config traces a trainer's init
 
 
+ENV_FIELDS = {f.name for f in dataclasses.fields(jaxplan.EnvParams)}
+# Cross-field checks name the field they constrain and what bounds it, some in words: the arena's sides as "the
+# arena", the largest obstacle radius as "an obstacle's diameter".
+NAMED_AS = {"arena_width": ("arena",), "arena_height": ("arena",), "obstacle_radius_max": ("an obstacle's diameter",)}
+
+
+def _assert_names(message: str, field: str) -> None:
+    """A refusal of `field`'s value: one line naming a real field after "EnvParams.", which is `field` itself or a
+    field whose check reads `field` and says so (the message names it)."""
+    named = re.match(r"EnvParams\.(\w+) ", message)
+    assert "\n" not in message and named and named.group(1) in ENV_FIELDS, message
+    assert named.group(1) == field or any(re.search(rf"\b{word}\b", message)
+                                         for word in (field, *NAMED_AS.get(field, ()))), (field, message)
+
+
 @functools.cache
 def _step():
     env, _ = jaxplan.make("clutter")
@@ -37,7 +53,7 @@ def test_env_params_are_refused_by_name_or_step_finitely(field, value):
     try:
         params = base.replace(**{field: value})  # a new EnvParams: validated as it is built
     except ValueError as error:
-        assert f"EnvParams.{field}" in str(error) or "EnvParams." in str(error), error
+        _assert_names(str(error), field)
         return
     obs, state, reward, terminated, truncated, info = step(jax.random.key(0), params)
     assert obs.shape == (80, 80, 3) and np.isfinite(float(reward)), (field, value, reward)

@@ -221,6 +221,9 @@ def summarise(stats: EpisodeStats, dt: float) -> dict:
         "clearance_min_mean_m": _mean(clearance),
         "clearance_min_p5_m": float(np.percentile(clearance, 5)) if clearance.size else None,
         "intrusion_ratio": float(np.sum(s.intrusion_steps) / max(int(np.sum(s.length)), 1)),
+        # Each episode's end in episode order (S goal, C collision, T timeout): what pairs two methods' outcomes
+        # on the same episodes (jaxplan.evaluation.comparison).
+        "outcomes": "".join(np.where(s.success, "S", np.where(s.collision, "C", "T")).tolist()),
     })
     return out
 

@@ -341,12 +341,47 @@ def test_the_prose_on_the_second_sensing_look_equals_its_records():
     assert f"`docs/runs/mixture-pqn-rerun/` with its final params, {evaluation['train_wall_s']:,.0f} s" in text
 
 
+def _retired_reaching(methods: dict, learned: str, scenarios: list[str]) -> list[str]:
+    """The rule that chose the sensing study's looks before issue 34 retired it, kept here only to check the
+    study's history as its README tells it: the scenarios where `learned`'s upper Wilson bound reaches the best
+    planner's point estimate (the planner's own uncertainty ignored)."""
+    planners = [label for label, m in methods.items() if "planner" in m["source"]]
+    return [s for s in scenarios if methods[learned]["scenarios"][s]["success_ci95"][1]
+            >= max(methods[p]["scenarios"][s]["success_rate"] for p in planners)]
+
+
+def _retired_candidates() -> list[dict]:
+    """The tracks candidates ranked as the retired rule ranked them (most scenarios reached, then mean success)."""
+    from studies import report
+
+    studies, planners = report._validation_studies(str(ROOT / report.SOURCES["tracks_validation"]), "medium")
+    rows = []
+    for name, record in studies.items():
+        for label, entry in record["results"]["medium"].items():
+            if "planner" in entry["source"] or not entry["reads"].endswith("of the tracks"):
+                continue
+            rates = {s: entry["scenarios"][s]["success_rate"] for s in record["scenarios"]}
+            rows.append({"label": label, "study": name, "rates": rates, "mean_success": np.mean(list(rates.values())),
+                         "reached": _retired_reaching({**planners, label: entry}, label, record["scenarios"])})
+    return sorted(rows, key=lambda r: (-len(r["reached"]), -r["mean_success"]))
+
+
+def test_the_retired_rule_is_the_lenient_one_issue_34_describes():
+    # Nine episodes behind the planner in 200 and still "reaching": why the rule was retired for the paired words.
+    from jaxplan.evaluation import comparison
+    from jaxplan.evaluation.rollouts import wilson_interval
+
+    planner = {"source": {"planner": "p"}, "scenarios": {"s": {"success_rate": 109 / 200}}}
+    mine = {"source": {}, "scenarios": {"s": {"success_rate": 0.5, "success_ci95": list(wilson_interval(100, 200))}}}
+    assert _retired_reaching({"p": planner, "m": mine}, "m", ["s"]) == ["s"]
+    assert comparison.unpaired(100, 200, 109, 200).word == "behind"
+
+
 def test_the_prose_on_training_on_the_tracks_equals_its_records():
     # "A third design": the runs' wall clocks and own checks, and the validation choice by the Makefile's rule.
     import json
     import re
 
-    from studies import report
 
     docs = ROOT / "docs"
     text = " ".join(document(SENSING).split())
@@ -373,7 +408,7 @@ def test_the_prose_on_training_on_the_tracks_equals_its_records():
     assert (f"the first reached {_whole(tracks_means[best])}% mean success (seed {best[-1]}), where "
             f"`mixture-pqn-sensing`, trained on the raw reports, reached {_whole(max(raw_means.values()))}%") in text
     later = ("finetune-more-", "finetune-third-")  # the fourth look's candidates, added after the third look
-    rows = [row for row in report.validation_candidates() if not row["study"].startswith(later)]
+    rows = [row for row in _retired_candidates() if not row["study"].startswith(later)]
     by_label = {row["label"]: row for row in rows}
     previous = by_label["pqn:mixture-pqn-rerun/ensemble+tracks"]  # the policy the second look played
     scratch = [row for row in rows if row["label"].split("/")[0] in ("pqn:mixture-pqn-tracks",
@@ -403,7 +438,6 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
     import json
     import re
 
-    from studies import report
 
     docs = ROOT / "docs"
     text = " ".join(document(SENSING).split())
@@ -418,7 +452,7 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
             {k: v for k, v in first.items() if k not in ("init_params", "run_dir")}  # the same recipe again
         wall = json.loads((docs / "runs" / run / "eval.json").read_text())["train_wall_s"]
         assert f"`docs/runs/{run}/`, {wall:,.0f} s)" in text
-    rows = report.validation_candidates()
+    rows = _retired_candidates()
     chosen = rows[0]
     assert chosen["label"] == "pqn:mixture-pqn-tracks-finetune-third/seed1" and len(chosen["reached"]) == 7
     assert all(len(row["reached"]) < 7 for row in rows[1:])
@@ -446,8 +480,7 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
     planners = [label for label, m in look["medium"].items() if "planner" in m["source"]]
     assert len(planners) == 4 and all(look[lv][p]["scenarios"] == third[lv][p]["scenarios"]
                                       for lv in look for p in planners)
-    reached, _ = report.reaching(look["medium"], mine, list(look["medium"][mine]["scenarios"]))
-    assert len(reached) == 7
+    assert len(_retired_reaching(look["medium"], mine, list(look["medium"][mine]["scenarios"]))) == 7
     pct = lambda level, label, s: _whole(look[level][label]["scenarios"][s]["success_rate"])  # noqa: E731
     best = lambda level, s: max(planners, key=lambda p: look[level][p]["scenarios"][s]["success_rate"])  # noqa: E731
     assert all(look["medium"][mine]["scenarios"][s]["success_rate"] == 1.0
@@ -471,7 +504,7 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
     assert "by one to six episodes in 200 on crossing, overtaking and clutter" in text
     low = look["low"]
     assert round((1 - low[mine]["scenarios"]["trap"]["success_rate"]) * 200) == 3 and best("low", "trap") == \
-        "dynamic_window" and report.reaching(low, mine, ["random", "trap"])[0] == []
+        "dynamic_window" and _retired_reaching(low, mine, ["random", "trap"]) == []
     assert all(low[mine]["scenarios"]["random"]["success_ci95"][1] < low[p]["scenarios"]["random"]["success_rate"]
                for p in ("velocity_obstacle", "dynamic_window"))  # its interval reaches neither
     assert "at `low` it trails both on random and the dynamic window, by three episodes in 200, in the trap" in text
@@ -479,7 +512,7 @@ def test_the_prose_on_the_fourth_sensing_look_equals_its_records():
     confirm = json.loads((docs / "sensing" / "third" / "confirm" / "results.json").read_text())
     assert confirm["split"] == "test" and confirm["episodes"] == 500 and list(confirm["results"]) == ["medium"]
     medium = confirm["results"]["medium"]
-    assert len(report.reaching(medium, mine, confirm["scenarios"])[0]) == 7
+    assert len(_retired_reaching(medium, mine, confirm["scenarios"])) == 7
     assert all(medium[mine]["scenarios"][s]["success_rate"] >= medium[p]["scenarios"][s]["success_rate"]
                for p in planners for s in confirm["scenarios"])
     assert "now at or above each one's rate on every scenario" in text
@@ -534,3 +567,38 @@ def test_the_report_check_passes():
 
 def test_the_readme_is_a_product_page_of_at_most_300_lines():
     assert len(README.read_text().splitlines()) <= 300
+
+
+def test_the_headline_table_says_what_its_records_say():
+    # Apart from the report's code: each cell's rates are read from the records here, the member is the one its
+    # run's own validation check ranks first, and the word is the strictest over every planner on that scenario.
+    import json
+
+    from jaxplan.evaluation import comparison
+
+    block = re.search(r"<!-- generated:headline-table -->(.*?)<!-- /generated:headline-table -->",
+                      document("README.md"), re.S).group(1)
+    rows = [line.strip("|").split("|") for line in block.splitlines() if line.startswith("| ") and "---" not in line]
+    header, rows = [c.strip() for c in rows[0]], rows[1:]
+    results = json.loads((ROOT / "docs" / "results.json").read_text())
+    noisy = json.loads((ROOT / "docs" / "sensing" / "third" / "results.json").read_text())["results"]
+    evaluation = json.loads((ROOT / "docs" / "runs" / "mixture-pqn" / "eval.json").read_text())
+    means = {int(k.split("_")[1]): np.mean([r["success_rate"] for r in v.values()])
+             for k, v in evaluation.items() if k.startswith("seed_")}
+    member = f"pqn:mixture-pqn/seed{max(means, key=means.get)}"
+    columns = {"no noise": (results["methods"], member)}
+    columns |= {level: (noisy[level], "pqn:mixture-pqn-tracks-finetune-third/seed1") for level in header[3:]}
+    assert header[:3] == ["scenario", "no noise", "no noise, every member (seed 0, seed 1, seed 2)"]
+    assert list(columns) == [header[1], *header[3:]] and len(rows) == 7
+    for row in rows:
+        scenario, cells = row[0].strip(), [c.strip() for c in row[1:]]
+        rates = [results["methods"][f"pqn:mixture-pqn/seed{i}"]["scenarios"][scenario]["success_rate"]
+                 for i in range(3)]
+        assert cells.pop(1) == " / ".join(f"{100 * r:.1f}" for r in rates) + f" (mean {100 * np.mean(rates):.1f})"
+        for (methods, mine), cell in zip(columns.values(), cells):
+            planners = [p for p, m in methods.items() if "planner" in m["source"]]
+            entry = methods[mine]["scenarios"][scenario]
+            best = max(methods[p]["scenarios"][scenario]["success_rate"] for p in planners)
+            low = min(comparison.compare(entry, methods[p]["scenarios"][scenario]).low for p in planners)
+            assert cell == f"{100 * entry['success_rate']:.1f} / {100 * best:.1f} {comparison.verdict(low)}", \
+                (scenario, cell)

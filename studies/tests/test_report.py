@@ -9,9 +9,12 @@ PROVENANCE = {"date": "2026-12-17T00:00:00+00:00", "commit": "a" * 40, "dirty": 
 SUITE = ["circle_crossing", "random", "clutter", "trap"]
 
 
-def _scenario(rate, deviation, ci=0.02):
+def _scenario(rate, deviation, ci=0.02, episodes=500):
+    # Episode i succeeds for the first round(rate * episodes) episodes: every method's successes nest, as on
+    # shared episodes where the harder ones fail for everyone.
+    wins = round(rate * episodes)
     return {"success_rate": rate, "success_ci95": [max(rate - ci, 0.0), min(rate + ci, 1.0)],
-            "deviation_mean_m": deviation}
+            "deviation_mean_m": deviation, "episodes": episodes, "outcomes": "S" * wins + "C" * (episodes - wins)}
 
 
 def _results(members, velocity_obstacle):
@@ -55,6 +58,8 @@ def test_each_part_of_a_bar_can_miss_it():
         report.headline(_results([low_trap], VO), _records([0.9]))
     behind = {**EVERYWHERE_97, "random": (0.95, 0.5, 0.01)}
     assert "behind on random 95.0%" in report.headline(_results([behind], VO), _records([0.9]))
+    assert "random 95.0% [94.0, 96.0] against 98.0%, behind (-3.0 [" in report.headline(_results([behind], VO),
+                                                                                       _records([0.9]))
     wide = {s: (0.97, 0.7) for s in SUITE}
     assert "(worse)" in report.headline(_results([wide], VO), _records([0.9]))
     slow = report.headline(_results([EVERYWHERE_97], VO), _records([0.9], wall_s=3700.0))
@@ -81,8 +86,8 @@ def _threshold_record(pqn_config, seconds=(30.0, 100.0)):
     def row(learner, algorithm, preset, config, s):
         return {"learner": learner, "algorithm": algorithm, "framework": "jax", "preset": preset, "config": config,
                 "torso": "t", "flops_per_env_step": 1e6, "env_steps_to_threshold": 1000, "seconds_to_threshold": s,
-                "success_per_minute": 1.0, "estimate": False, "compile_s": 1.0,
-                "seeds": [{"reached": True, "seconds_to_threshold": s}]}
+                "seconds_to_threshold_no_compile": s - 1.0, "success_per_minute": 1.0, "estimate": False,
+                "compile_s": 1.0, "seeds": [{"reached": True, "seconds_to_threshold": s}]}
     dqn = dataclasses.asdict(TrainConfig(**PRESETS["default"]))
     return {"provenance": PROVENANCE, "command": "c", "threshold": 0.95, "episodes": 200, "env": "crossing",
             "rows": [row("pqn:p", "pqn", "pqn", pqn_config, seconds[0]), row("dqn:d", "dqn", "default", dqn,
@@ -98,8 +103,10 @@ def test_a_threshold_row_is_its_preset_when_only_fields_added_since_are_missing(
     pqn = dataclasses.asdict(TrainConfig(**PRESETS["pqn"]))
     older = {k: v for k, v in pqn.items() if k not in ("params_ema", "teacher")}  # written before those fields
     text = report.threshold(_threshold_record(older))
-    assert "| pqn:p (preset) |" in text and "than the DQN default: 3.3x, reached." in text
+    assert "| pqn:p (preset) |" in text
+    assert "than the DQN default: 3.3x with setup included, reached (3.4x without)." in text
     changed = {**older, "learning_rate": pqn["learning_rate"] * 2}  # a preset's own value differs: not the preset
     text = report.threshold(_threshold_record(changed))
     assert "| pqn:p |" in text and "than the DQN default: not measured" in text
-    assert "than the DQN default: 2.5x, missed." in report.threshold(_threshold_record(older, seconds=(40.0, 100.0)))
+    text = report.threshold(_threshold_record(older, seconds=(40.0, 100.0)))
+    assert "than the DQN default: 2.5x with setup included, missed (2.5x without)." in text

@@ -1,0 +1,16 @@
+# The recipe study's steps (issue 35); run from this folder: `make STEP`. Each recipe runs from the repository
+# root. Validation only: nothing here reads the test split.
+include ../common.mk
+
+.PHONY: diagnose planners-validation
+
+# Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
+diagnose:
+	cd $(ROOT) && $(PY) studies/recipe/diagnose.py --run docs/runs/mixture-pqn-rerun --out studies/recipe/diagnosis.json
+
+# The true-state planners on the suite's first 200 validation episodes, each episode's outcome kept for pairing.
+planners-validation:
+	cd $(ROOT) && $(PY) -m jaxplan.evaluate --policy reference_follower --policy potential_field \
+		--policy vortex_field --policy velocity_obstacle --policy dynamic_window --episodes 200 \
+		--out results/recipe-planners-validation
+	$(call keep_study,results/recipe-planners-validation,studies/recipe/planners_validation,)
