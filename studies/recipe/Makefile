@@ -2,7 +2,7 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation
+.PHONY: diagnose planners-validation sweep-ema
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -14,3 +14,10 @@ planners-validation:
 		--policy vortex_field --policy velocity_obstacle --policy dynamic_window --episodes 200 \
 		--out results/recipe-planners-validation
 	$(call keep_study,results/recipe-planners-validation,studies/recipe/planners_validation,)
+
+# Sweep 1: the Polyak average of the parameters (params_ema 0, the recipe; 0.99; 0.999), three fresh seeds each
+# (training root 100), in one program; the record (summary, each setting's eval.json, config and metrics) kept.
+sweep-ema:
+	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn --seed 100 --num-seeds 3 \
+		--set params_ema=0,0.99,0.999 --run-dir sweeps/recipe-ema --overwrite
+	$(call keep_sweep,sweeps/recipe-ema,studies/recipe/sweeps/ema)
