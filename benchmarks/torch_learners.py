@@ -9,10 +9,13 @@ the network called through `jax.pure_callback`):
   picks, on 16 envs (SB3's `DummyVecEnv`), with the default preset's numbers: replay 100,000,
   learning starts 10,000, batch 32, a gradient step per 8 env steps, gamma 0.97, Adam 5e-4,
   gradient norm 10, epsilon 1 -> 0.02 over a quarter of 200,000 env steps, the target copied every
-  4,000 env steps (500 updates). SB3's DQN is not double DQN; that is the one difference.
+  4,000 env steps (500 updates). Where SB3 differs it is left as SB3 does it, since that is what its users
+  run: its DQN is not double DQN, it draws one exploration coin per vectorised step for all 16 envs, and
+  its `DummyVecEnv` steps the 16 envs one after another (16 JAX calls a step).
 - `torch_pqn`: a compact PQN in PyTorch with the `pqn` preset's numbers (32 envs in one
   `GymnasiumVectorEnv`, rollouts of 16 steps, Peng's Q(lambda 0.65) targets, one pass of 16
-  minibatches, the small torso with LayerNorm, epsilon over 10,240 env steps, Huber loss).
+  minibatches, the small torso with LayerNorm, epsilon over 10,240 env steps, Huber loss). PyTorch's own
+  layer initialisation and LayerNorm epsilon (1e-5) are kept, where flax uses LeCun-normal kernels and 1e-6.
 
 Every env step counts, the learning-start steps included, on every side. A seed's setup (building
 the envs, compiling the adapter's JAX programs, building the network) is timed apart from its

@@ -189,6 +189,16 @@ WORDS_RULE = ("**better** where the 95% interval of the difference in success (l
               "record predates per-episode outcomes")
 
 
+def _pairing(flags) -> str:
+    """How a block's comparisons were made, said once: paired, unpaired, or some of each."""
+    flags = list(flags)
+    if all(flags):
+        return "every comparison paired over the same episodes"
+    if not any(flags):
+        return "every comparison unpaired (these records predate per-episode outcomes)"
+    return "paired where both records keep per-episode outcomes, unpaired (from the counts) elsewhere"
+
+
 def against_planners(methods: dict, learned: str, scenarios: list[str]) -> dict[str, tuple[str, str,
                                                                                            paired_comparison.Difference]]:
     """Per scenario, `learned` against every planner of `methods` (those with a planner source): the word, the
@@ -232,7 +242,7 @@ def bars(results: dict) -> str:
         trained_on = methods[label]["source"].get("trained_on")
         judged = [s for s in methods[label]["scenarios"] if trained_on in ("mixture", s)]
         words = against_planners({p: methods[p] for p in planners} | {label: methods[label]}, label, judged)
-        behind = [f"{s} {worded(d)} against {p}" for s, (word, p, d) in words.items() if word == "behind"]
+        behind = [f"{s} ({worded(d)} against {p})" for s, (word, p, d) in words.items() if word == "behind"]
         lines.append(f"- `{label}` at least as good as every classical planner on every scenario it was trained "
                      f"for ({', '.join(judged)}; {WORDS_RULE}): {verdict(not behind)}"
                      + (f"; behind on {'; '.join(behind)}." if behind else "."))
@@ -530,10 +540,9 @@ def payoff(mine: dict | None, paired: dict | None, rerun: dict) -> str:
         cells = [methods[m]["scenarios"][s] for m in members]
         each = ", ".join(f"{_pct(c['success_rate'])} ({_pct(c['success_ci95'][0])} to {_pct(c['success_ci95'][1])})"
                          for c in cells)
-        below = sum(c["success_ci95"][1] < low for c in cells)
+        words = ", ".join(worded(versus(c, vo[s])) for c in cells)
         lines.append(f"- {s}: the velocity obstacle {_pct(vo[s]['success_rate'])} ({_pct(low)} to {_pct(high)}); "
-                     f"the payoff run's members {each}; {below} of {len(cells)} with an upper bound below the "
-                     "planner's lower bound")
+                     f"the payoff run's members {each}; against the velocity obstacle: {words}")
     return (f"Greedy success on {mine[seeds[0]][scenarios[0]]['episodes']} validation episodes per scenario "
             f"(the runs' end-of-run checks; `{SOURCES['payoff_eval']}`, {where(mine)}, "
             f"{mine['train_wall_s'] / 60:.0f} minutes of training; the rerun "
@@ -717,7 +726,7 @@ def threshold(record: dict | None) -> str:
         steps, seconds = r["env_steps_to_threshold"], r["seconds_to_threshold"]
         bare = r.get("seconds_to_threshold_no_compile")
         each = ", ".join(_num(x["seconds_to_threshold"], 1) if x["reached"] else "not reached" for x in r["seeds"])
-        table.append([r["learner"] + (" (preset)" if is_preset(r) else ""), r["framework"]
+        table.append([r["learner"] + (" (preset)" if is_preset(r) and r["framework"] == "jax" else ""), r["framework"]
                       + (f" {r['torch']}" if r.get("torch") else ""), r["torso"],
                       _num(r["flops_per_env_step"] / 1e6, 1), _num(steps) if steps else "not reached",
                       _num(seconds, 1) if seconds else "not reached", _num(bare, 1) if bare else "not reached",
@@ -858,7 +867,9 @@ def test_log(entries: list[dict]) -> str:
     lines = [f"From `{SOURCES['test_log']}`, every line of which a look writes before it plays:"]
     for seed, root in test_reads(entries).items():
         status = f"{root['retired']['note']} ({root['retired']['date']})" if root["retired"] else "in use"
-        lines.append(f"- Test root {seed}: **{len(root['reads'])} read(s)** on record; {status}")
+        count = f"**{len(root['reads'])} read(s)** on record" + (" (its reads predate the log)" if not root["reads"]
+                                                               else "")
+        lines.append(f"- Test root {seed}: {count}; {status}")
         for e in root["reads"]:
             labels = ", ".join(p["label"] for p in e["policies"])
             note = "".join(f" {n}" for n in notes.get(e["date"], []))
@@ -954,6 +965,7 @@ def _ranked(studies: dict[str, dict], planners: dict[str, dict], level: str) -> 
             rates = [entry["scenarios"][s]["success_rate"] for s in record["scenarios"]]
             rows.append({"label": label, "study": name, "reached": reached, "words": {s: w for s, (w, _, _) in
                                                                                      words.items()},
+                         "paired": all(d.paired for _, _, d in words.values()),
                          "mean_success": sum(rates) / len(rates),
                          "rates": dict(zip(record["scenarios"], rates)), "episodes": record["episodes"],
                          "provenance": record["provenance"]})
@@ -971,15 +983,17 @@ def tracks_validation() -> str:
     best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
     table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
                                              for p, s in zip(best, scenarios)] + ["", ""]]
-    table += [[("**" + r["label"] + "** (chosen)") if i == 0 else r["label"], f"`{r['study']}`"]
+    played = {p["label"] for e in load("test_log") if "policies" in e for p in e["policies"]}
+    table += [[r["label"] + (" (played on a test read)" if r["label"] in played else ""), f"`{r['study']}`"]
              + [f"{_pct(r['rates'][s])} ({r['words'][s]})" for s in scenarios]
-             + [str(len(r["reached"])), _pct(r["mean_success"])] for i, r in enumerate(rows)]
-    return "\n".join([f"From `{SOURCES['tracks_validation']}/*/results.json` (the chosen candidate's: "
+             + [str(len(r["reached"])), _pct(r["mean_success"])] for r in rows]
+    return "\n".join([f"From `{SOURCES['tracks_validation']}/*/results.json` (the first candidate's: "
                       f"{where(rows[0])}): the validation split at `medium`, {rows[0]['episodes']} episodes "
                       f"per scenario. Success % and the word against every tracked planner ({WORDS_RULE}); ranked by "
                       "the scenarios at least as good, then mean success. These candidates were chosen in their "
                       "time by an older rule (the interval's upper end reaching the best planner's rate, retired in "
-                      "issue 34); the words here are today's:", "",
+                      "issue 34), which chose the ones marked as played on a test read; the words here are today's, "
+                      f"{_pairing(r['paired'] for r in rows)}:", "",
                       _table(["candidate", "study", *scenarios, "scenarios as good or better", "mean success %"],
                              table)])
 
@@ -1037,7 +1051,9 @@ def sensing_verdict(record: dict | None, comparison: dict) -> str:
                          f"{len(counts['as good'])}, behind on {len(counts['behind'])} of "
                          f"{len(record['scenarios'])} scenarios" + (f" ({'; '.join(behind)})" if behind else "") + ".")
     if lines:
-        lines.append(f"- The words: {WORDS_RULE}.")
+        flags = [d.paired for methods in record["results"].values() for learned in _learned(methods)
+                 for _, _, d in against_planners(methods, learned, record["scenarios"]).values()]
+        lines.append(f"- The words: {WORDS_RULE}; here {_pairing(flags)}.")
     return "\n".join(lines)
 
 
@@ -1078,12 +1094,14 @@ def headline_table(results: dict, records: dict, noisy: dict | None, log: list[d
         return "Not yet evaluated (`make train-mixture-pqn`, then `make evaluate-mixture-pqn`)."
     chosen = chosen_seed(records[HEADLINE]["eval"])
     clean = next(m for m in members if methods[m]["source"]["seed_index"] == chosen)
+    pairing: list[bool] = []
 
     def cell(entries: dict, learned: str, scenario: str) -> str:
         planners = [p for p in entries if p not in _learned(entries)]
         best = max(entries[p]["scenarios"][scenario]["success_rate"] for p in planners)
-        word, _, _ = against_planners({p: entries[p] for p in planners} | {learned: entries[learned]}, learned,
-                                      [scenario])[scenario]
+        word, _, difference = against_planners({p: entries[p] for p in planners} | {learned: entries[learned]},
+                                               learned, [scenario])[scenario]
+        pairing.append(difference.paired)
         return f"{_pct(entries[learned]['scenarios'][scenario]['success_rate'])} / {_pct(best)} {word}"
 
     ordered = sorted(members, key=lambda m: methods[m]["source"]["seed_index"])
@@ -1112,7 +1130,8 @@ def headline_table(results: dict, records: dict, noisy: dict | None, log: list[d
         line += (f" Noisy sensing ({', '.join(levels)}): `{learned}` on its own tracks against the planners on "
                  f"tracked detections, {noisy['episodes']} {noisy['split']} episodes per scenario and level, from "
                  f"`{SOURCES['sensing_third']}`.")
-    return "\n".join([line, "", _table(header, [[s] + [column(s) for column in columns] for s in suite])])
+    table = _table(header, [[s] + [column(s) for column in columns] for s in suite])
+    return "\n".join([line + f" Words: {_pairing(pairing)}.", "", table])
 
 
 def performance_headline(train: dict, record: dict | None) -> str:
@@ -1147,9 +1166,12 @@ def performance_headline(train: dict, record: dict | None) -> str:
                      and r["seconds_to_threshold"]), None)
         if peer:
             ratio = pqn["seconds_to_threshold"] / peer["seconds_to_threshold"]
-            seconds = _num(peer["seconds_to_threshold"], 1)
-            lines[-1] += f"; a compact PyTorch PQN with the preset's numbers takes {seconds} s: the JAX preset takes " \
-                         f"{ratio:.1f}x its time"
+            bare = pqn["seconds_to_threshold_no_compile"] / peer["seconds_to_threshold_no_compile"]
+            lines[-1] += (f"; a compact PyTorch PQN with the preset's numbers takes "
+                          f"{_num(peer['seconds_to_threshold'], 1)} s, setup included: the JAX preset takes "
+                          f"{ratio:.1f}x its time ({bare:.1f}x without setup; the medians need "
+                          f"{_num(pqn['env_steps_to_threshold'])} and {_num(peer['env_steps_to_threshold'])} env "
+                          "steps, so the gap is as much sample efficiency over three seeds as speed)")
         lines[-1] += f" ({where(record)}; `{SOURCES['threshold']}`)."
     return " ".join(lines) or "Not yet measured."
 

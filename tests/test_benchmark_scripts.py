@@ -68,3 +68,26 @@ def test_every_seed_is_charged_its_setup_and_a_row_is_reached_only_when_every_se
     assert row["reached"] and row["seconds_to_threshold"] == 46.0 and row["seconds_to_threshold_no_compile"] == 40.0
     missed = module.summary(module.cold_setup([seed(6.0, 30.0), seed(1.0, 40.0, reached=False)]))
     assert not missed["reached"] and missed["seconds_to_threshold"] is None
+
+
+def test_the_pytorch_pqn_computes_the_targets_the_jax_pqn_does():
+    torch = __import__("pytest").importorskip("torch")
+    import importlib.util
+
+    import jax
+    import numpy as np
+
+    from jaxplan.agents import losses
+
+    spec = importlib.util.spec_from_file_location("bench_torch_learners", ROOT / "benchmarks" / "torch_learners.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    rng = np.random.default_rng(0)
+    steps, envs = 16, 5
+    r, v = rng.normal(size=(steps, envs)).astype(np.float32), rng.normal(size=(steps, envs)).astype(np.float32)
+    terminated, truncated = rng.random((steps, envs)) < 0.1, rng.random((steps, envs)) < 0.1
+    discount = (0.97 * (1 - terminated)).astype(np.float32)
+    lam = (0.65 * (1 - truncated)).astype(np.float32)
+    mine = module.lambda_returns(*(torch.from_numpy(x) for x in (r, discount, v, lam))).numpy()
+    theirs = jax.vmap(losses.lambda_returns, in_axes=1, out_axes=1)(r, discount, v, lam)
+    np.testing.assert_allclose(mine, np.asarray(theirs), rtol=1e-5, atol=1e-5)

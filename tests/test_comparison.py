@@ -27,6 +27,29 @@ def test_the_paired_interval_equals_the_published_one(table, expected):
     assert (round(result.difference, 4), round(result.low, 4), round(result.high, 4)) == expected
 
 
+@pytest.mark.parametrize("counts, expected", [
+    # Newcombe (1998), "Interval estimation for the difference between independent proportions: comparison of
+    # eleven methods", Statistics in Medicine 17, 873-890, Table II, method 10 (the hybrid score interval).
+    ((56, 70, 48, 80), (0.0524, 0.3339)),
+    ((9, 10, 3, 10), (0.1705, 0.8090)),
+    ((5, 56, 0, 29), (-0.0381, 0.1926)),
+    ((0, 10, 0, 20), (-0.1611, 0.2775)),
+    ((10, 10, 0, 20), (0.6791, 1.0)),
+])
+def test_the_unpaired_interval_equals_the_published_one(counts, expected):
+    result = comparison.unpaired(*counts)
+    assert not result.paired and (round(result.low, 4), round(result.high, 4)) == expected
+
+
+def test_perfect_methods_need_enough_episodes_to_be_as_good():
+    # Both succeed everywhere: no correlation can be estimated (a margin is 0) and the interval is the
+    # independent one, whose lower end -z^2 / (n + z^2) clears the 3-point margin from 125 episodes on.
+    for n, word in ((124, "behind"), (125, "as good"), (200, "as good")):
+        every = np.ones(n, bool)
+        result = comparison.paired(every, every)
+        assert result.word == word and result.low == pytest.approx(-1.959964**2 / (n + 1.959964**2))
+
+
 def test_swapping_the_methods_mirrors_the_interval():
     mine, other = _pairs(59, 6, 16, 80)
     forward, backward = comparison.paired(mine, other), comparison.paired(other, mine)
@@ -80,6 +103,8 @@ def test_compare_pairs_summaries_with_outcomes_and_falls_back_to_counts():
     (lambda: comparison.unpaired(5, 4, 1, 4), "successes"),
     (lambda: comparison.unpaired(1, 4, 1, 0), "other_successes"),
     (lambda: comparison.successes_of("SSX"), "outcomes"),
+    (lambda: comparison.compare({"outcomes": "SS", "episodes": 3, "success_rate": 1.0},
+                                {"outcomes": "SS", "episodes": 2, "success_rate": 1.0}), "outcomes"),
     (lambda: comparison.verdict(float("nan")), "low"),
 ])
 def test_bad_input_is_one_line_naming_the_field(call, field):

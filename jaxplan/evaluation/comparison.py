@@ -12,7 +12,10 @@ outcomes correlate positively, as they do on shared episodes, and is always labe
 
 The words are fixed before any figure is read (issue 34): **better** where the interval's lower
 end is above 0; **as good** where it is above -MARGIN (a non-inferiority margin of 3 points);
-**behind** otherwise.
+**behind** otherwise. "Behind" includes "too few episodes to tell": two methods that both succeed
+in every one of n episodes have a lower end of -z^2 / (n + z^2), below -3 points for n < 125, so
+comparisons need at least 125 episodes (the suite plays 200 or 500). The caller must pass
+summaries of the same episodes (the same split, root and count); `compare` checks the count only.
 """
 
 from __future__ import annotations
@@ -107,6 +110,10 @@ def compare(entry: dict, other: dict) -> Difference:
     """Two methods' entries for one scenario (`rollouts.summarise` dicts): paired where both hold the
     per-episode outcomes of the same episodes, unpaired from the counts otherwise."""
     if "outcomes" in entry and "outcomes" in other:
+        for e in (entry, other):
+            if len(e["outcomes"]) != e["episodes"]:
+                raise ValueError(f"outcomes must hold one letter per episode ({e['episodes']}), got "
+                                 f"{len(e['outcomes'])}")
         return paired(successes_of(entry["outcomes"]), successes_of(other["outcomes"]))
     count = lambda e: int(round(e["success_rate"] * e["episodes"]))  # noqa: E731
     return unpaired(count(entry), entry["episodes"], count(other), other["episodes"])
