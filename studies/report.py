@@ -17,6 +17,8 @@ import re
 import sys
 from collections.abc import Callable
 
+import numpy as np
+
 from jaxplan.agents.config import TrainConfig, json_tuples
 from jaxplan.agents.presets import PRESETS
 from jaxplan.cli.common import OneLineParser
@@ -58,6 +60,8 @@ SOURCES = {
     "payoff_results": "studies/learner_speed/payoff/results.json",
     "rerun_eval": "docs/runs/mixture-pqn-rerun/eval.json",
     "diagnosis": "studies/recipe/diagnosis.json",
+    "recipe_planners": "studies/recipe/planners_validation/results.json",
+    "recipe_sweeps": "studies/recipe/sweeps",  # a folder: one kept sweep per subfolder (keep_sweep)
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -1268,6 +1272,118 @@ def diagnosis(record: dict | None) -> str:
                curves)])
 
 
+RULE_MARGIN = 0.02  # studies/recipe/README.md, rule 3: a candidate must beat the recipe's score by 2 points
+RULE_TIE = 0.005  # rule 2: scores within half a point tie
+
+
+def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]]]:
+    """A kept sweep's settings (in sweep.json's order) and each setting's eval.json by its label."""
+    with open(os.path.join(folder, "sweep.json")) as f:
+        settings = json.load(f)["settings"]
+    evals = {}
+    for setting in settings:
+        label = ",".join(f"{k}={v:g}" for k, v in setting.items()) or "config"
+        with open(os.path.join(folder, "settings", label, "eval.json")) as f:
+            evals[label] = {k: v for k, v in json.load(f).items() if k.startswith("seed_")}
+    return settings, evals
+
+
+def _recipe_value(recipe: dict, knob: str) -> float:
+    """The value a recipe (a preset's fields) gives a swept knob: a TrainConfig field, or env.FIELD from its
+    env_overrides, else the EnvParams default."""
+    config = TrainConfig(**recipe)
+    if knob.startswith("env."):
+        field = knob[len("env."):]
+        overrides = dict(config.env_overrides)
+        from jaxplan.world.params import EnvParams
+
+        return float(overrides.get(field, EnvParams.__dataclass_fields__[field].default))
+    return float(getattr(config, knob))
+
+
+def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
+    """One kept sweep of the recipe study, judged by its rule: every seed's validation success per scenario, each
+    setting's score (the worst seed's mean), each seed's words against every true-state planner (paired over the
+    same episodes), each candidate against the recipe seed by seed (common random numbers), and the verdict."""
+    folder = os.path.join(REPO, SOURCES["recipe_sweeps"], name)
+    if not os.path.isdir(folder):
+        return f"Not yet run (`make sweep-{name}` writes the record)."
+    settings, evals = _sweep_members(folder)
+    labels = list(evals)
+    # The recipe is the setting whose every swept knob has the recipe's value.
+    control = next(label for label, setting in zip(labels, settings)
+                   if all(_recipe_value(recipe, k) == v for k, v in setting.items()))
+    scenarios = list(next(iter(evals[control].values())))
+    means = {label: {seed: sum(r[s]["success_rate"] for s in scenarios) / len(scenarios) for seed, r in e.items()}
+             for label, e in evals.items()}
+    score = {label: min(m.values()) for label, m in means.items()}
+    rows = []
+    for label in labels:
+        for seed, results in evals[label].items():
+            rows.append([label + (" (the recipe)" if label == control else ""), seed.replace("_", " ")]
+                        + [_pct(results[s]["success_rate"]) for s in scenarios] + [_pct(means[label][seed])])
+        rows.append([f"**{label} score**", "worst seed"] + [""] * len(scenarios) + [f"**{_pct(score[label])}**"])
+    lines = [f"From `{SOURCES['recipe_sweeps']}/{name}/` (its settings' `eval.json`, {where(_load_json(folder))}): "
+             f"greedy success % on the first {next(iter(evals[control].values()))[scenarios[0]]['episodes']} "
+             "validation episodes of every suite scenario, every seed, and each setting's score by the rule (its "
+             "worst seed's mean):", "",
+             _table(["setting", "seed", *scenarios, "mean"], rows)]
+    if planners is not None:
+        methods = planners["methods"]
+        words = []
+        for label in labels:
+            for seed, results in evals[label].items():
+                entries = {p: m for p, m in methods.items()} | {"mine": {"source": {}, "scenarios": results}}
+                verdicts = against_planners(entries, "mine", scenarios)
+                behind = [s for s, (w, _, _) in verdicts.items() if w == "behind"]
+                words.append([label, seed.replace("_", " "), str(len(scenarios) - len(behind)),
+                              ", ".join(f"{s} ({worded(verdicts[s][2])} against {verdicts[s][1]})" for s in behind)
+                              or "none"])
+        lines += ["", f"Each seed against every true-state planner on the same episodes "
+                      f"(`{SOURCES['recipe_planners']}`), the strictest comparison deciding ({WORDS_RULE}):", "",
+                  _table(["setting", "seed", "scenarios as good or better", "behind on"], words)]
+    versus_recipe = []
+    for label in labels:
+        if label == control:
+            continue
+        cells = []
+        for s in scenarios:
+            mine = np.concatenate([comparison_successes(evals[label][k][s]) for k in evals[control]])
+            base = np.concatenate([comparison_successes(evals[control][k][s]) for k in evals[control]])
+            cells.append(worded(paired_comparison.paired(mine, base)))
+        versus_recipe.append([label, *cells])
+    if versus_recipe:
+        lines += ["", "Each candidate against the recipe, every seed paired with the recipe's seed of the same "
+                      "training keys and every episode with the same episode (all seeds pooled):", "",
+                  _table(["candidate", *scenarios], versus_recipe)]
+    candidates = [label for label in labels if label != control]
+    top = max((score[label] for label in candidates), default=None)
+    # Rule 2: scores within half a point tie, and the tie goes to the higher mean over seeds.
+    tied = [label for label in candidates if score[label] >= top - RULE_TIE - 1e-9] if candidates else []
+    best = max(tied, key=lambda label: np.mean(list(means[label].values())), default=None)
+    # Scores are means of whole episodes over 200: a rounding error must not decide the 2-point edge.
+    if best is not None and score[best] >= score[control] + RULE_MARGIN - 1e-9:
+        verdict = (f"**{best} replaces the recipe**: its score is {_pct(score[best])}% against the recipe's "
+                   f"{_pct(score[control])}%, at least {100 * RULE_MARGIN:.0f} points above it.")
+    else:
+        verdict = (f"**The recipe stays**: no candidate's score is {100 * RULE_MARGIN:.0f} points above the recipe's "
+                   f"{_pct(score[control])}% (the best, {best}: {_pct(score[best]) + '%' if best else '-'}).")
+    return "\n".join(lines + ["", "By the rule: " + verdict])
+
+
+def comparison_successes(entry: dict) -> np.ndarray:
+    return paired_comparison.successes_of(entry["outcomes"])
+
+
+def _load_json(folder: str) -> dict:
+    """The provenance of a kept sweep, from its first setting's eval.json."""
+    with open(os.path.join(folder, "sweep.json")) as f:
+        first = json.load(f)["settings"][0]
+    label = ",".join(f"{k}={v:g}" for k, v in first.items()) or "config"
+    with open(os.path.join(folder, "settings", label, "eval.json")) as f:
+        return json.load(f)
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
     "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),
@@ -1318,6 +1434,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "tracks-members": tracks_members,
     "sensing-third-confirm": lambda: sensing_table_and_verdict("sensing_third_confirm"),
     "diagnosis": lambda: diagnosis(load_if_made("diagnosis")),
+    "sweep-ema": lambda: recipe_sweep("ema", PRESETS["mixture-pqn"], load_if_made("recipe_planners")),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
                                                         load_if_made("sensing_third"), load("test_log")),
 }

@@ -110,3 +110,78 @@ def test_a_threshold_row_is_its_preset_when_only_fields_added_since_are_missing(
     assert "| pqn:p |" in text and "than the DQN default: not measured" in text
     text = report.threshold(_threshold_record(older, seconds=(40.0, 100.0)))
     assert "than the DQN default: 2.5x with setup included, missed (2.5x without)." in text
+
+
+def _kept_sweep(folder, rates):
+    """A hand-made kept sweep: `rates[label] = [per-seed {scenario: successes of 200}]`, settings of params_ema."""
+    import json
+    import os
+
+    settings = [{"params_ema": float(label)} for label in rates]
+    os.makedirs(folder)
+    with open(os.path.join(folder, "sweep.json"), "w") as f:
+        json.dump({"settings": settings}, f)
+    for label, seeds in rates.items():
+        name = f"params_ema={float(label):g}"
+        os.makedirs(os.path.join(folder, "settings", name))
+        evaluation = {"provenance": PROVENANCE}
+        for i, counts in enumerate(seeds):
+            evaluation[f"seed_{i}"] = {s: {"success_rate": n / 200, "episodes": 200,
+                                           "outcomes": "S" * n + "C" * (200 - n)} for s, n in counts.items()}
+        with open(os.path.join(folder, "settings", name, "eval.json"), "w") as f:
+            json.dump(evaluation, f)
+
+
+def _planners(counts):
+    return {"methods": {"velocity_obstacle": {"source": {"planner": "velocity_obstacle"}, "scenarios": {
+        s: {"success_rate": n / 200, "episodes": 200, "outcomes": "S" * n + "T" * (200 - n)}
+        for s, n in counts.items()}}}}
+
+
+def test_the_sweep_rule_keeps_the_recipe_unless_the_worst_seed_gains_two_points(tmp_path, monkeypatch):
+    from jaxplan.agents.presets import PRESETS
+
+    monkeypatch.setitem(report.SOURCES, "recipe_sweeps", str(tmp_path))
+    recipe = [{"trap": 190, "random": 180}, {"trap": 100, "random": 180}]  # scores: worst seed's mean 70.0%
+    # A candidate whose mean is higher but whose worst seed gains only 1.5 points: the recipe stays.
+    _kept_sweep(tmp_path / "a", {"0": recipe, "0.99": [{"trap": 200, "random": 200}, {"trap": 106, "random": 180}]})
+    text = report.recipe_sweep("a", PRESETS["mixture-pqn"], None)
+    assert "params_ema=0 (the recipe)" in text and "**The recipe stays**" in text and "71.5" in text
+    # Two points exactly: it replaces the recipe.
+    _kept_sweep(tmp_path / "b", {"0": recipe, "0.99": [{"trap": 190, "random": 180}, {"trap": 108, "random": 180}]})
+    text = report.recipe_sweep("b", PRESETS["mixture-pqn"], _planners({"trap": 200, "random": 190}))
+    assert "**params_ema=0.99 replaces the recipe**: its score is 72.0% against the recipe's 70.0%" in text
+    # Against the planner, paired: seed 0 trails by ten episodes in the trap and by ten on random: behind on both.
+    assert "| params_ema=0.99 | seed 0 | 0 | trap (behind (-5.0 [" in text
+    # Against the recipe seed by seed: only seed 1's trap differs, by eight episodes in 400 pooled.
+    assert "| params_ema=0.99 | better (+2.0 [" in text
+
+
+def test_sweep_scores_within_half_a_point_tie_and_the_higher_mean_wins(tmp_path, monkeypatch):
+    from jaxplan.agents.presets import PRESETS
+
+    monkeypatch.setitem(report.SOURCES, "recipe_sweeps", str(tmp_path))
+    recipe = [{"trap": 100, "random": 100}, {"trap": 100, "random": 100}]  # score 50.0%
+    # 0.99 scores 60.0% with a mean of 60.0%; 0.999 scores 59.75% (a tie) with a mean of 69.9%: 0.999 wins.
+    _kept_sweep(tmp_path / "c", {"0": recipe, "0.99": [{"trap": 120, "random": 120}] * 2,
+                                 "0.999": [{"trap": 119, "random": 120}, {"trap": 200, "random": 120}]})
+    assert "**params_ema=0.999 replaces the recipe**: its score is 59.7% against" in \
+        report.recipe_sweep("c", PRESETS["mixture-pqn"], None)
+
+
+def test_candidates_rank_by_scenarios_as_good_then_by_mean():
+    def entry(counts, source=None, reads="80x80x3 image of the tracks"):
+        return {"source": source or {}, "reads": reads, "scenarios": {
+            s: {"success_rate": n / 200, "episodes": 200, "outcomes": "S" * n + "C" * (200 - n)}
+            for s, n in counts.items()}}
+
+    planner = entry({"trap": 190, "random": 190}, {"planner": "dynamic_window"}, "tracks")
+    # a: as good on both (level with the planner); b: better on random, behind in the trap, a higher mean.
+    studies = {"one": {"scenarios": ["trap", "random"], "episodes": 200, "provenance": PROVENANCE,
+                       "results": {"medium": {"a": entry({"trap": 190, "random": 190}),
+                                              "b": entry({"trap": 170, "random": 200}),
+                                              "raw": entry({"trap": 200, "random": 200}, reads="reports")}}}}
+    rows = report._ranked(studies, {"dynamic_window": planner}, "medium")
+    assert [r["label"] for r in rows] == ["a", "b"]  # the one reading raw reports is no candidate
+    assert rows[0]["words"] == {"trap": "as good", "random": "as good"}
+    assert rows[1]["words"] == {"trap": "behind", "random": "better"} and rows[1]["reached"] == ["random"]
