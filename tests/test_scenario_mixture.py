@@ -22,11 +22,32 @@ def test_mixture_draws_every_component_with_its_own_params():
     assert np.all(speeds < 1.0 + 1e-5) and np.any((speeds > 0) & (speeds < 0.4))
 
 
+def test_the_trap_weight_draws_the_trap_more_often_and_changes_nothing_at_one():
+    env, params = jaxplan.make("mixture")
+    reset = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))
+    keys = jax.random.split(jax.random.key(0), 2000)
+    trap_share = lambda p: float(np.mean(np.asarray(reset(keys, p).obstacle_active.sum(-1)) == scenarios.TRAP_DISKS))  # noqa: E731
+    # Weight 3 for trap and trap_escape against 1 for the six others: 6 / 12 of the draws.
+    assert trap_share(params.replace(mixture_trap_weight=3.0)) == pytest.approx(0.5, abs=0.035)
+    assert trap_share(params.replace(mixture_trap_weight=0.0)) == 0.0
+    # At 1 every draw is the unweighted mixture's, the one every earlier run trained on.
+    unflagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.trap, {"num_obstacles": scenarios.TRAP_DISKS})])
+    flagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.trap, {"num_obstacles": scenarios.TRAP_DISKS})],
+                                trap=[False, True])
+    draw = lambda fn: jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)  # noqa: E731
+    chex_equal = jax.tree.map(lambda a, b: bool(np.array_equal(a, b)), draw(unflagged), draw(flagged))
+    assert all(jax.tree.leaves(chex_equal))
+
+
 def test_mixture_rejects_static_overrides_and_bad_weights():
     with pytest.raises(ValueError, match="static EnvParams field"):
         scenarios.mixture([(scenarios.crossing, {"image_size": 40})])
     with pytest.raises(ValueError, match="weights"):
         scenarios.mixture([(scenarios.crossing, {})], weights=[-1.0])
+    with pytest.raises(ValueError, match="trap flags"):
+        scenarios.mixture([(scenarios.crossing, {})], trap=[True, False])
+    with pytest.raises(ValueError, match="EnvParams.mixture_trap_weight"):
+        jaxplan.make("mixture", mixture_trap_weight=-1.0)
 
 
 @pytest.mark.parametrize("speed, delay", [(1.0, 3.0), (0.4, 2.0)])

@@ -56,12 +56,15 @@ register("trap", scenarios.trap, max_obstacles=scenarios.TRAP_DISKS, num_obstacl
          max_steps=300)
 
 
+TRAP_COMPONENTS = ("trap", "trap_escape")  # the mixture's components EnvParams.mixture_trap_weight weighs
+
+
 def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
     """One training distribution over registered scenarios, each with its registered traced params."""
     components = [(_REGISTRY[name][0].scenario,
                    {k: v for k, v in _REGISTRY[name][1].items() if k not in STATIC_FIELDS and k != "max_steps"})
                   for name in names]
-    return scenarios.mixture(components)
+    return scenarios.mixture(components, trap=[name in TRAP_COMPONENTS for name in names])
 
 
 register("trap_escape", scenarios.trap_escape, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,

@@ -2,7 +2,7 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation sweep-ema
+.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -21,3 +21,12 @@ sweep-ema:
 	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn --seed 100 --num-seeds 3 \
 		--set params_ema=0,0.99,0.999 --run-dir sweeps/recipe-ema --overwrite
 	$(call keep_sweep,sweeps/recipe-ema,studies/recipe/sweeps/ema)
+
+# Sweep 2: how often the mixture draws the trap (EnvParams.mixture_trap_weight 1, the recipe; 2; 4 for trap and
+# trap_escape against 1 for each other component), three fresh seeds each (training root 100), in one program,
+# on the recipe as sweep 1's verdict leaves it (RECIPE_FLAGS: empty while the recipe stays).
+RECIPE_FLAGS ?=
+sweep-trap-weight:
+	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_FLAGS) --seed 100 --num-seeds 3 \
+		--set env.mixture_trap_weight=1,2,4 --run-dir sweeps/recipe-trap-weight --overwrite
+	$(call keep_sweep,sweeps/recipe-trap-weight,studies/recipe/sweeps/trap-weight)
