@@ -1435,6 +1435,9 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sensing-third-confirm": lambda: sensing_table_and_verdict("sensing_third_confirm"),
     "diagnosis": lambda: diagnosis(load_if_made("diagnosis")),
     "sweep-ema": lambda: recipe_sweep("ema", PRESETS["mixture-pqn"], load_if_made("recipe_planners")),
+    # Sweep 2 runs on the recipe as sweep 1 left it: mixture-pqn with the parameters' average at 0.99.
+    "sweep-trap-weight": lambda: recipe_sweep("trap-weight", {**PRESETS["mixture-pqn"], "params_ema": 0.99},
+                                              load_if_made("recipe_planners")),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
                                                         load_if_made("sensing_third"), load("test_log")),
 }

@@ -24,8 +24,8 @@ sweep-ema:
 
 # Sweep 2: how often the mixture draws the trap (EnvParams.mixture_trap_weight 1, the recipe; 2; 4 for trap and
 # trap_escape against 1 for each other component), three fresh seeds each (training root 100), in one program,
-# on the recipe as sweep 1's verdict leaves it (RECIPE_FLAGS: empty while the recipe stays).
-RECIPE_FLAGS ?=
+# on the recipe as sweep 1's verdict left it (RECIPE_FLAGS).
+RECIPE_FLAGS ?= --params-ema 0.99  # sweep 1 replaced the recipe's last iterate by this average
 sweep-trap-weight:
 	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_FLAGS) --seed 100 --num-seeds 3 \
 		--set env.mixture_trap_weight=1,2,4 --run-dir sweeps/recipe-trap-weight --overwrite
