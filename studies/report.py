@@ -25,6 +25,7 @@ from jaxplan.cli.common import OneLineParser
 from jaxplan.evaluation import comparison as paired_comparison
 from jaxplan.evaluation.selection import chosen_seed, mean_over, seed_names
 from jaxplan.provenance import REPO
+from jaxplan.training.sweep import label as sweep_label
 
 SOURCES = {
     "results": "docs/results.json",
@@ -1276,16 +1277,18 @@ RULE_MARGIN = 0.02  # studies/recipe/README.md, rule 3: a candidate must beat th
 RULE_TIE = 0.005  # rule 2: scores within half a point tie
 
 
-def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]]]:
-    """A kept sweep's settings (in sweep.json's order) and each setting's eval.json by its label."""
+def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]], dict]:
+    """A kept sweep's settings (in sweep.json's order), each setting's members' eval.json entries by its label
+    (`jaxplan.training.sweep.label`, the folder's name), and the first setting's eval.json provenance."""
     with open(os.path.join(folder, "sweep.json")) as f:
         settings = json.load(f)["settings"]
-    evals = {}
+    evals, first = {}, None
     for setting in settings:
-        label = ",".join(f"{k}={v:g}" for k, v in setting.items()) or "config"
-        with open(os.path.join(folder, "settings", label, "eval.json")) as f:
-            evals[label] = {k: v for k, v in json.load(f).items() if k.startswith("seed_")}
-    return settings, evals
+        with open(os.path.join(folder, "settings", sweep_label(setting), "eval.json")) as f:
+            evaluation = json.load(f)
+        first = first or evaluation
+        evals[sweep_label(setting)] = {k: v for k, v in evaluation.items() if k.startswith("seed_")}
+    return settings, evals, first
 
 
 def _recipe_value(recipe: dict, knob: str) -> float:
@@ -1308,7 +1311,7 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
     folder = os.path.join(REPO, SOURCES["recipe_sweeps"], name)
     if not os.path.isdir(folder):
         return f"Not yet run (`make sweep-{name}` writes the record)."
-    settings, evals = _sweep_members(folder)
+    settings, evals, first = _sweep_members(folder)
     labels = list(evals)
     # The recipe is the setting whose every swept knob has the recipe's value.
     control = next(label for label, setting in zip(labels, settings)
@@ -1323,7 +1326,7 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
             rows.append([label + (" (the recipe)" if label == control else ""), seed.replace("_", " ")]
                         + [_pct(results[s]["success_rate"]) for s in scenarios] + [_pct(means[label][seed])])
         rows.append([f"**{label} score**", "worst seed"] + [""] * len(scenarios) + [f"**{_pct(score[label])}**"])
-    lines = [f"From `{SOURCES['recipe_sweeps']}/{name}/` (its settings' `eval.json`, {where(_load_json(folder))}): "
+    lines = [f"From `{SOURCES['recipe_sweeps']}/{name}/` (its settings' `eval.json`, {where(first)}): "
              f"greedy success % on the first {next(iter(evals[control].values()))[scenarios[0]]['episodes']} "
              "validation episodes of every suite scenario, every seed, and each setting's score by the rule (its "
              "worst seed's mean):", "",
@@ -1348,8 +1351,9 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
             continue
         cells = []
         for s in scenarios:
-            mine = np.concatenate([comparison_successes(evals[label][k][s]) for k in evals[control]])
-            base = np.concatenate([comparison_successes(evals[control][k][s]) for k in evals[control]])
+            pooled = lambda of, s=s: np.concatenate([paired_comparison.successes_of(of[k][s]["outcomes"])  # noqa: E731
+                                                     for k in evals[control]])
+            mine, base = pooled(evals[label]), pooled(evals[control])
             cells.append(worded(paired_comparison.paired(mine, base)))
         versus_recipe.append([label, *cells])
     if versus_recipe:
@@ -1369,19 +1373,6 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
         verdict = (f"**The recipe stays**: no candidate's score is {100 * RULE_MARGIN:.0f} points above the recipe's "
                    f"{_pct(score[control])}% (the best, {best}: {_pct(score[best]) + '%' if best else '-'}).")
     return "\n".join(lines + ["", "By the rule: " + verdict])
-
-
-def comparison_successes(entry: dict) -> np.ndarray:
-    return paired_comparison.successes_of(entry["outcomes"])
-
-
-def _load_json(folder: str) -> dict:
-    """The provenance of a kept sweep, from its first setting's eval.json."""
-    with open(os.path.join(folder, "sweep.json")) as f:
-        first = json.load(f)["settings"][0]
-    label = ",".join(f"{k}={v:g}" for k, v in first.items()) or "config"
-    with open(os.path.join(folder, "settings", label, "eval.json")) as f:
-        return json.load(f)
 
 
 BLOCKS: dict[str, Callable[[], str]] = {
