@@ -2,7 +2,7 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight
+.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -30,3 +30,11 @@ sweep-trap-weight:
 	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_FLAGS) --seed 100 --num-seeds 3 \
 		--set env.mixture_trap_weight=1,2,4 --run-dir sweeps/recipe-trap-weight --overwrite
 	$(call keep_sweep,sweeps/recipe-trap-weight,studies/recipe/sweeps/trap-weight)
+
+# Sweep 3: how far from an obstacle the proximity price starts (EnvParams.proximity_distance 0.5 m, the recipe;
+# 0.75; 1.0), three fresh seeds each (training root 100), in one program, on the recipe as sweeps 1 and 2 left it.
+RECIPE_AFTER_TRAP ?= --params-ema 0.99 --env-param mixture_trap_weight=4  # sweep 2 drew the trap four times as often
+sweep-proximity:
+	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_AFTER_TRAP) --seed 100 --num-seeds 3 \
+		--set env.proximity_distance=0.5,0.75,1.0 --run-dir sweeps/recipe-proximity --overwrite
+	$(call keep_sweep,sweeps/recipe-proximity,studies/recipe/sweeps/proximity)
