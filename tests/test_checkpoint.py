@@ -1,4 +1,5 @@
-"""Checkpoints: a state restores exactly, and checkpoints from before the layers were named still do."""
+"""Checkpoints: a state restores exactly, and checkpoints from before the layers were named (or before the env
+state had its mixture component) still do."""
 
 import os
 
@@ -63,6 +64,22 @@ def test_any_other_mismatch_still_fails(tmp_path):
     like = jax.tree.map(jnp.zeros_like, _state(_layers(CONV_NET[:2] + [("hidden", (12, 7)), ("q", (7, 9))])))
     with pytest.raises(ValueError):
         checkpoint.restore(str(tmp_path), 1, like)
+
+
+def test_a_checkpoint_from_before_the_mixture_component_restores_it_as_zero(tmp_path):
+    # Written before EnvState had `component`: the same state without that leaf.
+    old = {**_state(_layers(CONV_NET)), "env_state": {"time": jnp.arange(4, dtype=jnp.int32)}}
+    checkpoint.save(str(tmp_path), 2, old, {})
+    like = jax.tree.map(jnp.zeros_like, {**old, "env_state": {"time": old["env_state"]["time"],
+                                                              "component": jnp.ones(4, jnp.int32)}})
+    restored, _ = checkpoint.restore(str(tmp_path), 2, like)
+    np.testing.assert_array_equal(restored["env_state"]["time"], old["env_state"]["time"])
+    np.testing.assert_array_equal(restored["env_state"]["component"], np.zeros(4, np.int32))
+    np.testing.assert_array_equal(restored["params"]["params"]["q"]["kernel"], old["params"]["params"]["q"]["kernel"])
+    # Only that leaf may be missing: any other one is still an error.
+    like["env_state"]["speed"] = jnp.zeros(4)
+    with pytest.raises(ValueError, match="env_state/speed is only in the state to restore into"):
+        checkpoint.restore(str(tmp_path), 2, like)
 
 
 def _three_checkpoints(folder):

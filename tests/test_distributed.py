@@ -15,6 +15,8 @@ import sys
 import numpy as np
 import pytest
 
+from jaxplan.world.registry import MIXTURE
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CHECKS = os.path.join(ROOT, "tests", "distributed_checks.py")
 
@@ -127,6 +129,9 @@ def test_the_mixture_recipe_trains_on_four_devices(tmp_path):
     rows = _metrics(run)
     assert [r["env_steps"] for r in rows] == [32, 64] and rows[-1]["updates"] > 0
     assert all(np.isfinite(r["loss"]) for r in rows)
+    # Each component's curve is logged, its episodes summed over the four blocks like the row's.
+    for row in rows:
+        assert sum(row[f"episodes/{name}"] for name in MIXTURE) == row["episodes"]
 
 
 BAD_DEVICE_FLAGS = [

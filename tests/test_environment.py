@@ -19,7 +19,8 @@ def test_reset_and_step_shapes(crossing, jitted):
     assert env.action_space(params).n == 9
     obs, state, reward, terminated, truncated, info = step(jax.random.key(1), state, jnp.int32(2), params)
     assert reward.dtype == jnp.float32 and terminated.dtype == jnp.bool_ and truncated.dtype == jnp.bool_
-    assert set(info) == {"final_state", "success", "collision", "state_error", "distance_to_reference", "clearance"}
+    assert set(info) == {"final_state", "success", "collision", "state_error", "distance_to_reference", "clearance",
+                         "component"}
 
 
 def test_jit_and_no_jit_agree(crossing, jitted):

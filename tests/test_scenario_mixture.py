@@ -22,6 +22,29 @@ def test_mixture_draws_every_component_with_its_own_params():
     assert np.all(speeds < 1.0 + 1e-5) and np.any((speeds > 0) & (speeds < 0.4))
 
 
+def test_the_state_names_the_component_that_drew_it():
+    env, params = jaxplan.make("mixture")
+    states = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))(jax.random.split(jax.random.key(1), 400), params)
+    component = np.asarray(states.component)
+    assert set(component) == set(range(len(env.components)))
+    # Each index is the component whose ball count the state has (env.components: crossing, crossing_angle,
+    # overtaking with 1; circle_crossing, random, clutter with 6; trap and trap_escape with 19).
+    balls = {"crossing": 1, "crossing_angle": 1, "overtaking": 1, "circle_crossing": 6, "random": 6, "clutter": 6,
+             "trap": scenarios.TRAP_DISKS, "trap_escape": scenarios.TRAP_DISKS}
+    expected = np.asarray([balls[env.components[i]] for i in component])
+    np.testing.assert_array_equal(np.asarray(states.obstacle_active.sum(-1)), expected)
+    # The trap starts at its fixed start, trap_escape anywhere short of the U: they differ in the robot's start.
+    starts = np.asarray(states.robot_pos)
+    trap, escape = starts[component == env.components.index("trap")], starts[component == 7]
+    assert np.ptp(trap, 0).max() < np.ptp(escape, 0).max()
+    # Outside a mixture the index is 0, and a step keeps it until the reset.
+    single, single_params = jaxplan.make("trap")
+    assert single.components == () and int(single.reset_env(jax.random.key(0), single_params).component) == 0
+    state = jax.tree.map(lambda x: x[3], states)
+    _, stepped, *_ = env.step(jax.random.key(2), state, 0, params)
+    assert int(stepped.component) == int(state.component) or int(stepped.time) == 0
+
+
 def test_the_trap_weight_draws_the_trap_more_often_and_changes_nothing_at_one():
     env, params = jaxplan.make("mixture")
     reset = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))

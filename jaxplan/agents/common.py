@@ -143,9 +143,12 @@ def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array, shards: Sha
 
 def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward: jax.Array,
                     terminated: jax.Array, truncated: jax.Array, info: dict,
-                    shards: Shards = ONE_BLOCK) -> tuple[dict, jax.Array, jax.Array]:
+                    shards: Shards = ONE_BLOCK, components: int = 0) -> tuple[dict, jax.Array, jax.Array]:
     """One vectorised step's sums over the episodes it ended in every block (the metrics every
-    agent logs), and the running return and length after it (reset where an episode ended)."""
+    agent logs), and the running return and length after it (reset where an episode ended).
+
+    With `components` (a mixture's count, `Environment.components`) the episodes, successes and
+    returns are also summed per component, by info["component"], as (components,) arrays."""
     done = terminated | truncated
     episode_return = episode_return + reward
     episode_length = episode_length + 1
@@ -155,4 +158,9 @@ def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward
         "length_sum": jnp.sum(jnp.where(done, episode_length, 0)), "successes": flag("success"),
         "collisions": flag("collision"), "timeouts": jnp.sum(truncated),
     }
+    if components:
+        ended = done[:, None] & (info["component"][:, None] == jnp.arange(components))  # (envs, components)
+        metrics["component_episodes"] = jnp.sum(ended, 0)
+        metrics["component_successes"] = jnp.sum(ended & info["success"][:, None], 0)
+        metrics["component_return_sum"] = jnp.sum(jnp.where(ended, episode_return[:, None], 0.0), 0)
     return shards.sum(metrics), jnp.where(done, 0.0, episode_return), jnp.where(done, 0, episode_length)

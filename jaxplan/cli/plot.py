@@ -1,7 +1,8 @@
 """`jaxplan plot RUN_DIR` (`python -m jaxplan.plot`): a run's training curves as PNGs.
 
 Writes loss.png (figure 2), mean_q.png (figure 3, average max-Q of the sampled batches)
-and curves.png (loss, Q, episode return, success and collision rates) into RUN_DIR.
+and curves.png (loss, Q, episode return, success and collision rates) into RUN_DIR; for a
+mixture, scenarios.png too (each component's training success rate, one panel each).
 Needs matplotlib (`pip install jaxplan[plot]`).
 """
 
@@ -37,7 +38,7 @@ def plot_run(run_dir: str) -> list[str]:
     def series(name):
         for seed in seeds:
             # None: no update (or episode) yet; NaN: older runs' rows for the same
-            mine = [r for r in rows if r["seed"] == seed and r[name] is not None and r[name] == r[name]]
+            mine = [r for r in rows if r["seed"] == seed and r.get(name) is not None and r[name] == r[name]]
             yield seed, [r["env_steps"] for r in mine], [r[name] for r in mine]
 
     written = []
@@ -66,7 +67,25 @@ def plot_run(run_dir: str) -> list[str]:
     path = os.path.join(run_dir, "curves.png")
     fig.savefig(path, dpi=100)
     plt.close(fig)
-    return written + [path]
+    written.append(path)
+    components = [k.split("/", 1)[1] for k in rows[0] if k.startswith("success_rate/")] if rows else []
+    if components:
+        fig, axes = plt.subplots(1, len(components), figsize=(3.2 * len(components), 3.0), sharey=True)
+        for ax, component in zip(axes, components):
+            for seed, x, y in series(f"success_rate/{component}"):
+                ax.plot(x, y, label=f"seed {seed}")
+            ax.set(xlabel="environment steps", title=component, ylim=(-0.02, 1.02))
+            ax.xaxis.set_major_formatter(thousands)
+            ax.grid(alpha=0.3)
+        axes[0].set_ylabel("success rate (training)")
+        if len(seeds) > 1:
+            axes[-1].legend()
+        fig.tight_layout()
+        path = os.path.join(run_dir, "scenarios.png")
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        written.append(path)
+    return written
 
 
 def build_parser() -> OneLineParser:

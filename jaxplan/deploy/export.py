@@ -45,7 +45,7 @@ def state_inputs(state: EnvState) -> dict[str, jax.Array]:
 def _state_from(inputs: dict[str, jax.Array], env_params) -> EnvState:
     # The robot supplies what it perceives, so the image is drawn from the inputs as they are.
     return EnvState(**inputs, time=jnp.int32(0), collided=jnp.bool_(False), reached_goal=jnp.bool_(False),
-                    sensing=exact_sensing(env_params, inputs["obstacle_pos"]))
+                    component=jnp.int32(0), sensing=exact_sensing(env_params, inputs["obstacle_pos"]))
 
 
 def export(run_dir: str, out: str, seed_index: int = 0, platforms: tuple[str, ...] = ("cpu",)) -> dict:

@@ -434,18 +434,21 @@ def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
     The saved tree is compared with `like` from the checkpoint's metadata first, so a mismatch is
     a clear error before any array is read. Checkpoints written before the Q-network's layers
     were named (flax's automatic names, `PatchConv_i` and `Dense_i`) restore too: the same
-    layers, renamed (`rename_legacy_layers`).
+    layers, renamed (`rename_legacy_layers`); so do those written before the env state's `component`
+    (a mixture's component index, read only by the per-component metrics), as 0.
     """
     saved = _saved_shapes(directory, step)
+    wanted = {path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
+    added = {name for name in set(wanted) - set(saved) if name.endswith(ADDED_LEAF)}
+    legacy = any("PatchConv_0" in path for path in saved)
+    for name in [] if legacy else sorted((set(saved) ^ set(wanted)) - added):
+        where = "the checkpoint" if name in saved else "the state to restore into"
+        raise ValueError(f"checkpoint {directory} step {step}: leaf {name} is only in {where}")
     with _manager(directory) as manager:
-        if any("PatchConv_0" in path for path in saved):
+        if added or legacy:
             raw = manager.restore(step, args=ocp.args.Composite(state=ocp.args.StandardRestore(),
                                                                 meta=ocp.args.JsonRestore()))
-            return _into(like, rename_legacy_layers(raw["state"])), dict(raw["meta"])
-        wanted = {path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
-        for name in sorted(set(saved) ^ set(wanted)):
-            where = "the checkpoint" if name in saved else "the state to restore into"
-            raise ValueError(f"checkpoint {directory} step {step}: leaf {name} is only in {where}")
+            return _into(like, rename_legacy_layers(raw["state"]), added), dict(raw["meta"])
         for name, leaf in wanted.items():
             if not jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key) and tuple(saved[name]) != leaf.shape:
                 raise ValueError(f"checkpoint {directory} step {step}: leaf {name} has shape {tuple(saved[name])}, "
@@ -473,6 +476,8 @@ def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
     return {path_name(path): leaf.shape for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]}
 
 
+ADDED_LEAF = "env_state/component"
+"""The one leaf a checkpoint may lack: the env state's mixture component, added after checkpoints were written."""
 _LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")
 
 
@@ -502,9 +507,12 @@ def rename_legacy_layers(tree: Any) -> Any:
     return {k: rename_legacy_layers(v) for k, v in tree.items()}
 
 
-def _into(like: Any, raw: Any) -> Any:
-    """The raw restored tree (dicts and lists) put into `like`'s structure, dtypes checked."""
+def _into(like: Any, raw: Any, added: set[str] = frozenset()) -> Any:
+    """The raw restored tree (dicts and lists) put into `like`'s structure, dtypes checked; the leaves
+    named in `added` (absent from older checkpoints) are zeros."""
     def pick(path, target):
+        if path_name(path) in added:
+            return np.zeros(target.shape, target.dtype)
         node = raw
         for entry in path:
             node = node[_entry(entry)] if isinstance(node, list) else node[str(_entry(entry))]

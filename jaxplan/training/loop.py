@@ -188,7 +188,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
                 seconds = time.perf_counter() - chunk_start
                 wall = wall_before + time.perf_counter() - started
                 new_rows = chunk_rows(metrics, env_steps, wall, config.log_every * seeds / seconds,
-                                      distributed.to_host(state.updates))
+                                      distributed.to_host(state.updates), getattr(trainer.env, "components", ()))
                 rows.extend(new_rows)
                 if stop_on_divergence:
                     try:

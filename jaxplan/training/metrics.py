@@ -15,10 +15,14 @@ from jaxplan.training import checkpoint
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates",
                  "teacher_agreement")
+COMPONENT_FIELDS = ("episodes", "success_rate", "episode_return")
+"""Logged per component of a mixture too, as `NAME/COMPONENT` (for example `success_rate/trap`)."""
 
 
-def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float, updates: np.ndarray) -> list[dict]:
-    """One metrics row per seed from a chunk's stacked per-iteration metrics (seed, iteration)."""
+def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float, updates: np.ndarray,
+               components: tuple[str, ...] = ()) -> list[dict]:
+    """One metrics row per seed from a chunk's stacked per-iteration metrics (seed, iteration); with a
+    mixture's `components`, each one's episodes, success rate and mean return (None where none ended)."""
     rows = []
     for seed in range(metrics["episodes"].shape[0]):
         m = {k: v[seed] for k, v in metrics.items()}
@@ -39,6 +43,14 @@ def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float,
             "teacher_agreement": (float(m["teacher_agreement"][updated].mean())
                                   if "teacher_agreement" in m and updated.any() else None),
         })
+        if components:
+            counts = m["component_episodes"].sum(0)
+            successes, returns = m["component_successes"].sum(0), m["component_return_sum"].sum(0)
+            for i, name in enumerate(components):
+                count = int(counts[i])
+                rows[-1].update({f"episodes/{name}": count,
+                                 f"success_rate/{name}": float(successes[i] / count) if count else None,
+                                 f"episode_return/{name}": float(returns[i] / count) if count else None})
     return rows
 
 
@@ -61,7 +73,9 @@ def write_metrics(run_dir: str, rows: list[dict]) -> None:
 
 
 def _csv(f, rows: list[dict]) -> None:
-    writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS)
+    # A mixture's per-component columns after the common ones (a run resumed from older code gains them midway).
+    extra = dict.fromkeys(k for row in rows for k in row if k not in METRIC_FIELDS)
+    writer = csv.DictWriter(f, fieldnames=[*METRIC_FIELDS, *extra])
     writer.writeheader()
     writer.writerows(rows)
 

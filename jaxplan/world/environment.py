@@ -56,6 +56,8 @@ class Environment:
         Off by default: it renders twice per step, and info["final_state"] holds the same
         information for a fraction of the cost (render it with `observe` where needed).
       name: for messages and logs.
+      components: the names of a mixture's components, in the order of the state's `component` index
+        (info["component"]); empty for an env that is not a mixture. Training logs success per component.
     """
 
     scenario: ScenarioFn
@@ -66,6 +68,7 @@ class Environment:
     default_params: EnvParams = EnvParams()
     final_observation: bool = False
     name: str = "custom"
+    components: tuple[str, ...] = ()
 
     def reset_env(self, key: jax.Array, params: EnvParams) -> EnvState:
         """A fresh state from the scenario generator, sensed."""
@@ -128,6 +131,7 @@ class Environment:
             "state_error": broken,
             "final_state": stepped,
             "success": stepped.reached_goal,
+            "component": stepped.component,
             "collision": stepped.collided,
             "distance_to_reference": polyline_distance(stepped.robot_pos, stepped.path),
             "clearance": dynamics.clearance(stepped, params),

@@ -16,7 +16,7 @@ def register(name: str, scenario: scenarios.ScenarioFn, *, parts: dict[str, Any]
              **param_defaults: Any) -> None:
     """Add a scenario under `name`, with the EnvParams fields it changes from the defaults.
 
-    `parts` replaces other Environment fields (reward, sensor, obstacle_motion).
+    `parts` replaces other Environment fields (reward, sensor, obstacle_motion, a mixture's components).
     """
     params = EnvParams(**param_defaults)  # fail now, not at make()
     env = Environment(scenario=scenario, default_params=params, name=name, **(parts or {}))
@@ -72,7 +72,8 @@ register("trap_escape", scenarios.trap_escape, max_obstacles=scenarios.TRAP_DISK
 
 # head_on_exact is one fixed episode: evaluated apart (jaxplan.evaluate's head-on grid), so never trained on.
 MIXTURE = ("crossing", "crossing_angle", "overtaking", "circle_crossing", "random", "clutter", "trap", "trap_escape")
-register("mixture", _mixture_of(MIXTURE), max_obstacles=scenarios.TRAP_DISKS, max_steps=300)
+register("mixture", _mixture_of(MIXTURE), parts={"components": MIXTURE}, max_obstacles=scenarios.TRAP_DISKS,
+         max_steps=300)
 
 TRAINING_ONLY = ("trap_escape", "mixture")
 DETERMINISTIC = ("head_on_exact",)

@@ -318,7 +318,8 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
         # Every component drawn, one picked: under vmap (one draw per env) a switch would do the same, and a
         # select, unlike a switch, lets the components differ in what varies across devices under shard_map.
         states = [fn(key_world, params.replace(**overrides)) for fn, overrides in components]
-        return jax.tree.map(lambda *leaves: jax.lax.select_n(index, *leaves), *states)
+        picked = jax.tree.map(lambda *leaves: jax.lax.select_n(index, *leaves), *states)
+        return picked.replace(component=index.astype(jnp.int32))  # per-component training curves read it
 
     return scenario
 

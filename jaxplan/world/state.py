@@ -73,6 +73,7 @@ class EnvState:
     time: jax.Array  # () int32, steps since reset
     collided: jax.Array  # () bool, the last step touched an obstacle or the arena's edge
     reached_goal: jax.Array  # () bool, the last step reached the goal
+    component: jax.Array  # () int32, which of a mixture's components drew this episode (0 outside a mixture)
     sensing: SensingState  # what the robot perceives, as errors against the above
 
 
@@ -114,6 +115,7 @@ def new_state(
         time=jnp.zeros((), jnp.int32),
         collided=jnp.zeros((), bool),
         reached_goal=jnp.zeros((), bool),
+        component=jnp.zeros((), jnp.int32),
         sensing=exact_sensing(params, obstacle_pos),
     )
 
