@@ -1,5 +1,6 @@
 """python -m studies.sensing.noise_study: the levels side by side, planners on tracks wherever noise is on."""
 
+import dataclasses
 import json
 import os
 
@@ -7,6 +8,7 @@ import jax
 import numpy as np
 import pytest
 
+from jaxplan.deploy import run_policy
 from jaxplan.evaluation import splits
 from jaxplan.world import sensing
 from jaxplan.world.registry import make
@@ -62,7 +64,22 @@ def test_the_chosen_member_is_read_from_the_runs_validation_check(tmp_path, caps
     with pytest.raises(SystemExit) as exited:
         noise_study.main(["--seed-index", "best", "--out", str(tmp_path)])
     assert exited.value.code == 2
-    assert "an integer >= 0 or one of chosen, ensemble, got 'best'" in capsys.readouterr().err
+    assert "an integer >= 0 or one of chosen, ensemble, all, got 'best'" in capsys.readouterr().err
     assert noise_study.main(["--policy", str(tmp_path / "nowhere"), "--out", str(tmp_path)]) == 2
     # a mistyped run, not a missing eval.json
     assert "is not a run folder (no config.json), a planner" in capsys.readouterr().err
+
+
+def test_every_member_plays_in_its_own_column(monkeypatch, tmp_path, finished_pqn_run):
+    # The tiny one-seed run stands in for a three-member one (its params under each index): the columns, labels and
+    # sources of `--seed-index all` are what is checked.
+    real_load = run_policy.load
+    monkeypatch.setattr(run_policy, "load", lambda run_dir, seed_index=0, **network: dataclasses.replace(
+        real_load(run_dir, 0, **network), members=3))
+    out = tmp_path / "members"
+    assert noise_study.main(["--policy", finished_pqn_run, "--seed-index", "all", "--policy", "velocity_obstacle",
+                             "--scenarios", "crossing", "--levels", "none", "--episodes", "2", "--out", str(out)]) == 0
+    methods = json.loads((out / "results.json").read_text())["results"]["none"]
+    name = os.path.basename(finished_pqn_run)
+    assert list(methods) == [f"pqn:{name}/seed{i}" for i in range(3)] + ["velocity_obstacle"]
+    assert [methods[f"pqn:{name}/seed{i}"]["source"]["seed_index"] for i in range(3)] == [0, 1, 2]

@@ -13,9 +13,10 @@ plays a second column, "+tracks", whose image is drawn from an alpha-beta tracke
 the truth at "none", as the planners read it. The episodes of a scenario are the same at every level
 and for every method (the detector draws from keys of its own), so the levels differ only in what
 is sensed. A run of several seeds plays its member chosen on validation (`--seed-index chosen`, the
-default: the highest mean success in the run's own eval.json). A test-split run is logged before it
-starts, as `jaxplan.evaluate` does. Writes results.json (per level, method and scenario
-`jaxplan.evaluation.rollouts.summarise`'s figures), results.md and success_vs_noise.png to --out.
+default: the highest mean success in the run's own eval.json), or every member (`--seed-index all`).
+A test-split run is logged before it starts, as `jaxplan.evaluate` does. Writes results.json (per level,
+method and scenario `jaxplan.evaluation.rollouts.summarise`'s figures), results.md and success_vs_noise.png
+to --out.
 """
 
 from __future__ import annotations
@@ -249,7 +250,7 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--test-log", default=TEST_LOG)
     parser.add_argument("--scenarios", default="all", help=f"comma-separated, or all ({', '.join(comparison.SUITE)})")
     parser.add_argument("--episodes", type=int, default=200, help="episodes per scenario and level")
-    add_member_argument(parser, allowed=(CHOSEN, ENSEMBLE), default=CHOSEN)
+    add_member_argument(parser, allowed=(CHOSEN, ENSEMBLE, "all"), default=CHOSEN)
     parser.add_argument("--tracks", action="store_true",
                         help="also play each learned policy on the image of an alpha-beta tracker's tracks")
     parser.add_argument("--tracker", type=_tracker_gains, default={},
@@ -276,7 +277,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.episodes < 2:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         runs = [spec for spec in args.policy if spec not in planners.PLANNERS]
-        learned = {spec: method_specs.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
+        if args.seed_index == "all":  # every member its own column, keyed RUN#INDEX
+            learned = {f"{spec}#{i}": m for spec in runs
+                       for i, m in enumerate(method_specs.parse_policies(spec, "all"))}
+            runs = list(learned)
+        else:
+            learned = {spec: method_specs.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
         chosen_gains = _tracker_choices(args.tracker_from, [m.label for m in learned.values()])
         gains = {level: {**args.tracker, **chosen_gains.get(level, {})} for level in levels}
         # A run trained on its world's own tracks reads them in its own column; a second tracker would filter twice.

@@ -15,7 +15,7 @@ SENSING = "studies/sensing/README.md"
 # Every document that holds prose moved out of the README (and the README itself).
 PROSE = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
          "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/layout.md", PLANNERS, SENSING,
-         "studies/recipe/README.md")
+         "studies/recipe/README.md", "studies/final_look/README.md")
 
 
 def document(path: str) -> str:

@@ -1,0 +1,202 @@
+"""`python -m studies.final_look.look`: the sealed final look its plan describes, taken once.
+
+    cd studies/final_look && make look
+
+The plan (`plan.json`, committed before the look) names the learned policies by run and member, the
+planners, the scenarios, the sensing levels, the episodes per cell, the rule that words each comparison,
+and this command. The episodes' root is derived from the commit that last changed the plan
+(`jaxplan.evaluation.splits.sealed_root`), so no one can have seen them before the plan was fixed.
+
+The look refuses to start while the plan has uncommitted changes, or when the test log already holds a
+finished look of this plan: it runs once. It appends its line to the test log before it plays an episode.
+Every cell (method, scenario, level) is written to results.json as soon as it is played, so a look cut
+short continues where it stopped (the same episodes, nothing changed in between) instead of starting a
+second look. At the end each learned member is worded against every planner at each level and scenario,
+paired over the same episodes, the strictest comparison deciding (`jaxplan.evaluation.comparison`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+from jaxplan import provenance
+from jaxplan.cli.common import OneLineParser, fail
+from jaxplan.deploy import methods as method_specs
+from jaxplan.evaluation import comparison, planners, splits, suite
+from jaxplan.world import sensing
+from studies.sensing import noise_study
+
+PLAN = os.path.join("studies", "final_look", "plan.json")
+OUT = os.path.join("studies", "final_look", "look")
+PLAN_FIELDS = ("policies", "planners", "scenarios", "levels", "episodes", "rule", "command")
+
+
+def read_plan(path: str) -> dict:
+    """The plan, its fields checked: every one present, policies as {run, member}, names the study knows."""
+    with open(path) as f:
+        plan = json.load(f)
+    missing = [name for name in PLAN_FIELDS if name not in plan]
+    if missing:
+        raise ValueError(f"{path}: the plan lacks {missing}")
+    for i, policy in enumerate(plan["policies"]):
+        if set(policy) - {"run", "member", "recipe"} or not isinstance(policy.get("member"), int):
+            raise ValueError(f"{path}: policies[{i}] must be {{run, member (an index), recipe}}, got {policy}")
+    unknown = [p for p in plan["planners"] if p not in planners.PLANNERS]
+    unknown += [s for s in plan["scenarios"] if s not in suite.SUITE]
+    unknown += [level for level in plan["levels"] if level not in sensing.LEVELS]
+    if unknown:
+        raise ValueError(f"{path}: unknown planner, scenario or level {unknown}")
+    if plan["rule"].get("margin") != comparison.MARGIN:
+        raise ValueError(f"{path}: rule.margin must be the comparison's margin {comparison.MARGIN}, got "
+                         f"{plan['rule'].get('margin')!r}")
+    if not isinstance(plan["episodes"], int) or plan["episodes"] < 2:
+        raise ValueError(f"{path}: episodes must be an integer >= 2, got {plan['episodes']!r}")
+    return plan
+
+
+def plan_commit(path: str) -> str:
+    """The commit that last changed the plan; ValueError while the plan differs from it (or was never committed)."""
+    folder = os.path.dirname(os.path.abspath(path)) or "."
+    git = lambda *args: subprocess.run(["git", *args], cwd=folder, capture_output=True, text=True)  # noqa: E731
+    status = git("status", "--porcelain", "--", os.path.abspath(path))
+    if status.returncode:
+        raise ValueError(f"{path}: not in a git checkout ({status.stderr.strip()})")
+    if status.stdout.strip():
+        raise ValueError(f"{path} has uncommitted changes: commit the plan before the look")
+    commit = git("log", "-1", "--format=%H", "--", os.path.abspath(path)).stdout.strip()
+    if not commit:
+        raise ValueError(f"{path} was never committed: commit the plan before the look")
+    return commit
+
+
+def _log_lines(log: str) -> list[dict]:
+    if not os.path.isfile(log):
+        return []
+    with open(log) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def started_before(log: str, commit: str) -> bool:
+    """Whether the test log already holds this plan's look."""
+    return any(line.get("sealed_plan_commit") == commit for line in _log_lines(log))
+
+
+def _read_results(out: str) -> dict | None:
+    path = os.path.join(out, "results.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        return json.load(f)
+
+
+def _write_results(out: str, results: dict) -> None:
+    os.makedirs(out, exist_ok=True)
+    from jaxplan.training.checkpoint import write_atomic  # every write atomic: a look cut short keeps its cells
+
+    write_atomic(os.path.join(out, "results.json"), json.dumps(results, indent=1).encode())
+
+
+def verdicts(results: dict) -> dict:
+    """{level: {member label: {scenario: {word, planner, difference, low, high}}}}: each learned member
+    against every planner of its level, paired over the same episodes, the strictest (lowest lower end) deciding."""
+    out = {}
+    for level, methods in results["results"].items():
+        planner_labels = [label for label, m in methods.items() if "planner" in m["source"]]
+        out[level] = {}
+        for label, method in methods.items():
+            if label in planner_labels:
+                continue
+            out[level][label] = {}
+            for scenario in results["scenarios"]:
+                mine = method["scenarios"][scenario]
+                worst = min(((p, comparison.compare(mine, methods[p]["scenarios"][scenario])) for p in planner_labels),
+                            key=lambda pair: pair[1].low)
+                out[level][label][scenario] = {"word": worst[1].word, "planner": worst[0],
+                                               "difference": worst[1].difference, "low": worst[1].low,
+                                               "high": worst[1].high, "paired": worst[1].paired}
+    return out
+
+
+def look(plan_path: str, out: str, log: str) -> dict:
+    """Take (or continue) the look; returns its results."""
+    plan = read_plan(plan_path)
+    commit = plan_commit(plan_path)
+    split = splits.SEALED + commit
+    results = _read_results(out)
+    if started_before(log, commit):
+        if results is None or results.get("split") != split:
+            raise ValueError(f"the sealed look of plan {commit[:10]} already started (in {log}) and {out} holds no "
+                             "results of it to continue: a sealed look runs once")
+        if results.get("complete"):
+            raise ValueError(f"the sealed look of plan {commit[:10]} already ran ({out}/results.json): a sealed look "
+                             "runs once")
+    learned = {f"{p['run']}#{p['member']}": method_specs.parse_policy(p["run"], p["member"]) for p in plan["policies"]}
+    if not started_before(log, commit):
+        entry = {"date": provenance.provenance()["date"], **provenance.commit(), "sealed_plan_commit": commit,
+                 "test_seed": splits.sealed_root(commit), "episodes": plan["episodes"], "scenarios": plan["scenarios"],
+                 "levels": plan["levels"], "out": out,
+                 "policies": [{"label": m.label, **m.source} for m in learned.values()] + plan["planners"]}
+        os.makedirs(os.path.dirname(log) or ".", exist_ok=True)
+        with open(log, "a") as f:  # before any episode is played
+            f.write(json.dumps(entry) + "\n")
+        results = {"split": split, "seed": splits.sealed_root(commit), "plan_commit": commit,
+                   "episodes": plan["episodes"], "scenarios": plan["scenarios"],
+                   "levels": {level: sensing.LEVELS[level] for level in plan["levels"]},
+                   "max_sensing_latency": sensing.MAX_LATENCY, "complete": False,
+                   "results": {level: {} for level in plan["levels"]}, "provenance": provenance.provenance()}
+        _write_results(out, results)
+    specs = [*learned, *plan["planners"]]
+    for spec in specs:
+        label = spec if spec in planners.PLANNERS else learned[spec].label
+        for scenario in plan["scenarios"]:
+            if all(scenario in results["results"][level].get(label, {}).get("scenarios", {})
+                   for level in plan["levels"]):
+                continue  # played before the look was cut short
+            started = time.perf_counter()
+            by_level, reads = noise_study.study_scenario(spec, learned, scenario, plan["levels"], plan["episodes"],
+                                                         split)
+            for level, summary in by_level.items():
+                entry = results["results"][level].setdefault(
+                    label, {"reads": reads[level], "source": noise_study._source(spec, level, learned),
+                            "scenarios": {}})
+                entry["scenarios"][scenario] = summary
+            _write_results(out, results)
+            print(f"{label} {scenario}: success " + ", ".join(f"{level} {r['success_rate']:.3f}"
+                                                             for level, r in by_level.items())
+                  + f" ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
+    results["verdicts"] = verdicts(results)
+    results["complete"] = True
+    _write_results(out, results)
+    with open(os.path.join(out, "results.md"), "w") as f:
+        f.write(noise_study.markdown(results))
+    return results
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="python -m studies.final_look.look", description=__doc__.splitlines()[0])
+    parser.add_argument("--plan", default=PLAN)
+    parser.add_argument("--out", default=OUT)
+    parser.add_argument("--test-log", default=noise_study.TEST_LOG)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        results = look(args.plan, args.out, args.test_log)
+    except (ValueError, OSError, json.JSONDecodeError) as error:
+        return fail(error)
+    words = [cell["word"] for level in results["verdicts"].values() for member in level.values()
+             for cell in member.values()]
+    print(f"sealed look of plan {results['plan_commit'][:10]}: {len(words)} comparisons, "
+          + ", ".join(f"{words.count(w)} {w}" for w in ("better", "as good", "behind")) + f"; {args.out}/results.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""The sealed final look (studies.final_look.look): a root from its plan's commit, logged first, taken once,
+continued (not retaken) when cut short."""
+
+import json
+import os
+import subprocess
+
+import pytest
+
+from jaxplan.evaluation import comparison, splits
+from studies.final_look import look
+
+
+def test_the_sealed_root_comes_from_the_commit_alone():
+    a, b = "a" * 40, "0123456789abcdef0123456789abcdef01234567"
+    assert splits.sealed_root(a) == splits.sealed_root(a) != splits.sealed_root(b)
+    assert 0 <= splits.sealed_root(b) < 2**31
+    assert splits.root(splits.SEALED + a) == splits.sealed_root(a)
+    assert splits.sealed_root(a) not in (splits.VALIDATION_SEED, splits.TEST_SEED, *splits.RETIRED_TEST_SEEDS)
+    for bad in ("abc", "A" * 40, "g" * 40):
+        with pytest.raises(ValueError, match="40 lowercase hex digits"):
+            splits.sealed_root(bad)
+    with pytest.raises(ValueError, match="sealed:<plan commit>"):
+        splits.root("final")
+
+
+def _git(folder, *args):
+    subprocess.run(["git", "-c", "user.name=look", "-c", "user.email=look@example.com", *args], cwd=folder,
+                   check=True, capture_output=True)
+
+
+def _plan(folder, run_dir):
+    plan = {"policies": [{"run": run_dir, "member": 0, "recipe": "a tiny run"}], "planners": ["velocity_obstacle"],
+            "scenarios": ["crossing"], "levels": ["none", "medium"], "episodes": 4,
+            "rule": {"margin": comparison.MARGIN, "words": "better, as good, behind"},
+            "command": "python -m studies.final_look.look"}
+    path = os.path.join(folder, "plan.json")
+    with open(path, "w") as f:
+        json.dump(plan, f)
+    _git(folder, "init", "-q")
+    _git(folder, "add", "plan.json")
+    _git(folder, "commit", "-qm", "the plan")
+    return path
+
+
+def test_the_look_is_logged_first_taken_once_and_continued_when_cut_short(finished_pqn_run, tmp_path, capsys):
+    plan = _plan(str(tmp_path), finished_pqn_run)
+    out, log = str(tmp_path / "look"), str(tmp_path / "log.jsonl")
+    assert look.main(["--plan", plan, "--out", out, "--test-log", log]) == 0
+    commit = subprocess.run(["git", "log", "-1", "--format=%H"], cwd=tmp_path, capture_output=True,
+                            text=True).stdout.strip()
+    with open(log) as f:
+        lines = [json.loads(line) for line in f]
+    assert len(lines) == 1 and lines[0]["sealed_plan_commit"] == commit
+    assert lines[0]["test_seed"] == splits.sealed_root(commit)
+    with open(os.path.join(out, "results.json")) as f:
+        results = json.load(f)
+    assert results["complete"] and results["split"] == "sealed:" + commit
+    assert results["seed"] == splits.sealed_root(commit)
+    member = next(label for label in results["results"]["none"] if label != "velocity_obstacle")
+    for level in ("none", "medium"):
+        cell = results["results"][level][member]["scenarios"]["crossing"]
+        assert len(cell["outcomes"]) == 4
+        planner = results["results"][level]["velocity_obstacle"]
+        assert planner["source"]["planner"] == "velocity_obstacle"
+        word = results["verdicts"][level][member]["crossing"]
+        expected = comparison.compare(cell, planner["scenarios"]["crossing"])
+        assert word["word"] == expected.word and word["low"] == expected.low and word["planner"] == "velocity_obstacle"
+    assert "sealed look of plan" in capsys.readouterr().out
+
+    # A second look of the same plan is refused, and logs nothing.
+    assert look.main(["--plan", plan, "--out", out, "--test-log", log]) == 2
+    assert "a sealed look runs once" in capsys.readouterr().err
+    # Cut short after the learned member: the planner's cells are missing; it continues, on the same episodes.
+    first = results["results"]["none"]["velocity_obstacle"]["scenarios"]["crossing"]
+    for level in ("none", "medium"):
+        del results["results"][level]["velocity_obstacle"]
+    results["complete"] = False
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump(results, f)
+    assert look.main(["--plan", plan, "--out", out, "--test-log", log]) == 0
+    with open(os.path.join(out, "results.json")) as f:
+        again = json.load(f)
+    assert again["results"]["none"]["velocity_obstacle"]["scenarios"]["crossing"]["outcomes"] == first["outcomes"]
+    with open(log) as f:
+        assert len(f.readlines()) == 1
+
+
+def test_a_plan_changed_after_its_commit_is_refused(finished_pqn_run, tmp_path, capsys):
+    plan = _plan(str(tmp_path), finished_pqn_run)
+    with open(plan, "a") as f:
+        f.write("\n")
+    assert look.main(["--plan", plan, "--out", str(tmp_path / "o"), "--test-log", str(tmp_path / "log")]) == 2
+    assert "uncommitted changes: commit the plan before the look" in capsys.readouterr().err
+    assert not os.path.exists(tmp_path / "log")
