@@ -63,6 +63,7 @@ SOURCES = {
     "diagnosis": "studies/recipe/diagnosis.json",
     "recipe_planners": "studies/recipe/planners_validation/results.json",
     "recipe_sweeps": "studies/recipe/sweeps",  # a folder: one kept sweep per subfolder (keep_sweep)
+    "recipe_checks": "studies/recipe",  # a folder: each check's run record in its own subfolder
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -1373,6 +1374,83 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
         verdict = (f"**The recipe stays**: no candidate's score is {100 * RULE_MARGIN:.0f} points above the recipe's "
                    f"{_pct(score[control])}% (the best, {best}: {_pct(score[best]) + '%' if best else '-'}).")
     return "\n".join(lines + ["", "By the rule: " + verdict])
+
+
+BAR_SUCCESS = 0.95  # issue 35: every seed at least 95% on every scenario
+BAR_MINUTES = 60  # issue 35: five fresh seeds trained in one program within 60 minutes on two cores
+
+
+def _component_curves(path: str) -> str:
+    """Each seed's training curve per component of the mixture (metrics.csv's success_rate/NAME columns): the
+    training success over the last quarter of the run, and where the trap's first passed 80%; "" without them."""
+    if not os.path.isfile(path):
+        return ""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    components = [k.split("/", 1)[1] for k in (rows[0] if rows else {}) if k.startswith("success_rate/")]
+    if not components:
+        return ""
+    last = max(int(r["env_steps"]) for r in rows)
+    table = []
+    for seed in sorted({r["seed"] for r in rows}, key=int):
+        mine = [r for r in rows if r["seed"] == seed]
+        late = [r for r in mine if int(r["env_steps"]) > 0.75 * last]
+
+        def late_rate(name, late=late):  # episodes-weighted over the last quarter's logs
+            episodes = sum(int(r[f"episodes/{name}"]) for r in late)
+            successes = sum(float(r[f"success_rate/{name}"] or 0) * int(r[f"episodes/{name}"]) for r in late)
+            return _pct(successes / episodes) if episodes else ""
+
+        passed = next((r for r in mine if r.get("success_rate/trap") and float(r["success_rate/trap"]) >= 0.8), None)
+        table.append([f"seed {seed}", *(late_rate(c) for c in components),
+                      f"{int(passed['env_steps']):,} (epsilon {float(passed['epsilon']):.2f})" if passed else "never"])
+    return ("Training curves per scenario of the mixture (metrics.csv): each seed's training success % over the last "
+            "quarter of the run (epsilon-greedy play), and the env step at which its trap's training success first "
+            "reached 80%:\n\n" + _table(["seed", *components, "trap first at 80%"], table))
+
+
+def recipe_check(name: str, planners: dict | None) -> str:
+    """The bar on a fresh run of the chosen recipe (studies/recipe/README.md, rule 4): every seed's validation
+    success per scenario, the cells under 95%, every seed's words against every true-state planner (paired, the
+    strictest deciding), the training time, and whether the bar is met."""
+    folder = os.path.join(REPO, SOURCES["recipe_checks"], name)
+    if not os.path.isfile(os.path.join(folder, "eval.json")):
+        return f"Not yet run (`make {name}` writes the record)."
+    with open(os.path.join(folder, "eval.json")) as f:
+        evaluation = json.load(f)
+    seeds = {k: v for k, v in evaluation.items() if k.startswith("seed_")}
+    scenarios = list(next(iter(seeds.values())))
+    rows = [[seed.replace("_", " ")] + [_pct(r[s]["success_rate"]) + ("" if r[s]["success_rate"] >= BAR_SUCCESS
+                                                                        else " (under 95)") for s in scenarios]
+            for seed, r in seeds.items()]
+    low = [(seed, s) for seed, r in seeds.items() for s in scenarios if r[s]["success_rate"] < BAR_SUCCESS]
+    minutes = evaluation["train_wall_s"] / 60
+    lines = [f"From `{SOURCES['recipe_checks']}/{name}/eval.json` ({where(evaluation)}): {len(seeds)} fresh seeds "
+             f"trained in one program in {minutes:.1f} minutes (compile included), each greedy on the first "
+             f"{seeds[next(iter(seeds))][scenarios[0]]['episodes']} validation episodes of every suite scenario "
+             "(success %):", "", _table(["seed", *scenarios], rows)]
+    behind_any = None
+    if planners is not None:
+        words, behind_any = [], 0
+        for seed, results in seeds.items():
+            entries = dict(planners["methods"]) | {"mine": {"source": {}, "scenarios": results}}
+            verdicts = against_planners(entries, "mine", scenarios)
+            behind = [s for s, (w, _, _) in verdicts.items() if w == "behind"]
+            behind_any += len(behind)
+            words.append([seed.replace("_", " ")] + [f"{worded(verdicts[s][2])} against {verdicts[s][1]}"
+                                                     for s in scenarios])
+        lines += ["", f"Each seed against every true-state planner on the same episodes "
+                      f"(`{SOURCES['recipe_planners']}`), the strictest comparison shown ({WORDS_RULE}):", "",
+                  _table(["seed", *scenarios], words)]
+    curves = _component_curves(os.path.join(folder, "metrics.csv"))
+    if curves:
+        lines += ["", curves]
+    met = not low and behind_any == 0 and minutes <= BAR_MINUTES
+    parts = [f"{len(low)} seed-scenario cell(s) under 95%" if low else "every seed at 95% or more everywhere",
+             "every seed as good as the planners everywhere" if behind_any == 0 else
+             f"{behind_any} seed-scenario cell(s) behind a planner" if behind_any else "no planner record",
+             f"trained in {minutes:.1f} of {BAR_MINUTES} minutes"]
+    return "\n".join(lines + ["", f"The bar: **{'met' if met else 'missed'}** ({'; '.join(parts)})."])
 
 
 BLOCKS: dict[str, Callable[[], str]] = {

@@ -185,3 +185,56 @@ def test_candidates_rank_by_scenarios_as_good_then_by_mean():
     assert [r["label"] for r in rows] == ["a", "b"]  # the one reading raw reports is no candidate
     assert rows[0]["words"] == {"trap": "as good", "random": "as good"}
     assert rows[1]["words"] == {"trap": "behind", "random": "better"} and rows[1]["reached"] == ["random"]
+
+
+def _check(folder, seeds, wall_s):
+    """A hand-made check run's eval.json: `seeds` = [per-seed {scenario: successes of 200}]."""
+    import json
+    import os
+
+    os.makedirs(folder)
+    evaluation = {"provenance": PROVENANCE, "train_wall_s": wall_s}
+    for i, counts in enumerate(seeds):
+        evaluation[f"seed_{i}"] = {s: {"success_rate": n / 200, "episodes": 200,
+                                       "outcomes": "S" * n + "C" * (200 - n)} for s, n in counts.items()}
+    with open(os.path.join(folder, "eval.json"), "w") as f:
+        json.dump(evaluation, f)
+
+
+def test_the_bar_needs_every_seed_at_95_and_as_good_as_the_planners_within_the_hour(tmp_path, monkeypatch):
+    monkeypatch.setitem(report.SOURCES, "recipe_checks", str(tmp_path))
+    planner = _planners({"trap": 196, "random": 196})
+    # Every seed at 98%, two episodes ahead of the planner: met.
+    _check(tmp_path / "met", [{"trap": 196, "random": 196}] * 2, 3000.0)
+    assert "The bar: **met** (every seed at 95% or more everywhere; every seed as good as the planners " \
+           "everywhere; trained in 50.0 of 60 minutes)" in report.recipe_check("met", planner)
+    # One seed at 94.5% in the trap: missed on that cell, and it is also behind the planner paired (-3.5 points).
+    _check(tmp_path / "low", [{"trap": 196, "random": 196}, {"trap": 189, "random": 196}], 3000.0)
+    text = report.recipe_check("low", planner)
+    assert "| seed 1 | 94.5 (under 95) | 98.0 |" in text
+    assert "The bar: **missed** (1 seed-scenario cell(s) under 95%; 1 seed-scenario cell(s) behind a planner;" in text
+    # At 95.5% everywhere the cells pass 95% but trail a 98% planner by 2.5 points: behind, paired, so missed.
+    _check(tmp_path / "close", [{"trap": 191, "random": 191}] * 2, 3000.0)
+    assert "every seed at 95% or more everywhere; 4 seed-scenario cell(s) behind a planner" in \
+        report.recipe_check("close", planner)
+    # Everything else met, but 61 minutes of training: missed.
+    _check(tmp_path / "slow", [{"trap": 196, "random": 196}] * 2, 3660.0)
+    assert "The bar: **missed** (every seed at 95% or more everywhere; every seed as good as the planners " \
+           "everywhere; trained in 61.0 of 60 minutes)" in report.recipe_check("slow", planner)
+    assert "Not yet run" in report.recipe_check("none", planner)
+
+
+def test_the_per_scenario_curves_weigh_the_last_quarter_by_episodes_and_find_the_trap(tmp_path):
+    fields = ["env_steps", "seed", "epsilon", "episodes/trap", "success_rate/trap", "episodes/random",
+              "success_rate/random"]
+    rows = [[100, 0, 0.5, 10, 0.5, 4, 1.0], [200, 0, 0.1, 10, 0.9, 0, ""], [310, 0, 0.02, 30, 0.6, 2, 0.5],
+            [400, 0, 0.02, 10, 1.0, 2, 1.0], [100, 1, 0.5, 5, 0.2, 1, 0.0], [400, 1, 0.02, 5, 0.4, 1, 1.0]]
+    path = tmp_path / "metrics.csv"
+    path.write_text("\n".join(",".join(map(str, r)) for r in [fields, *rows]) + "\n")
+    text = report._component_curves(str(path))
+    # Seed 0's last quarter (env steps above 300): 30 trap episodes at 60% and 10 at 100% are 70% (not the logs'
+    # mean, 80%); random 75%; its trap first reached 80% at env step 200.
+    assert "| seed 0 | 70.0 | 75.0 | 200 (epsilon 0.10) |" in text
+    assert "| seed 1 | 40.0 | 100.0 | never |" in text
+    (tmp_path / "plain.csv").write_text("env_steps,seed\n100,0\n")
+    assert report._component_curves(str(tmp_path / "plain.csv")) == ""
