@@ -1453,6 +1453,36 @@ def recipe_check(name: str, planners: dict | None) -> str:
     return "\n".join(lines + ["", f"The bar: **{'met' if met else 'missed'}** ({'; '.join(parts)})."])
 
 
+def recipe_noisy_check(name: str, level: str = "medium") -> str:
+    """The noisy-sensing half of the bar: every member of the recipe trained on its world's tracks against every
+    tracked planner at `level` on validation (the noise study's record), paired, the strictest deciding."""
+    path = os.path.join(REPO, SOURCES["recipe_checks"], name, "results.json")
+    if not os.path.isfile(path):
+        return f"Not yet run (`make {name}` writes the record)."
+    with open(path) as f:
+        results = json.load(f)
+    methods = results["results"][level]
+    scenarios = results["scenarios"]
+    members = [label for label, m in methods.items() if "planner" not in m["source"]]
+    rows, behind = [], 0
+    for label in members:
+        verdicts = against_planners(methods, label, scenarios)
+        behind += sum(w == "behind" for w, _, _ in verdicts.values())
+        rows.append([label] + [f"{_pct(methods[label]['scenarios'][s]['success_rate'])}: "
+                               f"{worded(verdicts[s][2])} against {verdicts[s][1]}" for s in scenarios])
+    planner_rows = [[label] + [_pct(m["scenarios"][s]["success_rate"]) for s in scenarios]
+                    for label, m in methods.items() if "planner" in m["source"]]
+    verdict = ("met: every member as good as every tracked planner on every scenario" if not behind else
+               f"missed: {behind} member-scenario cell(s) behind a tracked planner")
+    return "\n".join([
+        f"From `{SOURCES['recipe_checks']}/{name}/results.json` ({where(results)}): sensing level {level} "
+        f"({results['levels'][level]}), the first {results['episodes']} validation episodes of every suite scenario; "
+        "the planners read their tuned tracker's tracks. Success % of the tracked planners:", "",
+        _table(["planner", *scenarios], planner_rows), "",
+        f"Each member of the recipe, its success % and its words against the strictest tracked planner ({WORDS_RULE}):",
+        "", _table(["member", *scenarios], rows), "", f"The noisy half of the bar: **{verdict}**."])
+
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
     "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),

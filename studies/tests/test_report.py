@@ -238,3 +238,30 @@ def test_the_per_scenario_curves_weigh_the_last_quarter_by_episodes_and_find_the
     assert "| seed 1 | 40.0 | 100.0 | never |" in text
     (tmp_path / "plain.csv").write_text("env_steps,seed\n100,0\n")
     assert report._component_curves(str(tmp_path / "plain.csv")) == ""
+
+
+def test_the_noisy_half_needs_every_member_as_good_as_every_tracked_planner(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setitem(report.SOURCES, "recipe_checks", str(tmp_path))
+
+    def cell(n, fail="C"):
+        return {"success_rate": n / 200, "episodes": 200, "outcomes": "S" * n + fail * (200 - n)}
+
+    def record(members):
+        methods = {f"pqn:r/seed{i}": {"source": {"seed_index": i}, "scenarios": {"trap": cell(n)}}
+                   for i, n in enumerate(members)}
+        methods |= {"vortex_field": {"source": {"planner": "vortex_field"}, "scenarios": {"trap": cell(190, "T")}},
+                    "dynamic_window": {"source": {"planner": "dynamic_window"}, "scenarios": {"trap": cell(180, "T")}}}
+        return {"provenance": PROVENANCE, "episodes": 200, "scenarios": ["trap"],
+                "levels": {"medium": {"sensing_latency": 2}}, "results": {"medium": methods}}
+
+    (tmp_path / "ok").mkdir()
+    (tmp_path / "ok" / "results.json").write_text(json.dumps(record([192, 190])))
+    text = report.recipe_noisy_check("ok")
+    # Each member meets its strictest planner, vortex_field (190 of 200), not the weaker dynamic window.
+    assert "against vortex_field" in text and "against dynamic_window" not in text
+    assert "**met: every member as good as every tracked planner on every scenario**" in text
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "results.json").write_text(json.dumps(record([192, 182])))
+    assert "**missed: 1 member-scenario cell(s) behind a tracked planner**" in report.recipe_noisy_check("bad")
