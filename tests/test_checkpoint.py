@@ -66,7 +66,7 @@ def test_any_other_mismatch_still_fails(tmp_path):
         checkpoint.restore(str(tmp_path), 1, like)
 
 
-def test_a_checkpoint_from_before_the_mixture_component_restores_it_as_zero(tmp_path):
+def test_a_checkpoint_from_before_the_mixture_component_restores_it_as_no_component(tmp_path):
     # Written before EnvState had `component`: the same state without that leaf.
     old = {**_state(_layers(CONV_NET)), "env_state": {"time": jnp.arange(4, dtype=jnp.int32)}}
     checkpoint.save(str(tmp_path), 2, old, {})
@@ -74,7 +74,7 @@ def test_a_checkpoint_from_before_the_mixture_component_restores_it_as_zero(tmp_
                                                               "component": jnp.ones(4, jnp.int32)}})
     restored, _ = checkpoint.restore(str(tmp_path), 2, like)
     np.testing.assert_array_equal(restored["env_state"]["time"], old["env_state"]["time"])
-    np.testing.assert_array_equal(restored["env_state"]["component"], np.zeros(4, np.int32))
+    np.testing.assert_array_equal(restored["env_state"]["component"], np.full(4, -1, np.int32))
     np.testing.assert_array_equal(restored["params"]["params"]["q"]["kernel"], old["params"]["params"]["q"]["kernel"])
     # Only that leaf may be missing: any other one is still an error.
     like["env_state"]["speed"] = jnp.zeros(4)

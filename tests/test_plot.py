@@ -30,6 +30,8 @@ def test_a_mixture_run_gets_one_panel_per_component(tmp_path):
     rows = [{"env_steps": 100 * (i + 1), "seed": 0, "loss": 1.0, "mean_q": 0.0, "episode_return": 0.0,
              "success_rate": 0.5, "collision_rate": 0.1, "success_rate/crossing": i / 10,
              "success_rate/trap": None if i < 3 else 1 - i / 10} for i in range(10)]
+    for row in rows[:2]:  # logged before a resume onto code with the per-component columns
+        del row["success_rate/crossing"], row["success_rate/trap"]
     (tmp_path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     paths = plot.plot_run(str(tmp_path))
     assert paths[-1].endswith("scenarios.png")

@@ -40,9 +40,19 @@ def test_the_state_names_the_component_that_drew_it():
     # Outside a mixture the index is 0, and a step keeps it until the reset.
     single, single_params = jaxplan.make("trap")
     assert single.components == () and int(single.reset_env(jax.random.key(0), single_params).component) == 0
-    state = jax.tree.map(lambda x: x[3], states)
-    _, stepped, *_ = env.step(jax.random.key(2), state, 0, params)
-    assert int(stepped.component) == int(state.component) or int(stepped.time) == 0
+    # A step reports the component of the episode it ended, while the state it resets to names its own; within an
+    # episode the index stays. With one step an episode, every step ends one.
+    short = params.replace(max_steps=1)
+    changed = 0
+    for i in range(6):
+        state = jax.tree.map(lambda x, i=i: x[i], states)
+        _, after, _, terminated, truncated, info = env.step(jax.random.key(10 + i), state, 0, short)
+        assert bool(terminated | truncated) and int(info["component"]) == int(state.component)
+        assert int(after.component) == int(env.reset_for_step(jax.random.key(10 + i), short).component)
+        changed += int(after.component) != int(state.component)
+    assert changed  # some resets drew another component: the two indices were told apart
+    _, kept, *_, info = env.step(jax.random.key(2), jax.tree.map(lambda x: x[3], states), 0, params)
+    assert int(kept.time) == 1 and int(kept.component) == int(info["component"]) == int(component[3])
 
 
 def test_the_trap_weight_draws_the_trap_more_often_and_changes_nothing_at_one():

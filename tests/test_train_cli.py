@@ -121,6 +121,40 @@ def test_resume_continues_bit_identically(finished_run, tmp_path):
     _resume_and_compare(finished_run, tmp_path, last=96, previous=64, chunk=32)
 
 
+def test_a_checkpoint_from_before_the_mixture_component_resumes_exactly(finished_run, tmp_path):
+    # The second-last checkpoint rewritten as it was saved before EnvState had `component`: without that leaf in
+    # the envs' states and in the replay's final states. The run resumes from it and learns exactly as before.
+    import jax
+    from flax import serialization
+
+    resumed = str(tmp_path / "old")
+    shutil.copytree(finished_run, resumed)
+    folder = os.path.join(resumed, "checkpoints")
+    shutil.rmtree(os.path.join(folder, "96"))
+    config = read_config(finished_run)
+    like = jax.jit(jax.vmap(make_train(config).init))(jax.random.split(jax.random.key(0), 1))
+    state, meta = checkpoint.restore(folder, 64, like)
+
+    def without_component(tree):
+        return {k: without_component(v) for k, v in tree.items() if k != "component"} if isinstance(tree, dict) \
+            else tree
+
+    old = without_component(serialization.to_state_dict(state))
+    assert "component" not in old["env_state"] and "component" not in old["replay"]["items"]["final_state"]
+    shutil.rmtree(os.path.join(folder, "64"))
+    os.remove(os.path.join(folder, "64.sha256"))
+    checkpoint.save(folder, 64, old, meta)
+    assert train_cli.main(["--resume", resumed]) == 0
+    original, _ = checkpoint.restore(os.path.join(finished_run, "checkpoints"), 96, like)
+    again, _ = checkpoint.restore(folder, 96, like)
+    flat = lambda tree: jax.tree_util.tree_flatten_with_path(tree)[0]  # noqa: E731
+    for (path, a), (_, b) in zip(flat(original), flat(again)):
+        if checkpoint.path_name(path).rsplit("/", 1)[-1] != "component":  # -1 for the episodes under way then
+            np.testing.assert_array_equal(jax.random.key_data(a) if jax.dtypes.issubdtype(a.dtype, jax.dtypes.prng_key)
+                                          else a, jax.random.key_data(b) if jax.dtypes.issubdtype(
+                                              b.dtype, jax.dtypes.prng_key) else b)
+
+
 @pytest.mark.xdist_group("finished_pqn_run")
 def test_pqn_trains_evaluates_and_resumes_through_the_same_cli(finished_pqn_run, tmp_path):
     with open(os.path.join(finished_pqn_run, "metrics.jsonl")) as f:

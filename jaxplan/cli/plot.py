@@ -68,9 +68,12 @@ def plot_run(run_dir: str) -> list[str]:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     written.append(path)
-    components = [k.split("/", 1)[1] for k in rows[0] if k.startswith("success_rate/")] if rows else []
+    # Every row's columns: a run resumed from code older than the per-component metrics gains them midway.
+    components = list(dict.fromkeys(k.split("/", 1)[1] for r in rows for k in r if k.startswith("success_rate/")))
     if components:
-        fig, axes = plt.subplots(1, len(components), figsize=(3.2 * len(components), 3.0), sharey=True)
+        fig, axes = plt.subplots(1, len(components), figsize=(3.2 * len(components), 3.0), sharey=True,
+                                 squeeze=False)
+        axes = axes[0]
         for ax, component in zip(axes, components):
             for seed, x, y in series(f"success_rate/{component}"):
                 ax.plot(x, y, label=f"seed {seed}")

@@ -434,12 +434,13 @@ def restore(directory: str, step: int, like: Any) -> tuple[Any, dict]:
     The saved tree is compared with `like` from the checkpoint's metadata first, so a mismatch is
     a clear error before any array is read. Checkpoints written before the Q-network's layers
     were named (flax's automatic names, `PatchConv_i` and `Dense_i`) restore too: the same
-    layers, renamed (`rename_legacy_layers`); so do those written before the env state's `component`
-    (a mixture's component index, read only by the per-component metrics), as 0.
+    layers, renamed (`rename_legacy_layers`); so do those written before EnvState had `component` (a
+    mixture's component index, read only by the per-component metrics), as -1 (no component) wherever an
+    EnvState is kept (the envs' states, a replay's final states). Either way each leaf is put on `like`'s sharding.
     """
     saved = _saved_shapes(directory, step)
     wanted = {path_name(path): leaf for path, leaf in jax.tree_util.tree_flatten_with_path(like)[0]}
-    added = {name for name in set(wanted) - set(saved) if name.endswith(ADDED_LEAF)}
+    added = {name for name in set(wanted) - set(saved) if name.rsplit("/", 1)[-1] == ADDED_LEAF}
     legacy = any("PatchConv_0" in path for path in saved)
     for name in [] if legacy else sorted((set(saved) ^ set(wanted)) - added):
         where = "the checkpoint" if name in saved else "the state to restore into"
@@ -476,8 +477,8 @@ def _saved_shapes(directory: str, step: int) -> dict[str, tuple[int, ...]]:
     return {path_name(path): leaf.shape for path, leaf in jax.tree_util.tree_flatten_with_path(tree)[0]}
 
 
-ADDED_LEAF = "env_state/component"
-"""The one leaf a checkpoint may lack: the env state's mixture component, added after checkpoints were written."""
+ADDED_LEAF = "component"
+"""The one field a checkpoint may lack: EnvState's mixture component, added after checkpoints were written."""
 _LEGACY = re.compile(r"(PatchConv|Dense)_(\d+)$")
 
 
@@ -508,11 +509,14 @@ def rename_legacy_layers(tree: Any) -> Any:
 
 
 def _into(like: Any, raw: Any, added: set[str] = frozenset()) -> Any:
-    """The raw restored tree (dicts and lists) put into `like`'s structure, dtypes checked; the leaves
-    named in `added` (absent from older checkpoints) are zeros."""
+    """The raw restored tree (dicts and lists) put into `like`'s structure and sharding, dtypes checked; the
+    leaves named in `added` (absent from older checkpoints) are -1, which names no mixture component."""
+    def placed(value, target):
+        return jax.device_put(value, target.sharding) if isinstance(target, jax.Array) else value
+
     def pick(path, target):
         if path_name(path) in added:
-            return np.zeros(target.shape, target.dtype)
+            return placed(np.full(target.shape, -1, target.dtype), target)
         node = raw
         for entry in path:
             node = node[_entry(entry)] if isinstance(node, list) else node[str(_entry(entry))]
@@ -522,6 +526,6 @@ def _into(like: Any, raw: Any, added: set[str] = frozenset()) -> Any:
         if node.shape != target.shape or node.dtype != target.dtype:
             raise ValueError(f"checkpoint leaf {jax.tree_util.keystr(path)}: {node.dtype}{node.shape}, "
                              f"expected {target.dtype}{target.shape}")
-        return node
+        return placed(node, target)
 
     return jax.tree_util.tree_map_with_path(pick, like)
