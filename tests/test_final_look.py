@@ -93,3 +93,34 @@ def test_a_plan_changed_after_its_commit_is_refused(finished_pqn_run, tmp_path, 
     assert look.main(["--plan", plan, "--out", str(tmp_path / "o"), "--test-log", str(tmp_path / "log")]) == 2
     assert "uncommitted changes: commit the plan before the look" in capsys.readouterr().err
     assert not os.path.exists(tmp_path / "log")
+
+
+def test_a_look_keeps_to_its_record_its_log_and_what_it_started_with(finished_pqn_run, tmp_path, capsys):
+    plan = _plan(str(tmp_path), finished_pqn_run)
+    out, log = tmp_path / "look", tmp_path / "log.jsonl"
+    # Another look's record in the folder is never overwritten.
+    out.mkdir()
+    (out / "results.json").write_text(json.dumps({"split": "sealed:" + "b" * 40, "complete": True}))
+    assert look.main(["--plan", plan, "--out", str(out), "--test-log", str(log)]) == 2
+    assert "holds the record of another look" in capsys.readouterr().err and not log.exists()
+    # This plan's unfinished record, under a log that never held it: refused (a look continues with its own log).
+    commit = look.plan_commit(plan)
+    (out / "results.json").write_text(json.dumps({"split": "sealed:" + commit, "complete": False}))
+    assert look.main(["--plan", plan, "--out", str(out), "--test-log", str(log)]) == 2
+    assert "has no line for it" in capsys.readouterr().err
+    # Started with other parameters than the run holds now: it does not continue.
+    log.write_text(json.dumps({"sealed_plan_commit": commit, "commit": look.provenance.commit()["commit"],
+                               "params_sha256": {"pqn:x": "0" * 64}}) + "\n")
+    assert look.main(["--plan", plan, "--out", str(out), "--test-log", str(log)]) == 2
+    assert "a look continues only on what it started with" in capsys.readouterr().err
+
+
+def test_a_plan_with_an_empty_list_or_another_margin_is_refused(finished_pqn_run, tmp_path):
+    path = _plan(str(tmp_path), finished_pqn_run)
+    with open(path) as f:
+        plan = json.load(f)
+    for field, value, message in (("planners", [], "must not be empty"), ("rule", {"margin": 0.05}, "rule.margin")):
+        with open(path, "w") as f:
+            json.dump({**plan, field: value}, f)
+        with pytest.raises(ValueError, match=message):
+            look.read_plan(path)

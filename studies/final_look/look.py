@@ -7,22 +7,28 @@ planners, the scenarios, the sensing levels, the episodes per cell, the rule tha
 and this command. The episodes' root is derived from the commit that last changed the plan
 (`jaxplan.evaluation.splits.sealed_root`), so no one can have seen them before the plan was fixed.
 
-The look refuses to start while the plan has uncommitted changes, or when the test log already holds a
-finished look of this plan: it runs once. It appends its line to the test log before it plays an episode.
-Every cell (method, scenario, level) is written to results.json as soon as it is played, so a look cut
-short continues where it stopped (the same episodes, nothing changed in between) instead of starting a
-second look. At the end each learned member is worded against every planner at each level and scenario,
-paired over the same episodes, the strictest comparison deciding (`jaxplan.evaluation.comparison`).
+The look refuses to start while the plan has uncommitted changes, and refuses a finished look of this
+plan: it runs once. Its line goes into the test log (written whole, atomically) before it plays an episode,
+with the code's commit and a digest of every policy's parameters. Every cell (method, scenario, level) is
+written to results.json as soon as it is played, so a look cut short continues where it stopped, on the
+same episodes, and only with the code and parameters its log line pinned. It never overwrites another
+look's record, and never continues a look its log does not hold. At the end each learned member is worded
+against every planner at each level and scenario, paired over the same episodes, the strictest comparison
+deciding (`jaxplan.evaluation.comparison`).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import subprocess
 import sys
 import time
+
+import jax
+import numpy as np
 
 from jaxplan import provenance
 from jaxplan.cli.common import OneLineParser, fail
@@ -46,6 +52,9 @@ def read_plan(path: str) -> dict:
     for i, policy in enumerate(plan["policies"]):
         if set(policy) - {"run", "member", "recipe"} or not isinstance(policy.get("member"), int):
             raise ValueError(f"{path}: policies[{i}] must be {{run, member (an index), recipe}}, got {policy}")
+    empty = [name for name in ("policies", "planners", "scenarios", "levels") if not plan[name]]
+    if empty:
+        raise ValueError(f"{path}: {empty} must not be empty")
     unknown = [p for p in plan["planners"] if p not in planners.PLANNERS]
     unknown += [s for s in plan["scenarios"] if s not in suite.SUITE]
     unknown += [level for level in plan["levels"] if level not in sensing.LEVELS]
@@ -79,11 +88,6 @@ def _log_lines(log: str) -> list[dict]:
         return []
     with open(log) as f:
         return [json.loads(line) for line in f if line.strip()]
-
-
-def started_before(log: str, commit: str) -> bool:
-    """Whether the test log already holds this plan's look."""
-    return any(line.get("sealed_plan_commit") == commit for line in _log_lines(log))
 
 
 def _read_results(out: str) -> dict | None:
@@ -122,36 +126,73 @@ def verdicts(results: dict) -> dict:
     return out
 
 
+def fingerprints(learned: dict) -> dict[str, str]:
+    """{label: SHA-256 of the policy's parameters}: what the look plays, pinned in its log line."""
+    out = {}
+    for method in learned.values():
+        digest = hashlib.sha256()
+        for leaf in jax.tree.leaves(method.policy_params):
+            digest.update(np.asarray(leaf).tobytes())
+        out[method.label] = digest.hexdigest()
+    return out
+
+
+def _log_line(log: str, commit: str) -> dict | None:
+    return next((line for line in _log_lines(log) if line.get("sealed_plan_commit") == commit), None)
+
+
+def _append_atomically(log: str, entry: dict) -> None:
+    """The log with `entry` added, written whole and atomically: a crash leaves the old log or the new one."""
+    from jaxplan.training.checkpoint import write_atomic
+
+    old = b""
+    if os.path.isfile(log):
+        with open(log, "rb") as f:
+            old = f.read()
+    if old and not old.endswith(b"\n"):
+        old += b"\n"
+    os.makedirs(os.path.dirname(log) or ".", exist_ok=True)
+    write_atomic(log, old + (json.dumps(entry) + "\n").encode())
+
+
 def look(plan_path: str, out: str, log: str) -> dict:
     """Take (or continue) the look; returns its results."""
     plan = read_plan(plan_path)
     commit = plan_commit(plan_path)
     split = splits.SEALED + commit
     results = _read_results(out)
-    if started_before(log, commit):
-        if results is None or results.get("split") != split:
-            raise ValueError(f"the sealed look of plan {commit[:10]} already started (in {log}) and {out} holds no "
-                             "results of it to continue: a sealed look runs once")
-        if results.get("complete"):
-            raise ValueError(f"the sealed look of plan {commit[:10]} already ran ({out}/results.json): a sealed look "
-                             "runs once")
+    if results is not None and results.get("split") != split:
+        raise ValueError(f"{out} holds the record of another look ({results.get('split')}): a look never overwrites "
+                         "another's record")
+    line = _log_line(log, commit)
+    if results is not None and line is None:
+        raise ValueError(f"{out} holds this plan's look but {log} has no line for it: continue it with the log "
+                         "that recorded it")
+    if results is not None and results.get("complete"):
+        raise ValueError(f"the sealed look of plan {commit[:10]} already ran ({out}/results.json): a sealed look "
+                         "runs once")
     learned = {f"{p['run']}#{p['member']}": method_specs.parse_policy(p["run"], p["member"]) for p in plan["policies"]}
-    if not started_before(log, commit):
-        entry = {"date": provenance.provenance()["date"], **provenance.commit(), "sealed_plan_commit": commit,
-                 "test_seed": splits.sealed_root(commit), "episodes": plan["episodes"], "scenarios": plan["scenarios"],
-                 "levels": plan["levels"], "out": out,
-                 "policies": [{"label": m.label, **m.source} for m in learned.values()] + plan["planners"]}
-        os.makedirs(os.path.dirname(log) or ".", exist_ok=True)
-        with open(log, "a") as f:  # before any episode is played
-            f.write(json.dumps(entry) + "\n")
+    labels = [m.label for m in learned.values()] + plan["planners"]
+    if len(set(labels)) < len(labels):
+        raise ValueError(f"{plan_path}: two policies share a label ({sorted(labels)}): name their runs apart")
+    code, pinned = provenance.commit(), fingerprints(learned)
+    if line is None:  # the look starts: on record before any episode is played
+        line = {"date": provenance.provenance()["date"], **code, "sealed_plan_commit": commit,
+                "test_seed": splits.sealed_root(commit), "episodes": plan["episodes"], "scenarios": plan["scenarios"],
+                "levels": plan["levels"], "out": out, "params_sha256": pinned,
+                "policies": [{"label": m.label, **m.source} for m in learned.values()] + plan["planners"]}
+        _append_atomically(log, line)
+    elif (line.get("commit"), line.get("params_sha256")) != (code.get("commit"), pinned):
+        raise ValueError(f"the look of plan {commit[:10]} started at commit {str(line.get('commit'))[:10]} with other "
+                         "parameters or code than now: a look continues only on what it started with")
+    if results is None:  # nothing was played yet (or the look stopped before its first cell was written)
         results = {"split": split, "seed": splits.sealed_root(commit), "plan_commit": commit,
                    "episodes": plan["episodes"], "scenarios": plan["scenarios"],
                    "levels": {level: sensing.LEVELS[level] for level in plan["levels"]},
                    "max_sensing_latency": sensing.MAX_LATENCY, "complete": False,
                    "results": {level: {} for level in plan["levels"]}, "provenance": provenance.provenance()}
         _write_results(out, results)
-    specs = [*learned, *plan["planners"]]
-    for spec in specs:
+    for spec in [*learned, *plan["planners"]]:
         label = spec if spec in planners.PLANNERS else learned[spec].label
         for scenario in plan["scenarios"]:
             if all(scenario in results["results"][level].get(label, {}).get("scenarios", {})
@@ -170,10 +211,11 @@ def look(plan_path: str, out: str, log: str) -> dict:
                                                              for level, r in by_level.items())
                   + f" ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
     results["verdicts"] = verdicts(results)
-    results["complete"] = True
+    from jaxplan.training.checkpoint import write_atomic
+
+    write_atomic(os.path.join(out, "results.md"), noise_study.markdown(results).encode())
+    results["complete"] = True  # last: a look stopped before this point continues, and writes both again
     _write_results(out, results)
-    with open(os.path.join(out, "results.md"), "w") as f:
-        f.write(noise_study.markdown(results))
     return results
 
 

@@ -283,7 +283,10 @@ def main(argv: list[str] | None = None) -> int:
             runs = list(learned)
         else:
             learned = {spec: method_specs.parse_policy(spec, _member_index(spec, args.seed_index)) for spec in runs}
-        chosen_gains = _tracker_choices(args.tracker_from, [m.label for m in learned.values()])
+        labels = [m.label for m in learned.values()]
+        if len(set(labels)) < len(labels):
+            raise ValueError(f"--policy: two policies share a label ({sorted(labels)}): name their run folders apart")
+        chosen_gains = _tracker_choices(args.tracker_from, labels)
         gains = {level: {**args.tracker, **chosen_gains.get(level, {})} for level in levels}
         # A run trained on its world's own tracks reads them in its own column; a second tracker would filter twice.
         if args.tracks:
