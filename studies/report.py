@@ -1268,7 +1268,7 @@ def diagnosis(record: dict | None) -> str:
         "episode ended; near, the obstacles within 1.5 m of the robot then (medians over the failures):", "",
         _table(["member", "scenario", "success %", "collisions", "progress at collision", "near at collision",
                 "stalls", "progress at stall", "near at stall"], rows), "",
-        "Training curve, pooled over the mixture (the trainer logs no per-scenario figure): success % of the "
+        "Training curve, pooled over the mixture (the rerun predates the per-scenario columns): success % of the "
         "training episodes, best and last log; epsilon when success first passed 50% and 80%; the last mean Q:", "",
         _table(["member", "best success %", "last success %", "epsilon at 50%", "epsilon at 80%", "last mean Q"],
                curves)])
