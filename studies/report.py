@@ -1537,6 +1537,13 @@ BLOCKS: dict[str, Callable[[], str]] = {
     # Sweep 2 runs on the recipe as sweep 1 left it: mixture-pqn with the parameters' average at 0.99.
     "sweep-trap-weight": lambda: recipe_sweep("trap-weight", {**PRESETS["mixture-pqn"], "params_ema": 0.99},
                                               load_if_made("recipe_planners")),
+    # Sweep 3 runs on the recipe as sweeps 1 and 2 left it: the average at 0.99, the trap drawn four times as often.
+    "sweep-proximity": lambda: recipe_sweep("proximity", {**PRESETS["mixture-pqn"], "params_ema": 0.99,
+                                                          "env_overrides": (*PRESETS["mixture-pqn"]["env_overrides"],
+                                                                            ("mixture_trap_weight", 4.0))},
+                                            load_if_made("recipe_planners")),
+    "recipe-check": lambda: recipe_check("check", load_if_made("recipe_planners")),
+    "recipe-check-noisy": lambda: recipe_noisy_check("check-noisy"),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
                                                         load_if_made("sensing_third"), load("test_log")),
 }

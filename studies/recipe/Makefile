@@ -2,7 +2,7 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity
+.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity check check-noisy
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -38,3 +38,29 @@ sweep-proximity:
 	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_AFTER_TRAP) --seed 100 --num-seeds 3 \
 		--set env.proximity_distance=0.5,0.75,1.0 --run-dir sweeps/recipe-proximity --overwrite
 	$(call keep_sweep,sweeps/recipe-proximity,studies/recipe/sweeps/proximity)
+
+# keep_check: run folder $(1)'s config, validation check, metrics (with the per-scenario curves), plots and every
+# member's parameters at the end, copied to folder $(2).
+keep_check = mkdir -p $(2)/params && $(PY) -m jaxplan.plot $(1) && \
+	cp $(foreach f,config.json eval.json metrics.csv curves.png scenarios.png,$(1)/$(f)) $(2)/ && \
+	cp $(1)/params/491520.msgpack* $(2)/params/
+
+# The bar (rule 4), on the recipe as the three sweeps left it (mixture-pqn, the average at 0.99, the trap drawn four
+# times as often): five fresh seeds (training root 200, which no sweep used) in one program, timed; greedy on the
+# first 200 validation episodes of every scenario, each episode's outcome kept for pairing with the planners.
+RECIPE ?= $(RECIPE_AFTER_TRAP)  # sweep 3 kept the proximity price at 0.5 m
+check:
+	cd $(ROOT) && $(PY) -m jaxplan.train --preset mixture-pqn $(RECIPE) --seed 200 --num-seeds 5 \
+		--run-dir runs/recipe-check --overwrite
+	$(call keep_check,runs/recipe-check,studies/recipe/check)
+
+# The noisy half: the same recipe on its world's tracks under randomised sensing noise (configs/recipe-tracks.yaml),
+# five fresh seeds in one program, then every member against every tracked planner at medium on the same 200
+# validation episodes of every scenario.
+check-noisy:
+	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --seed 200 --num-seeds 5 \
+		--run-dir runs/recipe-check-noisy --overwrite
+	$(PY) -m studies.sensing.noise_study --policy runs/recipe-check-noisy --seed-index all --levels medium \
+		--episodes 200 --out results/recipe-check-noisy
+	$(call keep_check,runs/recipe-check-noisy,studies/recipe/check-noisy)
+	cp results/recipe-check-noisy/results.json results/recipe-check-noisy/results.md studies/recipe/check-noisy/

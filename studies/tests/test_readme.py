@@ -603,3 +603,15 @@ def test_the_headline_table_says_what_its_records_say():
             low = min(comparison.compare(entry, methods[p]["scenarios"][scenario]).low for p in planners)
             assert cell == f"{100 * entry['success_rate']:.1f} / {100 * best:.1f} {comparison.verdict(low)}", \
                 (scenario, cell)
+
+
+def test_sweep_3s_recipe_setting_is_sweep_2s_winner_episode_for_episode_as_the_study_says():
+    import json
+
+    folder = ROOT / "studies" / "recipe" / "sweeps"
+    three = json.loads((folder / "proximity" / "settings" / "env.proximity_distance=0.5" / "eval.json").read_text())
+    two = json.loads((folder / "trap-weight" / "settings" / "env.mixture_trap_weight=4" / "eval.json").read_text())
+    cells = [(seed, s) for seed in three if seed.startswith("seed_") for s in three[seed]]
+    assert len(cells) == 21 and all(three[k][s]["outcomes"] == two[k][s]["outcomes"] for k, s in cells)
+    assert "every one of its 21 seed-scenario figures, and every episode's outcome, is the same" in \
+        " ".join(document("studies/recipe/README.md").split())
