@@ -72,6 +72,26 @@ def test_the_trap_weight_draws_the_trap_more_often_and_changes_nothing_at_one():
     assert all(jax.tree.leaves(chex_equal))
 
 
+def test_the_crowd_weight_draws_circle_crossing_and_random_more_often_and_changes_nothing_at_one():
+    env, params = jaxplan.make("mixture")
+    reset = jax.jit(jax.vmap(env.reset_env, in_axes=(0, None)))
+    keys = jax.random.split(jax.random.key(0), 2000)
+    crowd = [env.components.index(name) for name in ("circle_crossing", "random")]
+    share = lambda p: float(np.mean(np.isin(np.asarray(reset(keys, p).component), crowd)))  # noqa: E731
+    # Weight 3 for circle_crossing and random against 1 for the six others: 6 / 12 of the draws; with the trap's
+    # weight at 3 as well, 6 / 16.
+    assert share(params.replace(mixture_crowd_weight=3.0)) == pytest.approx(0.5, abs=0.035)
+    assert share(params.replace(mixture_crowd_weight=3.0, mixture_trap_weight=3.0)) == pytest.approx(6 / 16, abs=0.035)
+    assert share(params.replace(mixture_crowd_weight=0.0)) == 0.0
+    unflagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.random_movers, {"num_obstacles": 6})])
+    flagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.random_movers, {"num_obstacles": 6})],
+                                crowd=[False, True])
+    draw = lambda fn: jax.jit(jax.vmap(fn, in_axes=(0, None)))(keys, params)  # noqa: E731
+    assert all(jax.tree.leaves(jax.tree.map(lambda a, b: bool(np.array_equal(a, b)), draw(unflagged), draw(flagged))))
+    with pytest.raises(ValueError, match="EnvParams.mixture_crowd_weight"):
+        jaxplan.make("mixture", mixture_crowd_weight=-1.0)
+
+
 def test_mixture_rejects_static_overrides_and_bad_weights():
     with pytest.raises(ValueError, match="static EnvParams field"):
         scenarios.mixture([(scenarios.crossing, {"image_size": 40})])

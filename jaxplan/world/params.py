@@ -83,9 +83,12 @@ class EnvParams:
     proximity_weight: float = traced(0.0, "per m the nearest obstacle's edge comes inside proximity_distance of "
                                           "the robot's edge, per s (0: no such cost)")
     proximity_distance: float = traced(0.5, "m, the clearance below which proximity_weight is charged")
-    # Training distributions (jaxplan.world.scenarios.mixture): how often the registered mixture draws its trap.
+    # Training distributions (jaxplan.world.scenarios.mixture): how often the registered mixture draws its trap
+    # and its crowds.
     mixture_trap_weight: float = traced(1.0, "draw weight of each of the mixture's trap components (trap, "
                                              "trap_escape) against 1 for every other component")
+    mixture_crowd_weight: float = traced(1.0, "draw weight of each of the mixture's crowd components "
+                                              "(circle_crossing, random) against 1 for every other component")
     reward_min: float = traced(-6.0, "lower clip of the step's total reward")
     reward_max: float = traced(10.0, "upper clip of the step's total reward")
 
@@ -201,6 +204,7 @@ def _validate(params: EnvParams) -> None:
     _check(params, "proximity_weight", lambda v: v >= 0, ">= 0 (per m per s)")
     _check(params, "proximity_distance", lambda v: v >= 0, ">= 0 (m)")
     _check(params, "mixture_trap_weight", lambda v: v >= 0, ">= 0 (a relative draw weight)")
+    _check(params, "mixture_crowd_weight", lambda v: v >= 0, ">= 0 (a relative draw weight)")
     _check(params, "sensing_position_noise", within, bound)
     _check(params, "sensing_pose_noise", within, bound)
     _check(params, "sensing_miss_probability", lambda v: (v >= 0) & (v < 1), "in [0, 1)")

@@ -57,6 +57,7 @@ register("trap", scenarios.trap, max_obstacles=scenarios.TRAP_DISKS, num_obstacl
 
 
 TRAP_COMPONENTS = ("trap", "trap_escape")  # the mixture's components EnvParams.mixture_trap_weight weighs
+CROWD_COMPONENTS = ("circle_crossing", "random")  # and those EnvParams.mixture_crowd_weight weighs
 
 
 def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
@@ -64,7 +65,8 @@ def _mixture_of(names: tuple[str, ...]) -> scenarios.ScenarioFn:
     components = [(_REGISTRY[name][0].scenario,
                    {k: v for k, v in _REGISTRY[name][1].items() if k not in STATIC_FIELDS and k != "max_steps"})
                   for name in names]
-    return scenarios.mixture(components, trap=[name in TRAP_COMPONENTS for name in names])
+    return scenarios.mixture(components, trap=[name in TRAP_COMPONENTS for name in names],
+                             crowd=[name in CROWD_COMPONENTS for name in names])
 
 
 register("trap_escape", scenarios.trap_escape, max_obstacles=scenarios.TRAP_DISKS, num_obstacles=scenarios.TRAP_DISKS,

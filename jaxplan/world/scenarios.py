@@ -282,15 +282,17 @@ def trap(key: jax.Array, params: EnvParams) -> EnvState:
 
 
 def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
-            weights: Sequence[float] | None = None, trap: Sequence[bool] | None = None) -> ScenarioFn:
+            weights: Sequence[float] | None = None, trap: Sequence[bool] | None = None,
+            crowd: Sequence[bool] | None = None) -> ScenarioFn:
     """A scenario that draws one of `components` per episode, each with its own params overrides.
 
     Each component is `(scenario, overrides)`; the overrides may change traced EnvParams
     fields only (num_obstacles, position_noise, ...), since every episode of the mixture
     shares the static shapes (max_obstacles, image_size) of the params it is called with.
     `weights` (default uniform) are relative draw probabilities; the components flagged in
-    `trap` have theirs multiplied by `params.mixture_trap_weight` (traced, so a sweep can vary
-    it in one program). At a trap weight of 1 the draws are exactly the unflagged mixture's.
+    `trap` have theirs multiplied by `params.mixture_trap_weight`, those flagged in `crowd` by
+    `params.mixture_crowd_weight` (both traced, so a sweep can vary them in one program). At
+    weights of 1 the draws are exactly the unflagged mixture's.
     """
     if not components:
         raise ValueError("mixture needs at least one component")
@@ -305,15 +307,22 @@ def mixture(components: Sequence[tuple[ScenarioFn, Mapping[str, Any]]],
         raise ValueError(f"mixture weights must be {len(components)} non-negative numbers with a positive sum, "
                          f"got {weights!r}")
     probabilities = np.asarray(weights, np.float32) / np.sum(weights)
-    flagged = np.zeros(len(components), bool) if trap is None else np.asarray(trap, bool)
-    if flagged.shape != (len(components),):
-        raise ValueError(f"mixture trap flags must be {len(components)} booleans, got {trap!r}")
+
+    def flags(given, kind):
+        flagged = np.zeros(len(components), bool) if given is None else np.asarray(given, bool)
+        if flagged.shape != (len(components),):
+            raise ValueError(f"mixture {kind} flags must be {len(components)} booleans, got {given!r}")
+        return flagged
+
+    trapped, crowded = flags(trap, "trap"), flags(crowd, "crowd")
 
     def scenario(key: jax.Array, params: EnvParams) -> EnvState:
         key_pick, key_world = jax.random.split(key)
-        boosted = jnp.asarray(weights, jnp.float32) * jnp.where(flagged, params.mixture_trap_weight, 1.0)
-        # The registered weights as they always were where the trap weight is 1, so every earlier run draws alike.
-        p = jnp.where(params.mixture_trap_weight == 1.0, jnp.asarray(probabilities), boosted / jnp.sum(boosted))
+        boosted = (jnp.asarray(weights, jnp.float32) * jnp.where(trapped, params.mixture_trap_weight, 1.0)
+                   * jnp.where(crowded, params.mixture_crowd_weight, 1.0))
+        # The registered weights as they always were where both weights are 1, so every earlier run draws alike.
+        unweighted = (params.mixture_trap_weight == 1.0) & (params.mixture_crowd_weight == 1.0)
+        p = jnp.where(unweighted, jnp.asarray(probabilities), boosted / jnp.sum(boosted))
         index = jax.random.choice(key_pick, len(components), p=p)
         # Every component drawn, one picked: under vmap (one draw per env) a switch would do the same, and a
         # select, unlike a switch, lets the components differ in what varies across devices under shard_map.
