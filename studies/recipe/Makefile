@@ -2,7 +2,7 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity check check-noisy
+.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity sweep-crowd-weight check check-noisy
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -38,6 +38,14 @@ sweep-proximity:
 	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_AFTER_TRAP) --seed 100 --num-seeds 3 \
 		--set env.proximity_distance=0.5,0.75,1.0 --run-dir sweeps/recipe-proximity --overwrite
 	$(call keep_sweep,sweeps/recipe-proximity,studies/recipe/sweeps/proximity)
+
+# Sweep 4: how often the mixture draws the crowds (EnvParams.mixture_crowd_weight 1, the recipe; 2; 4 for
+# circle_crossing and random against 1 for each other component), three fresh seeds each (training root 100), in one
+# program, on the recipe as sweeps 1 to 3 left it.
+sweep-crowd-weight:
+	cd $(ROOT) && $(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_AFTER_TRAP) --seed 100 --num-seeds 3 \
+		--set env.mixture_crowd_weight=1,2,4 --run-dir sweeps/recipe-crowd-weight --overwrite
+	$(call keep_sweep,sweeps/recipe-crowd-weight,studies/recipe/sweeps/crowd-weight)
 
 # keep_check: run folder $(1)'s config, validation check, metrics (with the per-scenario curves), plots and every
 # member's parameters at the end, copied to folder $(2).
