@@ -615,3 +615,34 @@ def test_sweep_3s_recipe_setting_is_sweep_2s_winner_episode_for_episode_as_the_s
     assert len(cells) == 21 and all(three[k][s]["outcomes"] == two[k][s]["outcomes"] for k, s in cells)
     assert "every one of its 21 seed-scenario figures, and every episode's outcome, is the same" in \
         " ".join(document("studies/recipe/README.md").split())
+
+
+def test_the_check_reading_equals_its_record():
+    # studies/recipe/README.md, "What the check says": over the last quarter of training every seed passes fewer
+    # than nine circle_crossing and random training episodes in ten; seed 1 passes nearly every training trap
+    # episode yet four validation episodes in five greedily.
+    import csv
+    import json
+
+    folder = ROOT / "studies" / "recipe" / "check"
+    with open(folder / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    last = max(int(r["env_steps"]) for r in rows)
+
+    def late(seed, name):
+        mine = [r for r in rows if r["seed"] == str(seed) and int(r["env_steps"]) > 0.75 * last]
+        episodes = sum(int(r[f"episodes/{name}"]) for r in mine)
+        return sum(float(r[f"success_rate/{name}"] or 0) * int(r[f"episodes/{name}"]) for r in mine) / episodes
+
+    assert all(late(seed, name) < 0.9 for seed in range(5) for name in ("circle_crossing", "random"))
+    evaluation = json.loads((folder / "eval.json").read_text())
+    assert late(1, "trap") > 0.95 and evaluation["seed_1"]["trap"]["success_rate"] < 0.85
+    assert evaluation["seed_4"]["clutter"]["success_rate"] < min(evaluation[f"seed_{i}"]["clutter"]["success_rate"]
+                                                                for i in range(4)) - 0.05
+    assert evaluation["seed_1"]["trap"]["success_rate"] < min(evaluation[f"seed_{i}"]["trap"]["success_rate"]
+                                                             for i in (0, 2, 3, 4)) - 0.1
+    assert evaluation["train_wall_s"] < 3600
+    crowds = ("circle_crossing", "random")
+    assert all(evaluation[f"seed_{i}"][s]["success_rate"] < 0.95 for i in range(5) for s in crowds)
+    text = " ".join(document("studies/recipe/README.md").split())
+    assert "fewer than nine training episodes in ten" in text and "in four validation episodes in five" in text
