@@ -75,15 +75,16 @@ def test_dueling_head_centres_advantages():
     np.testing.assert_allclose(q.mean(-1), value, atol=1e-5)
 
 
-def test_paper_replay_takes_the_readmes_157_6_megabytes():
+def test_paper_replay_takes_the_docs_158_4_megabytes():
     config = TrainConfig(**PRESETS["paper"])
     trainer = dqn.make_train(config)
     state = jax.eval_shape(trainer.init, jax.random.key(0))  # shapes only, nothing allocated
     replay_bytes = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state.replay.items))
     assert config.buffer_size == 200_000
-    # 788 bytes a step with 8 obstacle slots, as the README says: 344 for the world, 444 for what the robot
-    # perceives of it (jaxplan.world.sensing: 252 of errors, 192 of tracks), which the image is redrawn from.
-    assert replay_bytes == 200_000 * 788 == 157.6e6
+    # 792 bytes a step with 8 obstacle slots, as docs/training.md says: 348 for the world (its mixture component
+    # included), 444 for what the robot perceives of it (jaxplan.world.sensing: 252 of errors, 192 of tracks),
+    # which the image is redrawn from.
+    assert replay_bytes == 200_000 * 792 == 158.4e6
     sensed = sum(leaf.size * leaf.dtype.itemsize for leaf in jax.tree.leaves(state.replay.items["final_state"].sensing))
     assert sensed == 200_000 * 444
     assert 200_000 * 80 * 80 * 3 == 3.84e9  # what frames (and no next frames) would take
