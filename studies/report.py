@@ -1483,6 +1483,11 @@ def recipe_noisy_check(name: str, level: str = "medium") -> str:
         "", _table(["member", *scenarios], rows), "", f"The noisy half of the bar: **{verdict}**."])
 
 
+RECIPE_AFTER_TRAP = {**PRESETS["mixture-pqn"], "params_ema": 0.99,
+                     "env_overrides": (*PRESETS["mixture-pqn"]["env_overrides"], ("mixture_trap_weight", 4.0))}
+"""The recipe as sweeps 1 and 2 left it (the study's Makefile, RECIPE_AFTER_TRAP): the average at 0.99, the trap
+drawn four times as often."""
+
 BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
     "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),
@@ -1537,11 +1542,9 @@ BLOCKS: dict[str, Callable[[], str]] = {
     # Sweep 2 runs on the recipe as sweep 1 left it: mixture-pqn with the parameters' average at 0.99.
     "sweep-trap-weight": lambda: recipe_sweep("trap-weight", {**PRESETS["mixture-pqn"], "params_ema": 0.99},
                                               load_if_made("recipe_planners")),
-    # Sweep 3 runs on the recipe as sweeps 1 and 2 left it: the average at 0.99, the trap drawn four times as often.
-    "sweep-proximity": lambda: recipe_sweep("proximity", {**PRESETS["mixture-pqn"], "params_ema": 0.99,
-                                                          "env_overrides": (*PRESETS["mixture-pqn"]["env_overrides"],
-                                                                            ("mixture_trap_weight", 4.0))},
-                                            load_if_made("recipe_planners")),
+    # Sweeps 3 and 4 run on the recipe as sweeps 1 and 2 left it.
+    "sweep-proximity": lambda: recipe_sweep("proximity", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
+    "sweep-crowd-weight": lambda: recipe_sweep("crowd-weight", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
     "recipe-check": lambda: recipe_check("check", load_if_made("recipe_planners")),
     "recipe-check-noisy": lambda: recipe_noisy_check("check-noisy"),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
