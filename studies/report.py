@@ -212,9 +212,9 @@ def against_planners(methods: dict, learned: str, scenarios: list[str]) -> dict[
     planners = [label for label, m in methods.items() if "planner" in m["source"]]
     out = {}
     for s in scenarios:
-        mine = methods[learned]["scenarios"][s]
-        worst = min(((p, versus(mine, methods[p]["scenarios"][s])) for p in planners), key=lambda pd: pd[1].low)
-        out[s] = (worst[1].word, worst[0], worst[1])
+        name, difference = paired_comparison.strictest(methods[learned]["scenarios"][s],
+                                                       {p: methods[p]["scenarios"][s] for p in planners})
+        out[s] = (difference.word, name, difference)
     return out
 
 

@@ -125,3 +125,11 @@ def test_a_summary_records_each_episode_outcome_in_order():
     summary = summarise(stats, 0.1)
     assert summary["outcomes"] == "SCTS"
     assert comparison.successes_of(summary["outcomes"]).tolist() == [True, False, False, True]
+
+
+def test_the_strictest_comparison_is_the_one_with_the_lowest_lower_end():
+    def entry(n):
+        return {"success_rate": n / 200, "episodes": 200, "outcomes": "S" * n + "C" * (200 - n)}
+
+    name, difference = comparison.strictest(entry(190), {"weak": entry(150), "strong": entry(196), "even": entry(190)})
+    assert name == "strong" and difference == comparison.compare(entry(190), entry(196))

@@ -141,6 +141,11 @@ def epsilon_greedy(key: jax.Array, q: jax.Array, epsilon: jax.Array, shards: Sha
     return jnp.where(explore, random_action, jnp.argmax(q, -1)).astype(jnp.int32)
 
 
+def components_of(env: Any) -> tuple[str, ...]:
+    """A mixture's component names (`Environment.components`); () for any other env, gymnax's included."""
+    return getattr(env, "components", ())
+
+
 def episode_tallies(episode_return: jax.Array, episode_length: jax.Array, reward: jax.Array,
                     terminated: jax.Array, truncated: jax.Array, info: dict,
                     shards: Shards = ONE_BLOCK, components: int = 0) -> tuple[dict, jax.Array, jax.Array]:

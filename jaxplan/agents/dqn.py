@@ -202,7 +202,7 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
         trainer, common.env_params(trainer, hyper), state.env_state, state.obs, actions, key_step)
     metrics, episode_return, episode_length = common.episode_tallies(
         state.episode_return, state.episode_length, reward, terminated, truncated, info, trainer.shards,
-        len(getattr(trainer.env, "components", ())))
+        len(common.components_of(trainer.env)))
     metrics["epsilon"] = epsilon
     state = state.replace(
         replay=trainer.buffer.add(state.replay, item), env_state=env_state, obs=obs,

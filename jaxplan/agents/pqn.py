@@ -179,7 +179,7 @@ def collect_step(trainer: Trainer, hyper: common.Hyperparams, state: TrainState,
             teacher_keys, state.env_state, env_params)
     metrics, episode_return, episode_length = common.episode_tallies(
         state.episode_return, state.episode_length, reward, terminated, truncated, info, trainer.shards,
-        len(getattr(trainer.env, "components", ())))
+        len(common.components_of(trainer.env)))
     metrics["epsilon"] = epsilon
     state = state.replace(env_state=env_state, obs=obs, episode_return=episode_return,
                           episode_length=episode_length, key=jax.random.key_data(key))

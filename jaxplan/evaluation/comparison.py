@@ -117,3 +117,9 @@ def compare(entry: dict, other: dict) -> Difference:
         return paired(successes_of(entry["outcomes"]), successes_of(other["outcomes"]))
     count = lambda e: int(round(e["success_rate"] * e["episodes"]))  # noqa: E731
     return unpaired(count(entry), entry["episodes"], count(other), other["episodes"])
+
+
+def strictest(entry: dict, others: dict[str, dict]) -> tuple[str, Difference]:
+    """`entry` against each of `others` (name: entry of the same scenario): the name and difference of the
+    strictest comparison, the one with the lowest lower end (against the best of them, in effect)."""
+    return min(((name, compare(entry, other)) for name, other in others.items()), key=lambda pair: pair[1].low)

@@ -22,7 +22,7 @@ from jax.sharding import Mesh
 
 from jaxplan import provenance
 from jaxplan.agents import Trainer, seed_keys
-from jaxplan.agents.common import Hyperparams
+from jaxplan.agents.common import Hyperparams, components_of
 from jaxplan.agents.config import TrainConfig
 from jaxplan.evaluation import splits
 from jaxplan.training import checkpoint, distributed, loggers, memory, program_cache, stopping
@@ -188,7 +188,7 @@ def train(config: TrainConfig, run_dir: str, resume: bool = False, trainer: Trai
                 seconds = time.perf_counter() - chunk_start
                 wall = wall_before + time.perf_counter() - started
                 new_rows = chunk_rows(metrics, env_steps, wall, config.log_every * seeds / seconds,
-                                      distributed.to_host(state.updates), getattr(trainer.env, "components", ()))
+                                      distributed.to_host(state.updates), components_of(trainer.env))
                 rows.extend(new_rows)
                 if stop_on_divergence:
                     try:

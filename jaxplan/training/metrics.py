@@ -15,14 +15,13 @@ from jaxplan.training import checkpoint
 METRIC_FIELDS = ("env_steps", "seed", "wall_s", "steps_per_s", "epsilon", "loss", "mean_q", "episodes",
                  "episode_return", "episode_length", "success_rate", "collision_rate", "timeout_rate", "updates",
                  "teacher_agreement")
-COMPONENT_FIELDS = ("episodes", "success_rate", "episode_return")
-"""Logged per component of a mixture too, as `NAME/COMPONENT` (for example `success_rate/trap`)."""
 
 
 def chunk_rows(metrics: dict, env_steps: int, wall_s: float, steps_per_s: float, updates: np.ndarray,
                components: tuple[str, ...] = ()) -> list[dict]:
     """One metrics row per seed from a chunk's stacked per-iteration metrics (seed, iteration); with a
-    mixture's `components`, each one's episodes, success rate and mean return (None where none ended)."""
+    mixture's `components`, each one's episodes, success rate and mean return as `episodes/NAME`,
+    `success_rate/NAME` and `episode_return/NAME` (None where none ended)."""
     rows = []
     for seed in range(metrics["episodes"].shape[0]):
         m = {k: v[seed] for k, v in metrics.items()}

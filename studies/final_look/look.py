@@ -34,6 +34,7 @@ from jaxplan import provenance
 from jaxplan.cli.common import OneLineParser, fail
 from jaxplan.deploy import methods as method_specs
 from jaxplan.evaluation import comparison, planners, splits, suite
+from jaxplan.training.checkpoint import write_atomic  # every write atomic: a look cut short keeps its cells
 from jaxplan.world import sensing
 from studies.sensing import noise_study
 
@@ -100,8 +101,6 @@ def _read_results(out: str) -> dict | None:
 
 def _write_results(out: str, results: dict) -> None:
     os.makedirs(out, exist_ok=True)
-    from jaxplan.training.checkpoint import write_atomic  # every write atomic: a look cut short keeps its cells
-
     write_atomic(os.path.join(out, "results.json"), json.dumps(results, indent=1).encode())
 
 
@@ -117,12 +116,10 @@ def verdicts(results: dict) -> dict:
                 continue
             out[level][label] = {}
             for scenario in results["scenarios"]:
-                mine = method["scenarios"][scenario]
-                worst = min(((p, comparison.compare(mine, methods[p]["scenarios"][scenario])) for p in planner_labels),
-                            key=lambda pair: pair[1].low)
-                out[level][label][scenario] = {"word": worst[1].word, "planner": worst[0],
-                                               "difference": worst[1].difference, "low": worst[1].low,
-                                               "high": worst[1].high, "paired": worst[1].paired}
+                planner, d = comparison.strictest(method["scenarios"][scenario],
+                                                  {p: methods[p]["scenarios"][scenario] for p in planner_labels})
+                out[level][label][scenario] = {"word": d.word, "planner": planner, "difference": d.difference,
+                                               "low": d.low, "high": d.high, "paired": d.paired}
     return out
 
 
@@ -143,8 +140,6 @@ def _log_line(log: str, commit: str) -> dict | None:
 
 def _append_atomically(log: str, entry: dict) -> None:
     """The log with `entry` added, written whole and atomically: a crash leaves the old log or the new one."""
-    from jaxplan.training.checkpoint import write_atomic
-
     old = b""
     if os.path.isfile(log):
         with open(log, "rb") as f:
@@ -211,8 +206,6 @@ def look(plan_path: str, out: str, log: str) -> dict:
                                                              for level, r in by_level.items())
                   + f" ({time.perf_counter() - started:.0f} s)", file=sys.stderr, flush=True)
     results["verdicts"] = verdicts(results)
-    from jaxplan.training.checkpoint import write_atomic
-
     write_atomic(os.path.join(out, "results.md"), noise_study.markdown(results).encode())
     results["complete"] = True  # last: a look stopped before this point continues, and writes both again
     _write_results(out, results)
