@@ -1280,7 +1280,29 @@ RULE_TIE = 0.005  # rule 2: scores within half a point tie
 
 def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]], dict]:
     """A kept sweep's settings (in sweep.json's order), each setting's members' eval.json entries by its label
-    (`jaxplan.training.sweep.label`, the folder's name), and the first setting's eval.json provenance."""
+    (`jaxplan.training.sweep.label`, the folder's name), and the first setting's eval.json provenance.
+
+    A folder without sweep.json holds one kept sweep per subfolder, one program each, for a knob that shapes the
+    program (total_env_steps): each setting then also carries the config fields that differ between the parts
+    (from its config.json), and its label names them."""
+    if not os.path.isfile(os.path.join(folder, "sweep.json")):
+        parts = sorted((os.path.join(folder, d) for d in os.listdir(folder)
+                        if os.path.isdir(os.path.join(folder, d))), key=lambda d: (len(d), d))
+        kept = [_sweep_members(part) for part in parts]
+        configs = []
+        for part, (settings, _, _) in zip(parts, kept):
+            for setting in settings:
+                with open(os.path.join(part, "settings", sweep_label(setting), "config.json")) as f:
+                    configs.append(json.load(f))
+        shaping = [k for k in configs[0] if k != "run_dir" and len({json.dumps(c.get(k)) for c in configs}) > 1]
+        all_settings, all_evals, configs_left = [], {}, iter(configs)
+        for settings, evals, _ in kept:
+            for setting, entries in zip(settings, evals.values()):
+                config = next(configs_left)
+                extended = {**{k: config[k] for k in shaping}, **setting}
+                all_settings.append(extended)
+                all_evals[", ".join(f"{k}={config[k]}" for k in shaping) + " " + sweep_label(setting)] = entries
+        return all_settings, all_evals, kept[0][2]
     with open(os.path.join(folder, "sweep.json")) as f:
         settings = json.load(f)["settings"]
     evals, first = {}, None
@@ -1545,6 +1567,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     # Sweeps 3 and 4 run on the recipe as sweeps 1 and 2 left it.
     "sweep-proximity": lambda: recipe_sweep("proximity", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
     "sweep-crowd-weight": lambda: recipe_sweep("crowd-weight", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
+    # Sweep 5 runs on the recipe as the check left it, one program per step count.
+    "sweep-env-steps": lambda: recipe_sweep("env-steps", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
     "recipe-check": lambda: recipe_check("check", load_if_made("recipe_planners")),
     "recipe-check-noisy": lambda: recipe_noisy_check("check-noisy"),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),

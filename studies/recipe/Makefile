@@ -2,7 +2,8 @@
 # root. Validation only: nothing here reads the test split.
 include ../common.mk
 
-.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity sweep-crowd-weight check check-noisy
+.PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity sweep-crowd-weight check check-noisy \
+	sweep-env-steps
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -72,3 +73,15 @@ check-noisy:
 		--episodes 200 --out results/recipe-check-noisy
 	$(call keep_check,runs/recipe-check-noisy,studies/recipe/check-noisy)
 	cp results/recipe-check-noisy/results.json results/recipe-check-noisy/results.md studies/recipe/check-noisy/
+
+# Sweep 5: the recipe trained for 491,520 (the recipe), 983,040 and 1,966,080 env steps, three fresh seeds each
+# (training root 100). The step count shapes the program, so each is its own program, the recipe's among them;
+# --set at the recipe's own crowd weight makes each program take the env params as inputs, as sweeps 2 to 4 did.
+ENV_STEPS ?= 491520 983040 1966080
+sweep-env-steps:
+	cd $(ROOT)
+	for steps in $(ENV_STEPS); do
+		$(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE) --total-env-steps $$steps --seed 100 --num-seeds 3 \
+			--set env.mixture_crowd_weight=1 --run-dir sweeps/recipe-env-steps-$$steps --overwrite
+		$(call keep_sweep,sweeps/recipe-env-steps-$$steps,studies/recipe/sweeps/env-steps/$$steps)
+	done

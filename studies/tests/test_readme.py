@@ -642,6 +642,8 @@ def test_the_check_reading_equals_its_record():
     assert evaluation["seed_1"]["trap"]["success_rate"] < min(evaluation[f"seed_{i}"]["trap"]["success_rate"]
                                                              for i in (0, 2, 3, 4)) - 0.1
     assert evaluation["train_wall_s"] < 3600
+    assert f"the check's five seeds trained in {evaluation['train_wall_s'] / 60:.1f} minutes" in \
+        " ".join(document("studies/recipe/README.md").split())
     crowds = ("circle_crossing", "random")
     assert all(evaluation[f"seed_{i}"][s]["success_rate"] < 0.95 for i in range(5) for s in crowds)
     text = " ".join(document("studies/recipe/README.md").split())

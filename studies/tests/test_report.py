@@ -169,6 +169,32 @@ def test_sweep_scores_within_half_a_point_tie_and_the_higher_mean_wins(tmp_path,
         report.recipe_sweep("c", PRESETS["mixture-pqn"], None)
 
 
+def test_a_sweep_of_a_knob_that_shapes_the_program_reads_one_program_per_part(tmp_path, monkeypatch):
+    import json
+    import os
+
+    from jaxplan.agents.presets import PRESETS
+
+    monkeypatch.setitem(report.SOURCES, "recipe_sweeps", str(tmp_path))
+    recipe = [{"trap": 190, "random": 180}, {"trap": 100, "random": 180}]  # score 70.0%
+    parts = {491_520: recipe, 983_040: [{"trap": 190, "random": 180}, {"trap": 110, "random": 180}],
+             1_966_080: [{"trap": 200, "random": 200}, {"trap": 104, "random": 180}]}
+    for steps, seeds in parts.items():
+        part = tmp_path / "d" / str(steps)
+        _kept_sweep(part, {"0": seeds})
+        with open(os.path.join(part, "settings", "params_ema=0", "config.json"), "w") as f:
+            json.dump({"run_dir": f"sweeps/x-{steps}/settings/params_ema=0", "total_env_steps": steps,
+                       "params_ema": 0.0}, f)
+    text = report.recipe_sweep("d", PRESETS["mixture-pqn"], None)
+    # The parts in the order of their step counts, the recipe's own count the control, each labelled by it.
+    assert text.index("total_env_steps=491520 params_ema=0 (the recipe)") \
+        < text.index("total_env_steps=983040 params_ema=0 |") < text.index("total_env_steps=1966080 params_ema=0 |")
+    # 983,040 steps: the worst seed gains 2.5 points (72.5% against 70.0%): it replaces the recipe; the longest run's
+    # higher mean does not count, its worst seed gains 1.0.
+    assert "**total_env_steps=983040 params_ema=0 replaces the recipe**: its score is 72.5% against the recipe's " \
+           "70.0%" in text
+
+
 def test_candidates_rank_by_scenarios_as_good_then_by_mean():
     def entry(counts, source=None, reads="80x80x3 image of the tracks"):
         return {"source": source or {}, "reads": reads, "scenarios": {
