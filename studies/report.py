@@ -64,6 +64,7 @@ SOURCES = {
     "recipe_planners": "studies/recipe/planners_validation/results.json",
     "recipe_sweeps": "studies/recipe/sweeps",  # a folder: one kept sweep per subfolder (keep_sweep)
     "recipe_checks": "studies/recipe",  # a folder: each check's run record in its own subfolder
+    "final_look": "studies/final_look/look/results.json",
 }
 DOCUMENTS = ("README.md", "docs/environment.md", "docs/training.md", "docs/evaluation.md", "docs/sensing.md",
              "docs/compatibility.md", "docs/reliability.md", "docs/performance.md", "docs/update_speed.md",
@@ -1140,6 +1141,48 @@ def headline_table(results: dict, records: dict, noisy: dict | None, log: list[d
     return "\n".join([line + f" Words: {_pairing(pairing)}.", "", table])
 
 
+def look_headline(look: dict, log: list[dict]) -> str:
+    """The README's table from the sealed final look (studies/final_look): at each level, every learned member of
+    each run beside the best planner there, each member's success % and its word against every planner (the
+    strictest, paired over the same episodes), and the members' mean."""
+    reads = test_reads(log).get(look["seed"], {"reads": []})["reads"]
+    lines = [f"From the sealed final look (`{SOURCES['final_look']}`, {where(look)}): its plan committed at "
+             f"{look['plan_commit'][:10]} before any episode was played, {look['episodes']} episodes per scenario "
+             f"and level on the split derived from that commit (root {look['seed']}, read {len(reads)} time"
+             f"{'' if len(reads) == 1 else 's'} by the test log), every member of each run shown. Success %, and each "
+             f"member's word against every planner at that level: {WORDS_RULE}."]
+    pairing: list[bool] = []
+    for level, methods in look["results"].items():
+        planners = [label for label, m in methods.items() if "planner" in m["source"]]
+        runs: dict[str, list[str]] = {}
+        for label, m in methods.items():
+            if label not in planners:
+                runs.setdefault(os.path.normpath(m["source"]["run_dir"]), []).append(label)
+        reads_of = "the true state" if level == "none" else "their tuned tracker's tracks"
+        for run, members in runs.items():
+            members.sort(key=lambda m: methods[m]["source"]["seed_index"])
+            header = ["scenario", "best planner", *(f"seed {methods[m]['source']['seed_index']}" for m in members),
+                      "mean"]
+            rows = []
+            for scenario in look["scenarios"]:
+                best = max(planners, key=lambda p: methods[p]["scenarios"][scenario]["success_rate"])
+                cells = []
+                for m in members:
+                    verdict = look["verdicts"][level][m][scenario]
+                    pairing.append(verdict["paired"])
+                    cells.append(f"{_pct(methods[m]['scenarios'][scenario]['success_rate'])} {verdict['word']}")
+                mean = np.mean([methods[m]["scenarios"][scenario]["success_rate"] for m in members])
+                rows.append([scenario, f"{_pct(methods[best]['scenarios'][scenario]['success_rate'])} ({best})",
+                             *cells, _pct(mean)])
+            words = [look["verdicts"][level][m][s]["word"] for m in members for s in look["scenarios"]]
+            lines += ["", f"**Sensing level {level}** ({look['levels'][level] if level != 'none' else 'no noise'}): "
+                          f"`{run}`, every member, against the planners reading {reads_of} "
+                          f"({', '.join(f'{words.count(w)} {w}' for w in ('better', 'as good', 'behind'))} "
+                          f"of {len(words)} member-scenario comparisons):", "", _table(header, rows)]
+    lines[0] += f" Words: {_pairing(pairing)}."
+    return "\n".join(lines)
+
+
 def performance_headline(train: dict, record: dict | None) -> str:
     """The README's two performance figures, each a ratio measured side by side in one run on one machine."""
     torch = train.get("torch")
@@ -1514,8 +1557,11 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "first-run": lambda: first_run(load_if_made("first_run")),
     "kill-loop": lambda: kill_loop(load_if_made("kill_loop")),
     "performance-headline": lambda: performance_headline(load("train"), load_if_made("threshold")),
-    "headline-table": lambda: headline_table(load("results"), load("runs"), load_if_made("sensing_third"),
-                                             load("test_log")),
+    # The sealed final look's table once its record is complete; until then the development figures, so marked.
+    "headline-table": lambda: (look_headline(load("final_look"), load("test_log"))
+                               if (load_if_made("final_look") or {}).get("complete") else
+                               headline_table(load("results"), load("runs"), load_if_made("sensing_third"),
+                                              load("test_log"))),
     "comparison": lambda: comparison(load("results")),
     "deterministic": lambda: deterministic(load("results")),
     "bars": lambda: bars(load("results")),

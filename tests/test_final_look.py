@@ -124,3 +124,22 @@ def test_a_plan_with_an_empty_list_or_another_margin_is_refused(finished_pqn_run
             json.dump({**plan, field: value}, f)
         with pytest.raises(ValueError, match=message):
             look.read_plan(path)
+
+
+def test_a_policy_plays_at_the_levels_its_entry_names_and_no_others(finished_pqn_run, tmp_path):
+    path = _plan(str(tmp_path), finished_pqn_run)
+    with open(path) as f:
+        plan = json.load(f)
+    # A level the plan does not hold is refused, naming the entry.
+    with open(path, "w") as f:
+        json.dump({**plan, "policies": [{**plan["policies"][0], "levels": ["high"]}]}, f)
+    with pytest.raises(ValueError, match=r"policies\[0\].levels must be a non-empty subset"):
+        look.read_plan(path)
+    with open(path, "w") as f:
+        json.dump({**plan, "policies": [{**plan["policies"][0], "levels": ["none"]}]}, f)
+    _git(str(tmp_path), "commit", "-qam", "the member at none only")
+    out, log = str(tmp_path / "look"), str(tmp_path / "log.jsonl")
+    results = look.look(path, out, log)
+    member = next(label for label in results["results"]["none"] if label != "velocity_obstacle")
+    assert set(results["results"]["medium"]) == {"velocity_obstacle"}  # the planner at every level
+    assert set(results["verdicts"]["none"]) == {member} and results["verdicts"]["medium"] == {}

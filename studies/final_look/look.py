@@ -2,10 +2,11 @@
 
     cd studies/final_look && make look
 
-The plan (`plan.json`, committed before the look) names the learned policies by run and member, the
-planners, the scenarios, the sensing levels, the episodes per cell, the rule that words each comparison,
-and this command. The episodes' root is derived from the commit that last changed the plan
-(`jaxplan.evaluation.splits.sealed_root`), so no one can have seen them before the plan was fixed.
+The plan (`plan.json`, committed before the look) names the learned policies by run and member (each
+at the plan's levels, or at those its entry names), the planners (at every level), the scenarios, the
+sensing levels, the episodes per cell, the rule that words each comparison, and this command. The
+episodes' root is derived from the commit that last changed the plan (`jaxplan.evaluation.splits.sealed_root`),
+so no one can have seen them before the plan was fixed.
 
 The look refuses to start while the plan has uncommitted changes, and refuses a finished look of this
 plan: it runs once. Its line goes into the test log (written whole, atomically) before it plays an episode,
@@ -51,11 +52,17 @@ def read_plan(path: str) -> dict:
     if missing:
         raise ValueError(f"{path}: the plan lacks {missing}")
     for i, policy in enumerate(plan["policies"]):
-        if set(policy) - {"run", "member", "recipe"} or not isinstance(policy.get("member"), int):
-            raise ValueError(f"{path}: policies[{i}] must be {{run, member (an index), recipe}}, got {policy}")
+        if set(policy) - {"run", "member", "recipe", "levels"} or not isinstance(policy.get("member"), int):
+            raise ValueError(f"{path}: policies[{i}] must be {{run, member (an index), recipe, levels (optional)}}, "
+                             f"got {policy}")
     empty = [name for name in ("policies", "planners", "scenarios", "levels") if not plan[name]]
     if empty:
         raise ValueError(f"{path}: {empty} must not be empty")
+    for i, policy in enumerate(plan["policies"]):
+        levels = policy.get("levels", plan["levels"])
+        if not levels or set(levels) - set(plan["levels"]):
+            raise ValueError(f"{path}: policies[{i}].levels must be a non-empty subset of the plan's levels "
+                             f"{plan['levels']}, got {levels}")
     unknown = [p for p in plan["planners"] if p not in planners.PLANNERS]
     unknown += [s for s in plan["scenarios"] if s not in suite.SUITE]
     unknown += [level for level in plan["levels"] if level not in sensing.LEVELS]
@@ -167,6 +174,10 @@ def look(plan_path: str, out: str, log: str) -> dict:
         raise ValueError(f"the sealed look of plan {commit[:10]} already ran ({out}/results.json): a sealed look "
                          "runs once")
     learned = {f"{p['run']}#{p['member']}": method_specs.parse_policy(p["run"], p["member"]) for p in plan["policies"]}
+    # Where each method plays: a learned policy at the levels its entry names (all the plan's by default), a
+    # planner at every level.
+    levels_of = {f"{p['run']}#{p['member']}": p.get("levels", plan["levels"]) for p in plan["policies"]}
+    levels_of |= dict.fromkeys(plan["planners"], plan["levels"])
     labels = [m.label for m in learned.values()] + plan["planners"]
     if len(set(labels)) < len(labels):
         raise ValueError(f"{plan_path}: two policies share a label ({sorted(labels)}): name their runs apart")
@@ -189,13 +200,12 @@ def look(plan_path: str, out: str, log: str) -> dict:
         _write_results(out, results)
     for spec in [*learned, *plan["planners"]]:
         label = spec if spec in planners.PLANNERS else learned[spec].label
+        levels = levels_of[spec]
         for scenario in plan["scenarios"]:
-            if all(scenario in results["results"][level].get(label, {}).get("scenarios", {})
-                   for level in plan["levels"]):
+            if all(scenario in results["results"][level].get(label, {}).get("scenarios", {}) for level in levels):
                 continue  # played before the look was cut short
             started = time.perf_counter()
-            by_level, reads = noise_study.study_scenario(spec, learned, scenario, plan["levels"], plan["episodes"],
-                                                         split)
+            by_level, reads = noise_study.study_scenario(spec, learned, scenario, levels, plan["episodes"], split)
             for level, summary in by_level.items():
                 entry = results["results"][level].setdefault(
                     label, {"reads": reads[level], "source": noise_study._source(spec, level, learned),

@@ -291,3 +291,39 @@ def test_the_noisy_half_needs_every_member_as_good_as_every_tracked_planner(tmp_
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "results.json").write_text(json.dumps(record([192, 182])))
     assert "**missed: 1 member-scenario cell(s) behind a tracked planner**" in report.recipe_noisy_check("bad")
+
+
+def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monkeypatch):
+    from studies.final_look import look
+
+    def cell(n, fail="C"):
+        return {"success_rate": n / 200, "episodes": 200, "outcomes": "S" * n + fail * (200 - n)}
+
+    def planner(name, counts):
+        return {"source": {"planner": name}, "reads": "true state", "scenarios": {s: cell(n, "T") for s, n in
+                                                                                  counts.items()}}
+
+    def member(run, seed, counts):
+        return {"source": {"run_dir": run, "seed_index": seed}, "reads": "image",
+                "scenarios": {s: cell(n) for s, n in counts.items()}}
+
+    planners = {"dynamic_window": planner("dynamic_window", {"trap": 200, "random": 190}),
+                "velocity_obstacle": planner("velocity_obstacle", {"trap": 150, "random": 198})}
+    record = {"seed": 77, "plan_commit": "c" * 40, "episodes": 200, "scenarios": ["trap", "random"],
+              "levels": {"none": {}, "medium": {"sensing_position_noise": 0.12}}, "provenance": PROVENANCE,
+              "results": {"none": {**planners, "pqn:check/seed1": member("studies/recipe/check", 1,
+                                                                         {"trap": 200, "random": 199}),
+                                   "pqn:check/seed0": member("studies/recipe/check", 0, {"trap": 190, "random": 160})},
+                          "medium": {**planners}}}
+    record["verdicts"] = look.verdicts(record)
+    text = report.look_headline(record, [{"test_seed": 77}, {"test_seed": 5}])
+    assert "root 77, read 1 time by the test log" in text and "plan committed at cccccccccc" in text
+    # Seeds in order beside the best planner of each scenario; seed 0 is 15 episodes behind dynamic_window in the
+    # trap (behind), seed 1 level with it (as good; the interval cannot clear 0 at a tie); on random the strictest
+    # planner is velocity_obstacle at 99.0%.
+    assert "| scenario | best planner | seed 0 | seed 1 | mean |" in text
+    assert "| trap | 100.0 (dynamic_window) | 95.0 behind | 100.0 as good | 97.5 |" in text
+    assert "| random | 99.0 (velocity_obstacle) | 80.0 behind | 99.5 as good | 89.8 |" in text
+    assert "(0 better, 2 as good, 2 behind of 4 member-scenario comparisons)" in text
+    assert "every comparison paired over the same episodes" in text
+    assert "Sensing level medium" not in text  # no learned member played there
