@@ -648,3 +648,38 @@ def test_the_check_reading_equals_its_record():
     assert all(evaluation[f"seed_{i}"][s]["success_rate"] < 0.95 for i in range(5) for s in crowds)
     text = " ".join(document("studies/recipe/README.md").split())
     assert "fewer than nine training episodes in ten" in text and "in four validation episodes in five" in text
+
+
+def test_the_noisy_half_reading_equals_its_record():
+    # studies/recipe/README.md, "What the noisy half says".
+    import json
+
+    from jaxplan.evaluation import comparison
+
+    folder = ROOT / "studies" / "recipe" / "check-noisy"
+    results = json.loads((folder / "results.json").read_text())["results"]["medium"]
+    planners = {p: m for p, m in results.items() if "planner" in m["source"]}
+    members = {f"seed {m['source']['seed_index']}": m["scenarios"] for label, m in results.items()
+               if label not in planners}
+    assert len(members) == 5
+
+    def strictest(scenario, mine):
+        return comparison.strictest(mine[scenario], {p: m["scenarios"][scenario] for p, m in planners.items()})
+
+    for mine in members.values():
+        for crowd in ("circle_crossing", "random"):
+            assert mine[crowd]["success_rate"] < 0.95 and strictest(crowd, mine)[1].word == "behind"
+        assert mine["trap"]["success_rate"] >= 0.98
+    level = [comparison.compare(m["trap"], planners["dynamic_window"]["scenarios"]["trap"]).word != "behind"
+             for m in members.values()]
+    assert sum(level) == 4
+    assert planners["potential_field"]["scenarios"]["trap"]["success_rate"] == 0
+    assert all(max(planners, key=lambda p: planners[p]["scenarios"][s]["success_rate"]) == "potential_field"
+               for s in ("circle_crossing", "random"))
+    for s in ("crossing_angle", "circle_crossing", "random"):
+        assert members["seed 3"][s]["success_rate"] < min(m[s]["success_rate"] for k, m in members.items()
+                                                          if k != "seed 3")
+    minutes = json.loads((folder / "eval.json").read_text())["train_wall_s"] / 60
+    text = " ".join(document("studies/recipe/README.md").split())
+    assert f"trained in one program in {minutes:.1f} minutes" in text and "at least 98 episodes in 100" in text
+    assert "four of the five are as good as the tracked dynamic window" in text
