@@ -48,6 +48,7 @@ def learned_method(run_dir: str, seed_index: int | str = 0, **network: str) -> M
                   lambda network_params, _: acting(trainer.network, network_params), run.params,
                   {"run_dir": run_dir, "env_steps": run.step, "train_wall_s": run.wall_s, "trained_on": config.env,
                    "algorithm": config.algorithm, "seed_index": seed_index, "members": run.members,
+                   "average": run.average,  # the Polyak average was played (params_ema/), not the last iterate
                    "conv_impl": config.conv_impl, "compute_dtype": config.compute_dtype,
                    **({"sensor": dict(sensor)} if sensor else {})},
                   sensor)

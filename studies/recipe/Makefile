@@ -49,10 +49,12 @@ sweep-crowd-weight:
 	$(call keep_sweep,sweeps/recipe-crowd-weight,studies/recipe/sweeps/crowd-weight)
 
 # keep_check: run folder $(1)'s config, validation check, metrics (with the per-scenario curves), plots and every
-# member's parameters at the end, copied to folder $(2).
+# member's parameters at the end (the last iterate, and the Polyak average that the check played where the run
+# keeps one), copied to folder $(2).
 keep_check = mkdir -p $(2)/params && $(PY) -m jaxplan.plot $(1) && \
 	cp $(foreach f,config.json eval.json metrics.csv curves.png scenarios.png,$(1)/$(f)) $(2)/ && \
-	cp $(1)/params/491520.msgpack* $(2)/params/
+	last=$$(cd $(1)/params && ls *.msgpack | sort -n | tail -1) && cp $(1)/params/$$last* $(2)/params/ && \
+	if [ -d $(1)/params_ema ]; then mkdir -p $(2)/params_ema && cp $(1)/params_ema/$$last* $(2)/params_ema/; fi
 
 # The bar (rule 4), on the recipe as the three sweeps left it (mixture-pqn, the average at 0.99, the trap drawn four
 # times as often): five fresh seeds (training root 200, which no sweep used) in one program, timed; greedy on the

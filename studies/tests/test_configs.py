@@ -28,3 +28,16 @@ def test_the_config_gives_the_committed_runs_config(path):
     as_json = json.loads(json.dumps(config))
     assert {k: v for k, v in as_json.items() if k in recorded} == recorded
     assert set(as_json) >= set(recorded)
+
+
+def test_the_noisy_checks_kept_members_play_the_average_its_check_played():
+    # keep_check keeps the Polyak average beside the last iterate: a kept check with params_ema > 0 that kept only
+    # its iterate could not be played as it was checked (loading it fails in one line rather than play the iterate).
+    from jaxplan.deploy import methods
+
+    folder = ROOT / "studies" / "recipe" / "check-noisy"
+    config = json.loads((folder / "config.json").read_text())
+    assert config["params_ema"] > 0
+    method = methods.parse_policy(str(folder), 4)
+    assert method.source["average"] is True and method.source["members"] == 5
+    assert method.source["env_steps"] == config["total_env_steps"]
