@@ -1617,6 +1617,8 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "sweep-env-steps": lambda: recipe_sweep("env-steps", RECIPE_AFTER_TRAP, load_if_made("recipe_planners")),
     "recipe-check": lambda: recipe_check("check", load_if_made("recipe_planners")),
     "recipe-check-noisy": lambda: recipe_noisy_check("check-noisy"),
+    "recipe-check-long": lambda: recipe_check("check-long", load_if_made("recipe_planners")),
+    "recipe-check-noisy-long": lambda: recipe_noisy_check("check-noisy-long"),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
                                                         load_if_made("sensing_third"), load("test_log")),
 }

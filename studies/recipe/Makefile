@@ -3,7 +3,7 @@
 include ../common.mk
 
 .PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity sweep-crowd-weight check check-noisy \
-	sweep-env-steps
+	sweep-env-steps check-long check-noisy-long
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -59,9 +59,8 @@ keep_check = mkdir -p $(2)/params && $(PY) -m jaxplan.plot $(1) && \
 # The bar (rule 4), on the recipe as the three sweeps left it (mixture-pqn, the average at 0.99, the trap drawn four
 # times as often): five fresh seeds (training root 200, which no sweep used) in one program, timed; greedy on the
 # first 200 validation episodes of every scenario, each episode's outcome kept for pairing with the planners.
-RECIPE ?= $(RECIPE_AFTER_TRAP)  # sweep 3 kept the proximity price at 0.5 m
 check:
-	cd $(ROOT) && $(PY) -m jaxplan.train --preset mixture-pqn $(RECIPE) --seed 200 --num-seeds 5 \
+	cd $(ROOT) && $(PY) -m jaxplan.train --preset mixture-pqn $(RECIPE_AFTER_TRAP) --seed 200 --num-seeds 5 \
 		--run-dir runs/recipe-check --overwrite
 	$(call keep_check,runs/recipe-check,studies/recipe/check)
 
@@ -83,7 +82,27 @@ ENV_STEPS ?= 491520 983040 1966080
 sweep-env-steps:
 	cd $(ROOT)
 	for steps in $(ENV_STEPS); do
-		$(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE) --total-env-steps $$steps --seed 100 --num-seeds 3 \
+		$(PY) -m jaxplan.sweep --preset mixture-pqn $(RECIPE_AFTER_TRAP) --total-env-steps $$steps --seed 100 --num-seeds 3 \
 			--set env.mixture_crowd_weight=1 --run-dir sweeps/recipe-env-steps-$$steps --overwrite
 		$(call keep_sweep,sweeps/recipe-env-steps-$$steps,studies/recipe/sweeps/env-steps/$$steps)
 	done
+
+# The recipe as sweep 5 left it: four times the env steps (1,966,080 per seed).
+RECIPE ?= $(RECIPE_AFTER_TRAP) --total-env-steps 1966080
+
+# The bar again (rule 4) on that recipe: five fresh seeds (training root 200, as the first check) in one program,
+# timed, greedy on the first 200 validation episodes of every scenario; its members' parameters kept.
+check-long:
+	cd $(ROOT) && $(PY) -m jaxplan.train --preset mixture-pqn $(RECIPE) --seed 200 --num-seeds 5 \
+		--run-dir runs/recipe-check-long --overwrite
+	$(call keep_check,runs/recipe-check-long,studies/recipe/check-long)
+
+# Its noisy half: the same recipe (four times the env steps) on its tracks under randomised noise, as check-noisy.
+check-noisy-long:
+	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --total-env-steps 1966080 \
+		--seed 200 --num-seeds 5 --run-dir runs/recipe-check-noisy-long --overwrite
+	$(PY) -m studies.sensing.noise_study --policy runs/recipe-check-noisy-long --seed-index all --levels medium \
+		--episodes 200 --out results/recipe-check-noisy-long
+	$(call keep_check,runs/recipe-check-noisy-long,studies/recipe/check-noisy-long)
+	cp results/recipe-check-noisy-long/results.json results/recipe-check-noisy-long/results.md \
+		studies/recipe/check-noisy-long/
