@@ -683,3 +683,41 @@ def test_the_noisy_half_reading_equals_its_record():
     text = " ".join(document("studies/recipe/README.md").split())
     assert f"trained in one program in {minutes:.1f} minutes" in text and "at least 98 episodes in 100" in text
     assert "four of the five are as good as the tracked dynamic window" in text
+
+
+def test_sweep_5s_reading_equals_its_record():
+    # studies/recipe/README.md, "What sweep 5 says".
+    import json
+
+    from jaxplan.evaluation import comparison
+
+    folder = ROOT / "studies" / "recipe" / "sweeps"
+
+    def members(path):
+        evaluation = json.loads(path.read_text())
+        return {k: v for k, v in evaluation.items() if k.startswith("seed_")}
+
+    steps = {n: members(folder / "env-steps" / str(n) / "settings" / "env.mixture_crowd_weight=1" / "eval.json")
+             for n in (491_520, 983_040, 1_966_080)}
+
+    def score(seeds):
+        return min(sum(r["success_rate"] for r in scenarios.values()) / len(scenarios) for scenarios in seeds.values())
+
+    def paired(n, scenario):
+        pooled = lambda seeds: np.concatenate([comparison.successes_of(seeds[k][scenario]["outcomes"])  # noqa: E731
+                                               for k in sorted(seeds)])
+        return comparison.paired(pooled(steps[n]), pooled(steps[491_520]))
+
+    gain = score(steps[1_966_080]) - score(steps[491_520])
+    assert round(100 * gain, 1) == 2.5 and score(steps[983_040]) - score(steps[491_520]) < 0.02
+    for n in (983_040, 1_966_080):
+        assert 0.075 <= paired(n, "random").difference <= 0.085 and paired(n, "random").low > 0
+        assert paired(n, "circle_crossing").low < 0 < paired(n, "circle_crossing").high
+        assert paired(n, "trap").high < 0
+    sweep4 = members(folder / "crowd-weight" / "settings" / "env.mixture_crowd_weight=1" / "eval.json")
+    assert round(100 * (score(sweep4) - score(steps[491_520])), 1) == 1.1
+    assert all(r[s]["success_rate"] < 0.95 for seeds in steps.values() for r in seeds.values()
+               for s in ("circle_crossing", "random"))
+    text = " ".join(document("studies/recipe/README.md").split())
+    assert "a score 2.5 points above the recipe's in the same sweep" in text
+    assert "the recipe itself scored 1.1 points lower in its own program here than in sweep 4's" in text
