@@ -1158,7 +1158,9 @@ def look_headline(look: dict, log: list[dict]) -> str:
         for label, m in methods.items():
             if label not in planners:
                 runs.setdefault(os.path.normpath(m["source"]["run_dir"]), []).append(label)
-        reads_of = "the true state" if level == "none" else "their tuned tracker's tracks"
+        name = "no noise" if level == "none" else f"sensing level {level}"
+        if not runs:
+            lines += ["", f"**{name[0].upper() + name[1:]}**: the planners alone, no learned policy was planned here."]
         for run, members in runs.items():
             members.sort(key=lambda m: methods[m]["source"]["seed_index"])
             header = ["scenario", "best planner", *(f"seed {methods[m]['source']['seed_index']}" for m in members),
@@ -1175,8 +1177,10 @@ def look_headline(look: dict, log: list[dict]) -> str:
                 rows.append([scenario, f"{_pct(methods[best]['scenarios'][scenario]['success_rate'])} ({best})",
                              *cells, _pct(mean)])
             words = [look["verdicts"][level][m][s]["word"] for m in members for s in look["scenarios"]]
-            lines += ["", f"**Sensing level {level}** ({look['levels'][level] if level != 'none' else 'no noise'}): "
-                          f"`{run}`, every member, against the planners reading {reads_of} "
+            reads = sorted({methods[p]["reads"] for p in planners})
+            lines += ["", f"**{name[0].upper() + name[1:]}**: `{run}`, every member (reading "
+                          f"{', '.join(sorted({methods[m]['reads'] for m in members}))}), against the planners "
+                          f"reading {', '.join(reads)} "
                           f"({', '.join(f'{words.count(w)} {w}' for w in ('better', 'as good', 'behind'))} "
                           f"of {len(words)} member-scenario comparisons):", "", _table(header, rows)]
     lines[0] += f" Words: {_pairing(pairing)}."
@@ -1330,21 +1334,31 @@ def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]],
     (from its config.json), and its label names them."""
     if not os.path.isfile(os.path.join(folder, "sweep.json")):
         parts = sorted((os.path.join(folder, d) for d in os.listdir(folder)
-                        if os.path.isdir(os.path.join(folder, d))), key=lambda d: (len(d), d))
+                        if os.path.isfile(os.path.join(folder, d, "sweep.json"))), key=lambda d: (len(d), d))
+        if len(parts) < 2:
+            raise ValueError(f"{folder}: a sweep kept in parts needs two or more subfolders with a sweep.json")
         kept = [_sweep_members(part) for part in parts]
         configs = []
         for part, (settings, _, _) in zip(parts, kept):
             for setting in settings:
                 with open(os.path.join(part, "settings", sweep_label(setting), "config.json")) as f:
                     configs.append(json.load(f))
-        shaping = [k for k in configs[0] if k != "run_dir" and len({json.dumps(c.get(k)) for c in configs}) > 1]
+        swept = {k for settings, _, _ in kept for setting in settings for k in setting}
+        shaping = [k for k in configs[0] if k not in ("run_dir", "seed", *swept)
+                   and len({json.dumps(c.get(k)) for c in configs}) > 1]
+        if not shaping or not all(isinstance(configs[0][k], (int, float)) for k in shaping):
+            raise ValueError(f"{folder}: its parts must differ in numeric config fields, they differ in {shaping}")
         all_settings, all_evals, configs_left = [], {}, iter(configs)
         for settings, evals, _ in kept:
             for setting, entries in zip(settings, evals.values()):
                 config = next(configs_left)
-                extended = {**{k: config[k] for k in shaping}, **setting}
-                all_settings.append(extended)
+                all_settings.append({**{k: config[k] for k in shaping}, **setting})
                 all_evals[", ".join(f"{k}={config[k]}" for k in shaping) + " " + sweep_label(setting)] = entries
+        if len(all_evals) != len(all_settings):
+            raise ValueError(f"{folder}: two settings of its parts share a label")
+        commits = {first["provenance"]["commit"] for _, _, first in kept}
+        if len(commits) > 1:
+            raise ValueError(f"{folder}: its parts ran at different commits {sorted(commits)}: keep them apart")
         return all_settings, all_evals, kept[0][2]
     with open(os.path.join(folder, "sweep.json")) as f:
         settings = json.load(f)["settings"]

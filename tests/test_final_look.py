@@ -135,6 +135,15 @@ def test_a_policy_plays_at_the_levels_its_entry_names_and_no_others(finished_pqn
         json.dump({**plan, "policies": [{**plan["policies"][0], "levels": ["high"]}]}, f)
     with pytest.raises(ValueError, match=r"policies\[0\].levels must be a non-empty subset"):
         look.read_plan(path)
+    for levels in ("none", ["none", "none"], []):  # a string, a level twice, none at all
+        with open(path, "w") as f:
+            json.dump({**plan, "policies": [{**plan["policies"][0], "levels": levels}]}, f)
+        with pytest.raises(ValueError, match=r"policies\[0\].levels must be"):
+            look.read_plan(path)
+    with open(path, "w") as f:
+        json.dump({**plan, "policies": plan["policies"] * 2}, f)
+    with pytest.raises(ValueError, match="a policy is named twice"):
+        look.read_plan(path)
     with open(path, "w") as f:
         json.dump({**plan, "policies": [{**plan["policies"][0], "levels": ["none"]}]}, f)
     _git(str(tmp_path), "commit", "-qam", "the member at none only")

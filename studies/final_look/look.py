@@ -60,9 +60,13 @@ def read_plan(path: str) -> dict:
         raise ValueError(f"{path}: {empty} must not be empty")
     for i, policy in enumerate(plan["policies"]):
         levels = policy.get("levels", plan["levels"])
-        if not levels or set(levels) - set(plan["levels"]):
+        if (not isinstance(levels, list) or not levels or len(set(levels)) < len(levels)
+                or set(levels) - set(plan["levels"])):
             raise ValueError(f"{path}: policies[{i}].levels must be a non-empty subset of the plan's levels "
-                             f"{plan['levels']}, got {levels}")
+                             f"{plan['levels']}, each once, got {levels!r}")
+    named = [f"{p['run']}#{p['member']}" for p in plan["policies"]]
+    if len(set(named)) < len(named):
+        raise ValueError(f"{path}: a policy is named twice ({sorted(n for n in set(named) if named.count(n) > 1)})")
     unknown = [p for p in plan["planners"] if p not in planners.PLANNERS]
     unknown += [s for s in plan["scenarios"] if s not in suite.SUITE]
     unknown += [level for level in plan["levels"] if level not in sensing.LEVELS]

@@ -53,8 +53,9 @@ sweep-crowd-weight:
 # keeps one), copied to folder $(2).
 keep_check = mkdir -p $(2)/params && $(PY) -m jaxplan.plot $(1) && \
 	cp $(foreach f,config.json eval.json metrics.csv curves.png scenarios.png,$(1)/$(f)) $(2)/ && \
-	last=$$(cd $(1)/params && ls *.msgpack | sort -n | tail -1) && cp $(1)/params/$$last* $(2)/params/ && \
-	if [ -d $(1)/params_ema ]; then mkdir -p $(2)/params_ema && cp $(1)/params_ema/$$last* $(2)/params_ema/; fi
+	last=$$(cd $(1)/params && ls *.msgpack | sort -n | tail -1) && test -n "$$last" && \
+	cp $(1)/params/$$last* $(2)/params/ && \
+	if [ -d $(1)/params_ema ]; then mkdir -p $(2)/params_ema && cp $(1)/params_ema/$$last* $(2)/params_ema/; fi || exit 1
 
 # The bar (rule 4), on the recipe as the three sweeps left it (mixture-pqn, the average at 0.99, the trap drawn four
 # times as often): five fresh seeds (training root 200, which no sweep used) in one program, timed; greedy on the
@@ -88,7 +89,8 @@ sweep-env-steps:
 	done
 
 # The recipe as sweep 5 left it: four times the env steps (1,966,080 per seed).
-RECIPE ?= $(RECIPE_AFTER_TRAP) --total-env-steps 1966080
+RECIPE_STEPS ?= 1966080
+RECIPE ?= $(RECIPE_AFTER_TRAP) --total-env-steps $(RECIPE_STEPS)
 
 # The bar again (rule 4) on that recipe: five fresh seeds (training root 200, as the first check) in one program,
 # timed, greedy on the first 200 validation episodes of every scenario; its members' parameters kept.
@@ -99,7 +101,7 @@ check-long:
 
 # Its noisy half: the same recipe (four times the env steps) on its tracks under randomised noise, as check-noisy.
 check-noisy-long:
-	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --total-env-steps 1966080 \
+	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --total-env-steps $(RECIPE_STEPS) \
 		--seed 200 --num-seeds 5 --run-dir runs/recipe-check-noisy-long --overwrite
 	$(PY) -m studies.sensing.noise_study --policy runs/recipe-check-noisy-long --seed-index all --levels medium \
 		--episodes 200 --out results/recipe-check-noisy-long

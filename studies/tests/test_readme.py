@@ -669,6 +669,7 @@ def test_the_noisy_half_reading_equals_its_record():
     for mine in members.values():
         for crowd in ("circle_crossing", "random"):
             assert mine[crowd]["success_rate"] < 0.95 and strictest(crowd, mine)[1].word == "behind"
+        assert strictest("clutter", mine)[1].word == "behind"
         assert mine["trap"]["success_rate"] >= 0.98
     level = [comparison.compare(m["trap"], planners["dynamic_window"]["scenarios"]["trap"]).word != "behind"
              for m in members.values()]
@@ -683,6 +684,7 @@ def test_the_noisy_half_reading_equals_its_record():
     text = " ".join(document("studies/recipe/README.md").split())
     assert f"trained in one program in {minutes:.1f} minutes" in text and "at least 98 episodes in 100" in text
     assert "four of the five are as good as the tracked dynamic window" in text
+    assert "every seed is behind the strictest tracked planner on circle_crossing, random and clutter" in text
 
 
 def test_sweep_5s_reading_equals_its_record():
@@ -718,6 +720,21 @@ def test_sweep_5s_reading_equals_its_record():
     assert round(100 * (score(sweep4) - score(steps[491_520])), 1) == 1.1
     assert all(r[s]["success_rate"] < 0.95 for seeds in steps.values() for r in seeds.values()
                for s in ("circle_crossing", "random"))
+    walls = {n: json.loads((folder / "env-steps" / str(n) / "settings" / "env.mixture_crowd_weight=1" /
+                            "eval.json").read_text())["train_wall_s"] for n in steps}
+    first = json.loads((ROOT / "studies" / "recipe" / "check" / "eval.json").read_text())["train_wall_s"]
+    rate_here, rate_first = 3 * 491_520 / walls[491_520], 5 * 491_520 / first
+    five_long = 5 * 1_966_080
+    assert 45 < five_long / (3 * 1_966_080 / walls[1_966_080]) / 60 < 47 and 110 < five_long / rate_first / 60 < 130
+    for n in (983_040, 1_966_080):
+        assert paired(n, "crossing").low > 0
+        assert paired(n, "circle_crossing").low < -0.03 and paired(n, "circle_crossing").high > 0
     text = " ".join(document("studies/recipe/README.md").split())
+    assert f"three seeds of the longer recipe trained in {walls[1_966_080] / 60:.1f} minutes, so five take about 46" \
+        in text
+    assert f"which trained {rate_here / rate_first:.1f} times fewer env steps per second, they would take about two " \
+        "hours" in text
+    assert f"the clean recipe's three seeds trained in {walls[491_520] / 60:.1f} minutes (sweep 5), against the " \
+        f"first check's {first / 60:.1f} for five" in text
     assert "a score 2.5 points above the recipe's in the same sweep" in text
     assert "the recipe itself scored 1.1 points lower in its own program here than in sweep 4's" in text

@@ -1,6 +1,8 @@
 """`studies.report`'s verdicts on small hand-made results: a bar reads "reached" only where every part of it
 holds, and the headline member is chosen from validation figures alone."""
 
+import pytest
+
 from studies import report
 
 PROVENANCE = {"date": "2026-12-17T00:00:00+00:00", "commit": "a" * 40, "dirty": False,
@@ -186,6 +188,9 @@ def test_a_sweep_of_a_knob_that_shapes_the_program_reads_one_program_per_part(tm
             json.dump({"run_dir": f"sweeps/x-{steps}/settings/params_ema=0", "total_env_steps": steps,
                        "params_ema": 0.0}, f)
     text = report.recipe_sweep("d", PRESETS["mixture-pqn"], None)
+    # A stray folder without a sweep.json is not a part; parts that differ in no config field are refused.
+    (tmp_path / "d" / "notes").mkdir()
+    assert report.recipe_sweep("d", PRESETS["mixture-pqn"], None) == text
     # The parts in the order of their step counts, the recipe's own count the control, each labelled by it.
     assert text.index("total_env_steps=491520 params_ema=0 (the recipe)") \
         < text.index("total_env_steps=983040 params_ema=0 |") < text.index("total_env_steps=1966080 params_ema=0 |")
@@ -193,6 +198,11 @@ def test_a_sweep_of_a_knob_that_shapes_the_program_reads_one_program_per_part(tm
     # higher mean does not count, its worst seed gains 1.0.
     assert "**total_env_steps=983040 params_ema=0 replaces the recipe**: its score is 72.5% against the recipe's " \
            "70.0%" in text
+    for steps in parts:
+        path = tmp_path / "d" / str(steps) / "settings" / "params_ema=0" / "config.json"
+        path.write_text(json.dumps({**json.loads(path.read_text()), "total_env_steps": 491_520}))
+    with pytest.raises(ValueError, match="must differ in numeric config fields"):
+        report.recipe_sweep("d", PRESETS["mixture-pqn"], None)
 
 
 def test_candidates_rank_by_scenarios_as_good_then_by_mean():
@@ -318,7 +328,7 @@ def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monk
     record["verdicts"] = look.verdicts(record)
     text = report.look_headline(record, [{"test_seed": 77}, {"test_seed": 5}])
     assert "root 77, read 1 time by the test log" in text and "plan committed at cccccccccc" in text
-    # Seeds in order beside the best planner of each scenario; seed 0 is 15 episodes behind dynamic_window in the
+    # Seeds in order beside the best planner of each scenario; seed 0 is 10 episodes behind dynamic_window in the
     # trap (behind), seed 1 level with it (as good; the interval cannot clear 0 at a tie); on random the strictest
     # planner is velocity_obstacle at 99.0%.
     assert "| scenario | best planner | seed 0 | seed 1 | mean |" in text
@@ -326,4 +336,18 @@ def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monk
     assert "| random | 99.0 (velocity_obstacle) | 80.0 behind | 99.5 as good | 89.8 |" in text
     assert "(0 better, 2 as good, 2 behind of 4 member-scenario comparisons)" in text
     assert "every comparison paired over the same episodes" in text
-    assert "Sensing level medium" not in text  # no learned member played there
+    assert "**Sensing level medium**: the planners alone, no learned policy was planned here." in text
+    assert "every member (reading image), against the planners reading true state (" in text
+    # A second run at medium gets its own table; the switch in BLOCKS takes the look only once it is complete.
+    record["results"]["medium"]["pqn:noisy/seed0"] = member("studies/recipe/noisy", 0, {"trap": 200, "random": 120})
+    record["verdicts"] = look.verdicts(record)
+    text = report.look_headline(record, [])
+    assert "**Sensing level medium**: `studies/recipe/noisy`" in text and "read 0 times" in text
+    assert "| random | 99.0 (velocity_obstacle) | 60.0 behind | 60.0 |" in text
+    records = {"final_look": {**record, "complete": False}}
+    monkeypatch.setattr(report, "load_if_made", lambda name: records.get(name))
+    monkeypatch.setattr(report, "load", lambda name: records[name] if name in records else [])
+    monkeypatch.setattr(report, "headline_table", lambda *args: "the development table")
+    assert report.BLOCKS["headline-table"]() == "the development table"
+    records["final_look"]["complete"] = True
+    assert report.BLOCKS["headline-table"]().startswith("From the sealed final look")
