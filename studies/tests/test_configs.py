@@ -41,3 +41,22 @@ def test_the_noisy_checks_kept_members_play_the_average_its_check_played():
     method = methods.parse_policy(str(folder), 4)
     assert method.source["average"] is True and method.source["members"] == 5
     assert method.source["env_steps"] == config["total_env_steps"]
+
+
+def test_the_noisy_checks_kept_average_plays_the_episodes_its_check_recorded():
+    # The kept params_ema/ is what the end-of-run check played: member 1's greedy play of circle_crossing's 200
+    # validation episodes from it gives the check's outcomes episode for episode, and its last iterate does not.
+    from jaxplan.deploy import run_policy
+    from jaxplan.evaluation import rollouts, splits
+    from jaxplan.training import validation
+
+    folder = ROOT / "studies" / "recipe" / "check-noisy"
+    recorded = json.loads((folder / "eval.json").read_text())["seed_1"]["circle_crossing"]["outcomes"]
+    outcomes = {}
+    for average in (True, False):
+        run = run_policy.load(str(folder), 1, average=average)
+        env, env_params = validation.evaluation_scenarios(run.trainer)["circle_crossing"]
+        stats = validation.greedy_rollout(run.trainer, env, env_params, 200)(
+            run.params, splits.scenario_key("validation", "circle_crossing"))
+        outcomes[average] = rollouts.summarise(stats, dt=float(env_params.dt))["outcomes"]
+    assert outcomes[True] == recorded and outcomes[False] != recorded

@@ -738,3 +738,39 @@ def test_sweep_5s_reading_equals_its_record():
         f"first check's {first / 60:.1f} for five" in text
     assert "a score 2.5 points above the recipe's in the same sweep" in text
     assert "the recipe itself scored 1.1 points lower in its own program here than in sweep 4's" in text
+
+
+def test_the_longer_checks_reading_equals_its_record():
+    # studies/recipe/README.md, "What the check of the longer recipe says".
+    import csv
+    import json
+
+    from jaxplan.evaluation import comparison
+
+    folder = ROOT / "studies" / "recipe" / "check-long"
+    evaluation = json.loads((folder / "eval.json").read_text())
+    planners = json.loads((ROOT / "studies" / "recipe" / "planners_validation" / "results.json").read_text())["methods"]
+    with open(folder / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    last = max(int(r["env_steps"]) for r in rows)
+
+    def late(seed, name):
+        mine = [r for r in rows if r["seed"] == str(seed) and int(r["env_steps"]) > 0.75 * last]
+        episodes = sum(int(r[f"episodes/{name}"]) for r in mine)
+        return sum(float(r[f"success_rate/{name}"] or 0) * int(r[f"episodes/{name}"]) for r in mine) / episodes
+
+    def word(seed, scenario):
+        return comparison.strictest(evaluation[f"seed_{seed}"][scenario],
+                                    {p: m["scenarios"][scenario] for p, m in planners.items()})[1].word
+
+    for seed in range(5):
+        for scenario in ("crossing", "crossing_angle", "overtaking", "clutter"):
+            assert evaluation[f"seed_{seed}"][scenario]["success_rate"] >= 0.95 and word(seed, scenario) != "behind"
+        for scenario in ("circle_crossing", "random", "trap"):
+            assert evaluation[f"seed_{seed}"][scenario]["success_rate"] < 0.95 and word(seed, scenario) == "behind"
+        assert late(seed, "trap") > 0.99 and evaluation[f"seed_{seed}"]["trap"]["success_rate"] <= 0.94
+        assert late(seed, "circle_crossing") < 0.91 and late(seed, "random") < 0.91
+    text = " ".join(document("studies/recipe/README.md").split())
+    assert f"five seeds in one program in {evaluation['train_wall_s'] / 60:.1f} minutes on this machine" in text
+    assert "in more than 99 episodes in 100 (epsilon at its floor), and greedily in at most 94 in 100" in text
+    assert "random in fewer than 91 training episodes in 100" in text
