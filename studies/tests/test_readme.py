@@ -617,15 +617,12 @@ def test_sweep_3s_recipe_setting_is_sweep_2s_winner_episode_for_episode_as_the_s
         " ".join(document("studies/recipe/README.md").split())
 
 
-def test_the_check_reading_equals_its_record():
-    # studies/recipe/README.md, "What the check says": over the last quarter of training every seed passes fewer
-    # than nine circle_crossing and random training episodes in ten; seed 1 passes nearly every training trap
-    # episode yet four validation episodes in five greedily.
+def _late_training_success(path):
+    """`late(seed, scenario)`: a run's training success on one mixture component over the last quarter of its
+    metrics, weighted by the episodes each log row counted."""
     import csv
-    import json
 
-    folder = ROOT / "studies" / "recipe" / "check"
-    with open(folder / "metrics.csv") as f:
+    with open(path) as f:
         rows = list(csv.DictReader(f))
     last = max(int(r["env_steps"]) for r in rows)
 
@@ -633,6 +630,18 @@ def test_the_check_reading_equals_its_record():
         mine = [r for r in rows if r["seed"] == str(seed) and int(r["env_steps"]) > 0.75 * last]
         episodes = sum(int(r[f"episodes/{name}"]) for r in mine)
         return sum(float(r[f"success_rate/{name}"] or 0) * int(r[f"episodes/{name}"]) for r in mine) / episodes
+
+    return late
+
+
+def test_the_check_reading_equals_its_record():
+    # studies/recipe/README.md, "What the check says": over the last quarter of training every seed passes fewer
+    # than nine circle_crossing and random training episodes in ten; seed 1 passes nearly every training trap
+    # episode yet four validation episodes in five greedily.
+    import json
+
+    folder = ROOT / "studies" / "recipe" / "check"
+    late = _late_training_success(folder / "metrics.csv")
 
     assert all(late(seed, name) < 0.9 for seed in range(5) for name in ("circle_crossing", "random"))
     evaluation = json.loads((folder / "eval.json").read_text())
@@ -742,7 +751,6 @@ def test_sweep_5s_reading_equals_its_record():
 
 def test_the_longer_checks_reading_equals_its_record():
     # studies/recipe/README.md, "What the check of the longer recipe says".
-    import csv
     import json
 
     from jaxplan.evaluation import comparison
@@ -750,14 +758,7 @@ def test_the_longer_checks_reading_equals_its_record():
     folder = ROOT / "studies" / "recipe" / "check-long"
     evaluation = json.loads((folder / "eval.json").read_text())
     planners = json.loads((ROOT / "studies" / "recipe" / "planners_validation" / "results.json").read_text())["methods"]
-    with open(folder / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
-    last = max(int(r["env_steps"]) for r in rows)
-
-    def late(seed, name):
-        mine = [r for r in rows if r["seed"] == str(seed) and int(r["env_steps"]) > 0.75 * last]
-        episodes = sum(int(r[f"episodes/{name}"]) for r in mine)
-        return sum(float(r[f"success_rate/{name}"] or 0) * int(r[f"episodes/{name}"]) for r in mine) / episodes
+    late = _late_training_success(folder / "metrics.csv")
 
     def word(seed, scenario):
         return comparison.strictest(evaluation[f"seed_{seed}"][scenario],
