@@ -1158,9 +1158,9 @@ def look_headline(look: dict, log: list[dict]) -> str:
         for label, m in methods.items():
             if label not in planners:
                 runs.setdefault(os.path.normpath(m["source"]["run_dir"]), []).append(label)
-        name = "no noise" if level == "none" else f"sensing level {level}"
+        title = "No noise" if level == "none" else f"Sensing level {level}"
         if not runs:
-            lines += ["", f"**{name[0].upper() + name[1:]}**: the planners alone, no learned policy was planned here."]
+            lines += ["", f"**{title}**: the planners alone, no learned policy was planned here."]
         for run, members in runs.items():
             members.sort(key=lambda m: methods[m]["source"]["seed_index"])
             header = ["scenario", "best planner", *(f"seed {methods[m]['source']['seed_index']}" for m in members),
@@ -1177,10 +1177,10 @@ def look_headline(look: dict, log: list[dict]) -> str:
                 rows.append([scenario, f"{_pct(methods[best]['scenarios'][scenario]['success_rate'])} ({best})",
                              *cells, _pct(mean)])
             words = [look["verdicts"][level][m][s]["word"] for m in members for s in look["scenarios"]]
-            reads = sorted({methods[p]["reads"] for p in planners})
-            lines += ["", f"**{name[0].upper() + name[1:]}**: `{run}`, every member (reading "
+            planner_reads = sorted({methods[p]["reads"] for p in planners})
+            lines += ["", f"**{title}**: `{run}`, every member (reading "
                           f"{', '.join(sorted({methods[m]['reads'] for m in members}))}), against the planners "
-                          f"reading {', '.join(reads)} "
+                          f"reading {', '.join(planner_reads)} "
                           f"({', '.join(f'{words.count(w)} {w}' for w in ('better', 'as good', 'behind'))} "
                           f"of {len(words)} member-scenario comparisons):", "", _table(header, rows)]
     lines[0] += f" Words: {_pairing(pairing)}."
@@ -1338,22 +1338,20 @@ def _sweep_members(folder: str) -> tuple[list[dict], dict[str, dict[str, dict]],
         if len(parts) < 2:
             raise ValueError(f"{folder}: a sweep kept in parts needs two or more subfolders with a sweep.json")
         kept = [_sweep_members(part) for part in parts]
-        configs = []
-        for part, (settings, _, _) in zip(parts, kept):
-            for setting in settings:
+        members = []  # (setting, its members' eval.json entries, its config.json), every part's in order
+        for part, (settings, evals, _) in zip(parts, kept):
+            for setting, entries in zip(settings, evals.values()):
                 with open(os.path.join(part, "settings", sweep_label(setting), "config.json")) as f:
-                    configs.append(json.load(f))
-        swept = {k for settings, _, _ in kept for setting in settings for k in setting}
+                    members.append((setting, entries, json.load(f)))
+        swept = {k for setting, _, _ in members for k in setting}
+        configs = [config for _, _, config in members]
         shaping = [k for k in configs[0] if k not in ("run_dir", "seed", *swept)
                    and len({json.dumps(c.get(k)) for c in configs}) > 1]
         if not shaping or not all(isinstance(configs[0][k], (int, float)) for k in shaping):
             raise ValueError(f"{folder}: its parts must differ in numeric config fields, they differ in {shaping}")
-        all_settings, all_evals, configs_left = [], {}, iter(configs)
-        for settings, evals, _ in kept:
-            for setting, entries in zip(settings, evals.values()):
-                config = next(configs_left)
-                all_settings.append({**{k: config[k] for k in shaping}, **setting})
-                all_evals[", ".join(f"{k}={config[k]}" for k in shaping) + " " + sweep_label(setting)] = entries
+        all_settings = [{**{k: config[k] for k in shaping}, **setting} for setting, _, config in members]
+        all_evals = {", ".join(f"{k}={config[k]}" for k in shaping) + " " + sweep_label(setting): entries
+                     for setting, entries, config in members}
         if len(all_evals) != len(all_settings):
             raise ValueError(f"{folder}: two settings of its parts share a label")
         commits = {first["provenance"]["commit"] for _, _, first in kept}

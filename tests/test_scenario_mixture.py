@@ -55,7 +55,7 @@ def test_the_state_names_the_component_that_drew_it():
     assert int(kept.time) == 1 and int(kept.component) == int(info["component"]) == int(component[3])
 
 
-def draw_all(keys, params, reset):
+def _draws(keys, params, reset):
     return jax.jit(jax.vmap(reset, in_axes=(0, None)))(keys, params)
 
 
@@ -63,9 +63,10 @@ def _same_draws(a, b):
     """Two mixtures' resets drew the same episodes: every integer and boolean leaf (components, which disks are
     active, counters) equal, every float leaf equal to a few ulps. Bit for bit at XLA's default optimisation; the
     suite's cheapest code generation (conftest) orders some float ops of the two programs differently."""
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
-        x, y = np.asarray(jax.random.key_data(x) if jax.dtypes.issubdtype(x.dtype, jax.dtypes.prng_key) else x), \
-            np.asarray(jax.random.key_data(y) if jax.dtypes.issubdtype(y.dtype, jax.dtypes.prng_key) else y)
+    def raw(leaf):
+        return np.asarray(jax.random.key_data(leaf) if jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key) else leaf)
+
+    for x, y in zip(map(raw, jax.tree.leaves(a)), map(raw, jax.tree.leaves(b))):
         if np.issubdtype(x.dtype, np.floating):
             np.testing.assert_allclose(x, y, rtol=4e-7, atol=1e-6)
         else:
@@ -84,7 +85,7 @@ def test_the_trap_weight_draws_the_trap_more_often_and_changes_nothing_at_one():
     unflagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.trap, {"num_obstacles": scenarios.TRAP_DISKS})])
     flagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.trap, {"num_obstacles": scenarios.TRAP_DISKS})],
                                 trap=[False, True])
-    _same_draws(draw_all(keys, params, unflagged), draw_all(keys, params, flagged))
+    _same_draws(_draws(keys, params, unflagged), _draws(keys, params, flagged))
 
 
 def test_the_crowd_weight_draws_circle_crossing_and_random_more_often_and_changes_nothing_at_one():
@@ -101,7 +102,7 @@ def test_the_crowd_weight_draws_circle_crossing_and_random_more_often_and_change
     unflagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.random_movers, {"num_obstacles": 6})])
     flagged = scenarios.mixture([(scenarios.crossing, {}), (scenarios.random_movers, {"num_obstacles": 6})],
                                 crowd=[False, True])
-    _same_draws(draw_all(keys, params, unflagged), draw_all(keys, params, flagged))
+    _same_draws(_draws(keys, params, unflagged), _draws(keys, params, flagged))
     with pytest.raises(ValueError, match="EnvParams.mixture_crowd_weight"):
         jaxplan.make("mixture", mixture_crowd_weight=-1.0)
 

@@ -59,12 +59,12 @@ def read_plan(path: str) -> dict:
     if empty:
         raise ValueError(f"{path}: {empty} must not be empty")
     for i, policy in enumerate(plan["policies"]):
-        levels = policy.get("levels", plan["levels"])
+        levels = policy.setdefault("levels", plan["levels"])  # by default a policy plays at every level
         if (not isinstance(levels, list) or not levels or len(set(levels)) < len(levels)
                 or set(levels) - set(plan["levels"])):
             raise ValueError(f"{path}: policies[{i}].levels must be a non-empty subset of the plan's levels "
                              f"{plan['levels']}, each once, got {levels!r}")
-    named = [f"{p['run']}#{p['member']}" for p in plan["policies"]]
+    named = [spec_of(p) for p in plan["policies"]]
     if len(set(named)) < len(named):
         raise ValueError(f"{path}: a policy is named twice ({sorted(n for n in set(named) if named.count(n) > 1)})")
     unknown = [p for p in plan["planners"] if p not in planners.PLANNERS]
@@ -78,6 +78,11 @@ def read_plan(path: str) -> dict:
     if not isinstance(plan["episodes"], int) or plan["episodes"] < 2:
         raise ValueError(f"{path}: episodes must be an integer >= 2, got {plan['episodes']!r}")
     return plan
+
+
+def spec_of(policy: dict) -> str:
+    """A plan entry's name in the look: `run#member`."""
+    return f"{policy['run']}#{policy['member']}"
 
 
 def plan_commit(path: str) -> str:
@@ -177,11 +182,10 @@ def look(plan_path: str, out: str, log: str) -> dict:
     if results is not None and results.get("complete"):
         raise ValueError(f"the sealed look of plan {commit[:10]} already ran ({out}/results.json): a sealed look "
                          "runs once")
-    learned = {f"{p['run']}#{p['member']}": method_specs.parse_policy(p["run"], p["member"]) for p in plan["policies"]}
-    # Where each method plays: a learned policy at the levels its entry names (all the plan's by default), a
-    # planner at every level.
-    levels_of = {f"{p['run']}#{p['member']}": p.get("levels", plan["levels"]) for p in plan["policies"]}
-    levels_of |= dict.fromkeys(plan["planners"], plan["levels"])
+    learned = {spec_of(p): method_specs.parse_policy(p["run"], p["member"]) for p in plan["policies"]}
+    # Where each method plays: a learned policy at the levels its entry names (read_plan fills in all the plan's),
+    # a planner at every level.
+    levels_of = {spec_of(p): p["levels"] for p in plan["policies"]} | dict.fromkeys(plan["planners"], plan["levels"])
     labels = [m.label for m in learned.values()] + plan["planners"]
     if len(set(labels)) < len(labels):
         raise ValueError(f"{plan_path}: two policies share a label ({sorted(labels)}): name their runs apart")

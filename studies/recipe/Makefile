@@ -57,6 +57,12 @@ keep_check = mkdir -p $(2)/params && $(PY) -m jaxplan.plot $(1) && \
 	cp $(1)/params/$$last* $(2)/params/ && \
 	if [ -d $(1)/params_ema ]; then mkdir -p $(2)/params_ema && cp $(1)/params_ema/$$last* $(2)/params_ema/; fi || exit 1
 
+# noisy_half: every member of run runs/$(1) against every tracked planner at medium on the first 200 validation
+# episodes of every scenario (the noise study, results/$(1)), then the run and the study kept in studies/recipe/$(2).
+noisy_half = $(PY) -m studies.sensing.noise_study --policy runs/$(1) --seed-index all --levels medium \
+	--episodes 200 --out results/$(1) && $(call keep_check,runs/$(1),studies/recipe/$(2)) && \
+	cp results/$(1)/results.json results/$(1)/results.md studies/recipe/$(2)/ || exit 1
+
 # The bar (rule 4), on the recipe as the three sweeps left it (mixture-pqn, the average at 0.99, the trap drawn four
 # times as often): five fresh seeds (training root 200, which no sweep used) in one program, timed; greedy on the
 # first 200 validation episodes of every scenario, each episode's outcome kept for pairing with the planners.
@@ -71,10 +77,7 @@ check:
 check-noisy:
 	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --seed 200 --num-seeds 5 \
 		--run-dir runs/recipe-check-noisy --overwrite
-	$(PY) -m studies.sensing.noise_study --policy runs/recipe-check-noisy --seed-index all --levels medium \
-		--episodes 200 --out results/recipe-check-noisy
-	$(call keep_check,runs/recipe-check-noisy,studies/recipe/check-noisy)
-	cp results/recipe-check-noisy/results.json results/recipe-check-noisy/results.md studies/recipe/check-noisy/
+	$(call noisy_half,recipe-check-noisy,check-noisy)
 
 # Sweep 5: the recipe trained for 491,520 (the recipe), 983,040 and 1,966,080 env steps, three fresh seeds each
 # (training root 100). The step count shapes the program, so each is its own program, the recipe's among them;
@@ -103,8 +106,4 @@ check-long:
 check-noisy-long:
 	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --total-env-steps $(RECIPE_STEPS) \
 		--seed 200 --num-seeds 5 --run-dir runs/recipe-check-noisy-long --overwrite
-	$(PY) -m studies.sensing.noise_study --policy runs/recipe-check-noisy-long --seed-index all --levels medium \
-		--episodes 200 --out results/recipe-check-noisy-long
-	$(call keep_check,runs/recipe-check-noisy-long,studies/recipe/check-noisy-long)
-	cp results/recipe-check-noisy-long/results.json results/recipe-check-noisy-long/results.md \
-		studies/recipe/check-noisy-long/
+	$(call noisy_half,recipe-check-noisy-long,check-noisy-long)
