@@ -1560,6 +1560,51 @@ def recipe_noisy_check(name: str, level: str = "medium") -> str:
         "", _table(["member", *scenarios], rows), "", f"The noisy half of the bar: **{verdict}**."])
 
 
+def recipe_play_noise(name: str, check: str, planners: dict | None) -> str:
+    """A kept check's members played epsilon-greedy (studies/recipe/play_noise.py): each seed's success per
+    scenario at each epsilon, paired against its own greedy play of the same episodes (the check's eval.json) and
+    against every true-state planner (the strictest deciding), and the bar (rule 4's figures) at that play."""
+    path = os.path.join(REPO, SOURCES["recipe_checks"], name, "results.json")
+    if not os.path.isfile(path):
+        return f"Not yet run (`make {name}` writes the record)."
+    with open(path) as f:
+        results = json.load(f)
+    with open(os.path.join(REPO, SOURCES["recipe_checks"], check, "eval.json")) as f:
+        greedy = json.load(f)
+    scenarios = results["scenarios"]
+    lines = [f"From `{SOURCES['recipe_checks']}/{name}/results.json` ({where(results)}): every seed of "
+             f"`{results['run']}` on the first {results['episodes']} validation episodes of every suite scenario, "
+             "its action replaced by a uniform one with the chance epsilon at each step; success %, and the "
+             "difference from the same seed's greedy play of the same episodes (the check's `eval.json`) in "
+             f"points, worded as against a planner ({WORDS_RULE}):"]
+    for epsilon, members in results["epsilons"].items():
+        rows, low, behind = [], 0, 0
+        for seed, entry in members.items():
+            mine = entry["scenarios"]
+            cells = []
+            for s in scenarios:
+                difference = versus(mine[s], greedy[seed][s])
+                cells.append(f"{_pct(mine[s]['success_rate'])} ({worded(difference)})")
+                low += mine[s]["success_rate"] < BAR_SUCCESS
+            rows.append([seed.replace("_", " "), *cells])
+            if planners is not None:
+                verdicts = against_planners(dict(planners["methods"]) | {"mine": {"source": {}, "scenarios": mine}},
+                                            "mine", scenarios)
+                behind += sum(w == "behind" for w, _, _ in verdicts.values())
+        against = (f"{behind} seed-scenario cell(s) behind a true-state planner" if planners is not None
+                   else "no planner record")
+        score = min(np.mean([entry["scenarios"][s]["success_rate"] for s in scenarios]) for entry in members.values())
+        greedy_score = min(np.mean([greedy[seed][s]["success_rate"] for s in scenarios]) for seed in members)
+        # Rules 2 and 3: the worst seed's mean decides; a candidate replaces the recipe 2 points above it.
+        replaces = score >= greedy_score + RULE_MARGIN - 1e-9
+        verdict = (f"**epsilon {epsilon} at play replaces greedy play**" if replaces else "**greedy play stays**")
+        lines += ["", f"Epsilon {epsilon}:", "", _table(["seed", *scenarios], rows), "",
+                  f"At epsilon {epsilon}: {low} seed-scenario cell(s) under 95%; {against} (paired, the "
+                  f"strictest of `{SOURCES['recipe_planners']}` deciding). By the rule: {verdict}: its score (the "
+                  f"worst seed's mean) is {_pct(score)}% against greedy play's {_pct(greedy_score)}%."]
+    return "\n".join(lines)
+
+
 RECIPE_AFTER_TRAP = {**PRESETS["mixture-pqn"], "params_ema": 0.99,
                      "env_overrides": (*PRESETS["mixture-pqn"]["env_overrides"], ("mixture_trap_weight", 4.0))}
 """The recipe as sweeps 1 and 2 left it (the study's Makefile, RECIPE_AFTER_TRAP): the average at 0.99, the trap
@@ -1631,6 +1676,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "recipe-check-noisy": lambda: recipe_noisy_check("check-noisy"),
     "recipe-check-long": lambda: recipe_check("check-long", load_if_made("recipe_planners")),
     "recipe-check-noisy-long": lambda: recipe_noisy_check("check-noisy-long"),
+    "recipe-play-noise": lambda: recipe_play_noise("play-noise", "check-long", load_if_made("recipe_planners")),
     "sensing-confirm-new": lambda: confirm_new_episodes(load_if_made("sensing_third_confirm"),
                                                         load_if_made("sensing_third"), load("test_log")),
 }

@@ -269,6 +269,24 @@ def greedy_q_policy(network, network_params) -> Policy:
     return lambda keys, obs, states: jnp.argmax(network.apply(network_params, obs), -1).astype(jnp.int32)
 
 
+def epsilon_greedy_policy(policy: Policy, epsilon: float, num_actions: int) -> Policy:
+    """`policy` with each action replaced, with probability `epsilon`, by one drawn uniformly from
+    [0, num_actions): the play of a Q-learner's training (and of the DQN paper's evaluation). The draws come from
+    the episode's own step keys, so an episode plays the same way in any batch."""
+    if not 0.0 <= epsilon <= 1.0:
+        raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
+    if num_actions < 1:
+        raise ValueError(f"num_actions must be >= 1, got {num_actions}")
+
+    def act(keys, obs, states):
+        draws = jax.vmap(lambda key: jax.random.split(key, 3))(keys)  # (B, 3): the coin, the action, the policy's own
+        explore = jax.vmap(jax.random.uniform)(draws[:, 0]) < epsilon
+        uniform = jax.vmap(lambda key: jax.random.randint(key, (), 0, num_actions))(draws[:, 1])
+        return jnp.where(explore, uniform, policy(draws[:, 2], obs, states)).astype(jnp.int32)
+
+    return act
+
+
 def ensemble_q_policy(network, stacked_params) -> Policy:
     """argmax_a of the members' mean Q(obs, a), `stacked_params` leading with the members' axis: seeds trained
     alike have Q values on one scale (the same rewards and discount), so their mean is a fair vote."""

@@ -3,7 +3,7 @@
 include ../common.mk
 
 .PHONY: diagnose planners-validation sweep-ema sweep-trap-weight sweep-proximity sweep-crowd-weight check check-noisy \
-	sweep-env-steps check-long check-noisy-long
+	sweep-env-steps check-long check-noisy-long play-noise
 
 # Where each member of the mixture-pqn rerun fails on the validation episodes, with its training curve.
 diagnose:
@@ -107,3 +107,9 @@ check-noisy-long:
 	cd $(ROOT) && $(PY) -m jaxplan.train --config studies/recipe/configs/recipe-tracks.yaml --total-env-steps $(RECIPE_STEPS) \
 		--seed 200 --num-seeds 5 --run-dir runs/recipe-check-noisy-long --overwrite
 	$(call noisy_half,recipe-check-noisy-long,check-noisy-long)
+
+# Sweep 6, no training: every member of the longer check played with its action replaced by a uniform one with the
+# chance 0.02 (its training's epsilon floor) at each step, on the check's 200 validation episodes of every scenario.
+play-noise:
+	cd $(ROOT) && $(PY) -m studies.recipe.play_noise --run studies/recipe/check-long --epsilon 0.02 --episodes 200 \
+		--out studies/recipe/play-noise

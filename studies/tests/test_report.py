@@ -351,3 +351,36 @@ def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monk
     assert report.BLOCKS["headline-table"]() == "the development table"
     records["final_look"]["complete"] = True
     assert report.BLOCKS["headline-table"]().startswith("From the sealed final look")
+
+
+def test_play_noise_pairs_each_seed_with_its_greedy_play_and_the_planners(tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setitem(report.SOURCES, "recipe_checks", str(tmp_path))
+    _check(tmp_path / "greedy", [{"trap": 180, "random": 196}], 3000.0)  # greedy: 20 trap episodes lost
+
+    def cell(outcomes):
+        return {"success_rate": outcomes.count("S") / len(outcomes), "episodes": len(outcomes), "outcomes": outcomes}
+
+    # With noise the trap's first 196 episodes pass (16 more than greedy, none lost), and random loses 4 of its 196.
+    noisy = {"seed_0": {"source": {"play_epsilon": 0.02},
+                        "scenarios": {"trap": cell("S" * 196 + "T" * 4), "random": cell("S" * 192 + "C" * 8)}}}
+    (tmp_path / "noise").mkdir()
+    (tmp_path / "noise" / "results.json").write_text(json.dumps(
+        {"run": "r", "episodes": 200, "scenarios": ["trap", "random"], "split": "validation",
+         "epsilons": {"0.02": noisy}, "provenance": PROVENANCE}))
+    text = report.recipe_play_noise("noise", "greedy", _planners({"trap": 196, "random": 196}))
+    assert "| seed 0 | 98.0 (better (+8.0 [" in text  # paired on the same episodes: 16 gained, none lost
+    assert "96.0 (behind (-2.0 [" in text  # 4 lost, none gained: the interval's lower end under -3 points
+    # Random at 96% is above 95% but four episodes behind a 98% planner, paired: behind.
+    assert "At epsilon 0.02: 0 seed-scenario cell(s) under 95%; 1 seed-scenario cell(s) behind" in text
+    # Scores: greedy (90.0 + 98.0) / 2 = 94.0, noisy (98.0 + 96.0) / 2 = 97.0: 3 points above, so it replaces.
+    assert "By the rule: **epsilon 0.02 at play replaces greedy play**: its score (the worst seed's mean) is " \
+           "97.0% against greedy play's 94.0%." in text
+    noisy["seed_0"]["scenarios"]["trap"] = cell("S" * 190 + "T" * 10)  # (95 + 96) / 2: 1.5 points up, greedy stays
+    (tmp_path / "noise" / "results.json").write_text(json.dumps(
+        {"run": "r", "episodes": 200, "scenarios": ["trap", "random"], "split": "validation",
+         "epsilons": {"0.02": noisy}, "provenance": PROVENANCE}))
+    assert "**greedy play stays**: its score (the worst seed's mean) is 95.5%" in \
+        report.recipe_play_noise("noise", "greedy", None)
+    assert "Not yet run" in report.recipe_play_noise("missing", "greedy", None)
