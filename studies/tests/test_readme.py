@@ -775,3 +775,72 @@ def test_the_longer_checks_reading_equals_its_record():
     assert f"five seeds in one program in {evaluation['train_wall_s'] / 60:.1f} minutes on this machine" in text
     assert "in more than 99 episodes in 100 (epsilon at its floor), and greedily in at most 94 in 100" in text
     assert "random in fewer than 91 training episodes in 100" in text
+
+
+def test_the_longer_noisy_half_and_sweep_6_readings_equal_their_records():
+    # studies/recipe/README.md, "What its noisy half says", "What sweep 6 says" and "Where it stands".
+    import json
+
+    from jaxplan.evaluation import comparison
+    from studies import report
+
+    recipe = ROOT / "studies" / "recipe"
+    results = json.loads((recipe / "check-noisy-long" / "results.json").read_text())["results"]["medium"]
+    planners = {p: m for p, m in results.items() if "planner" in m["source"]}
+    members = {m["source"]["seed_index"]: m["scenarios"] for label, m in results.items() if label not in planners}
+    assert sorted(members) == [0, 1, 2, 3, 4]
+
+    def noisy_word(seed, scenario):
+        return comparison.strictest(members[seed][scenario],
+                                    {p: m["scenarios"][scenario] for p, m in planners.items()})[1]
+
+    behind = {(seed, s) for seed in members for s in members[seed] if noisy_word(seed, s).word == "behind"}
+    assert len(behind) == 11 and len(members) * len(members[0]) == 35
+    assert {s for _, s in behind} == {"circle_crossing", "random", "clutter", "trap"}
+    assert sum(s in ("circle_crossing", "random") for _, s in behind) == 9  # most of them the crowds
+    assert [seed for seed in members if (seed, "circle_crossing") not in behind] == [3]
+    assert all((seed, "random") in behind for seed in members)
+    assert [seed for seed in members if (seed, "trap") in behind] == [1] and members[1]["trap"]["success_rate"] == 0.99
+    assert -0.032 < noisy_word(1, "trap").low < -0.03  # a tenth of a point past the margin
+    assert [seed for seed in members if (seed, "clutter") in behind] == [3]
+    assert all(max(planners, key=lambda p: planners[p]["scenarios"][s]["success_rate"]) == "potential_field"
+               for s in ("circle_crossing", "random"))
+    previous = json.loads((recipe / "check-noisy" / "results.json").read_text())["results"]["medium"]
+    assert sum(w == "behind" for label, m in previous.items() if "planner" not in m["source"]
+               for w, _, _ in report.against_planners(previous, label, list(m["scenarios"])).values()) == 21
+    late = _late_training_success(recipe / "check-noisy-long" / "metrics.csv")
+    assert all(late(seed, c) < 0.87 for seed in range(5) for c in ("circle_crossing", "random"))
+    assert all(late(seed, "trap") > 0.99 for seed in range(5))
+    for check in ("check", "check-noisy", "check-long", "check-noisy-long"):
+        late = _late_training_success(recipe / check / "metrics.csv")
+        assert all(late(seed, c) < 0.91 for seed in range(5) for c in ("circle_crossing", "random")), check
+
+    # Sweep 6: every seed of the longer check at epsilon 0.02, paired with its own greedy play.
+    played = json.loads((recipe / "play-noise" / "results.json").read_text())["epsilons"]["0.02"]
+    greedy = json.loads((recipe / "check-long" / "eval.json").read_text())
+    versus = {(seed, s): comparison.compare(entry["scenarios"][s], greedy[seed][s])
+              for seed, entry in played.items() for s in entry["scenarios"]}
+    trap_better = [seed for seed in played if versus[seed, "trap"].word == "better"]
+    assert len(trap_better) == 4
+    assert (min(versus[seed, "trap"].difference for seed in trap_better),
+            max(versus[seed, "trap"].difference for seed in trap_better)) == pytest.approx((0.075, 0.095))
+    assert sum(played[seed]["scenarios"]["trap"]["success_rate"] >= 0.96 for seed in played) == 4
+    assert played["seed_2"]["scenarios"]["trap"]["timeout_rate"] == 0.1
+    assert not any(versus[seed, s].word == "better" for seed in played for s in ("circle_crossing", "random"))
+    assert versus["seed_2", "circle_crossing"].difference == pytest.approx(-0.055)
+    assert all(entry["scenarios"]["circle_crossing"]["success_rate"] < 0.95 for entry in played.values())
+
+    def score(cells):
+        return min(np.mean([c[s]["success_rate"] for s in c]) for c in cells)
+
+    noisy_score = score([entry["scenarios"] for entry in played.values()])
+    greedy_score = score([{s: greedy[seed][s] for s in played[seed]["scenarios"]} for seed in played])
+    assert round(100 * (noisy_score - greedy_score), 1) == 0.9
+    text = " ".join(document("studies/recipe/README.md").split())
+    wall = json.loads((recipe / "check-noisy-long" / "eval.json").read_text())["train_wall_s"] / 60
+    assert f"trained in one program in {wall:.1f} minutes, and 11 member-scenario cells behind" in text
+    assert "against the previous recipe's 21" in text
+    assert "lifts the score (the worst seed's mean) 0.9 points, under the 2" in text
+    assert "in fewer than 87 training episodes in 100, and the trap in more than 99" in text
+    assert "paired (+7.5 to +9.5 points), and four of five pass it in at least 96 episodes in 100" in text
+    assert "seed 2 is 5.5 points lower on circle_crossing" in text and "behind in 11 of 35 cells" in text
