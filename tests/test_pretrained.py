@@ -20,6 +20,9 @@ def test_each_pretrained_policy_is_a_one_member_run_folder_with_its_provenance()
         assert record["name"] == name and record["env_steps"] == policy.step
         assert len(record["source_sha256"]) == 64 and record["trained_on"] == "mixture"
     assert pretrained.provenance("mixture-noisy")["sensing"] and not pretrained.provenance("mixture-clean")["sensing"]
+    # Both runs keep the Polyak average of their parameters and play it: so do their packaged members.
+    assert all(pretrained.provenance(name)["average"] and run_policy.load(pretrained.folder(name)).average
+               for name in pretrained.NAMES)
 
 
 def test_an_unknown_name_is_refused_naming_the_shipped_ones():

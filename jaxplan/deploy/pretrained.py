@@ -1,7 +1,8 @@
 """Pretrained policies shipped with the package, to try without training: `--policy pretrained:NAME`.
 
 Each is one member of a committed training run, kept as a run folder of its own inside the package
-(config.json with num_seeds 1, eval.json, params/<step>.msgpack and its .sha256 digest) and a
+(config.json with num_seeds 1, eval.json, the parameters it plays under params/ or, for a run that keeps
+the Polyak average, params_ema/, each <step>.msgpack with its .sha256 digest) and a
 provenance.json that names the run, the member, the digest of the file it was cut from and how it
 was chosen. Loading goes through `jaxplan.deploy.run_policy.load`, which checks the digest.
 """

@@ -844,3 +844,17 @@ def test_the_longer_noisy_half_and_sweep_6_readings_equal_their_records():
     assert "in fewer than 87 training episodes in 100, and the trap in more than 99" in text
     assert "paired (+7.5 to +9.5 points), and four of five pass it in at least 96 episodes in 100" in text
     assert "seed 2 is 5.5 points lower on circle_crossing" in text and "behind in 11 of 35 cells" in text
+
+
+def test_the_readme_names_the_packaged_members_as_their_provenance_does():
+    # README.md, Quickstart: the packaged policies are members of the runs the results table measures.
+    import json
+
+    plan = json.loads((ROOT / "studies" / "final_look" / "plan.json").read_text())
+    clean, noisy = (json.loads((ROOT / "jaxplan" / "deploy" / "pretrained" / name / "provenance.json").read_text())
+                    for name in ("mixture-clean", "mixture-noisy"))
+    runs = {p["run"] for p in plan["policies"]}
+    assert clean["run"] in runs and noisy["run"] in runs and not clean["sensing"] and noisy["sensing"]
+    text = " ".join(document("README.md").split())
+    assert f"`pretrained:mixture-clean` (seed {clean['member']} of the run trained on the true state)" in text
+    assert f"`pretrained:mixture-noisy` (seed {noisy['member']} of the run trained on the robot's own tracks" in text
