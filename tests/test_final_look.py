@@ -152,3 +152,22 @@ def test_a_policy_plays_at_the_levels_its_entry_names_and_no_others(finished_pqn
     member = next(label for label in results["results"]["none"] if label != "velocity_obstacle")
     assert set(results["results"]["medium"]) == {"velocity_obstacle"}  # the planner at every level
     assert set(results["verdicts"]["none"]) == {member} and results["verdicts"]["medium"] == {}
+
+
+def test_the_committed_plan_names_members_that_exist_and_play_their_average():
+    """studies/final_look/plan.json as committed: every entry a member of a kept run whose averaged parameters
+    are there, each run once per member, every member of each run named."""
+    from jaxplan.agents.config import read_config
+    from jaxplan.training import checkpoint
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    plan = look.read_plan(os.path.join(root, look.PLAN))
+    runs: dict[str, list[int]] = {}
+    for entry in plan["policies"]:
+        runs.setdefault(entry["run"], []).append(entry["member"])
+    assert len(runs) == 2
+    for run, members in runs.items():
+        config = read_config(os.path.join(root, run))
+        assert sorted(members) == list(range(config.num_seeds)) and config.params_ema > 0
+        assert checkpoint.params_steps(os.path.join(root, run, checkpoint.AVERAGE_FOLDER)) == [config.total_env_steps]
+    assert plan["episodes"] == 500 and plan["rule"]["margin"] == comparison.MARGIN

@@ -43,3 +43,20 @@ def test_jaxplan_evaluate_plays_a_pretrained_policy_by_name(tmp_path, capsys):
     assert entry["scenarios"]["crossing"]["episodes"] == 20
     # The member's own check gave it 100% on crossing's validation episodes; 20 of them must not fall far below.
     assert entry["scenarios"]["crossing"]["success_rate"] >= 0.9
+
+
+def test_every_packaged_file_is_package_data():
+    """A non-editable install ships only what pyproject.toml's package-data names: every file of every packaged
+    policy must match one of its patterns."""
+    import fnmatch
+    import tomllib
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as f:
+        patterns = tomllib.load(f)["tool"]["setuptools"]["package-data"]["jaxplan"]
+    package = os.path.join(root, "jaxplan")
+    shipped = [os.path.relpath(os.path.join(folder, file), package) for name in pretrained.NAMES
+               for folder, _, files in os.walk(pretrained.folder(name)) for file in files]
+    assert shipped and any("params_ema" in path for path in shipped)
+    missing = [path for path in shipped if not any(fnmatch.fnmatch(path, p) for p in patterns)]
+    assert not missing, missing

@@ -270,9 +270,10 @@ def greedy_q_policy(network, network_params) -> Policy:
 
 
 def epsilon_greedy_policy(policy: Policy, epsilon: float, num_actions: int) -> Policy:
-    """`policy` with each action replaced, with probability `epsilon`, by one drawn uniformly from
+    """Memoryless `policy` with each action replaced, with probability `epsilon`, by one drawn uniformly from
     [0, num_actions): the play of a Q-learner's training (and of the DQN paper's evaluation). The draws come from
-    the episode's own step keys, so an episode plays the same way in any batch."""
+    the episode's own step keys, so an episode plays the same way in any batch; `policy` is handed a key split
+    from the same step key, so at epsilon 0 a deterministic policy (a greedy Q policy) plays exactly as alone."""
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must be in [0, 1], got {epsilon}")
     if num_actions < 1:

@@ -377,6 +377,12 @@ def test_play_noise_pairs_each_seed_with_its_greedy_play_and_the_planners(tmp_pa
     # Scores: greedy (90.0 + 98.0) / 2 = 94.0, noisy (98.0 + 96.0) / 2 = 97.0: 3 points above, so it replaces.
     assert "By the rule: **epsilon 0.02 at play replaces greedy play**: its score (the worst seed's mean) is " \
            "97.0% against greedy play's 94.0%." in text
+    noisy["seed_0"]["scenarios"]["trap"] = cell("S" * 192 + "T" * 8)  # (96 + 96) / 2: exactly 2 points up, replaces
+    (tmp_path / "noise" / "results.json").write_text(json.dumps(
+        {"run": "r", "episodes": 200, "scenarios": ["trap", "random"], "split": "validation",
+         "epsilons": {"0.02": noisy}, "provenance": PROVENANCE}))
+    assert "**epsilon 0.02 at play replaces greedy play**: its score (the worst seed's mean) is 96.0%" in \
+        report.recipe_play_noise("noise", "greedy", None)
     noisy["seed_0"]["scenarios"]["trap"] = cell("S" * 190 + "T" * 10)  # (95 + 96) / 2: 1.5 points up, greedy stays
     (tmp_path / "noise" / "results.json").write_text(json.dumps(
         {"run": "r", "episodes": 200, "scenarios": ["trap", "random"], "split": "validation",
