@@ -863,6 +863,12 @@ def test_reads(entries: list[dict]) -> dict[int, dict]:
     return roots
 
 
+def logged_labels(entry: dict) -> list[str]:
+    """The policies a log line names: an evaluation's and a noise study's as sources ({"label": ...}), the sealed
+    look's learned policies so and its planners by their names."""
+    return [p if isinstance(p, str) else p["label"] for p in entry.get("policies", [])]
+
+
 def test_log(entries: list[dict]) -> str:
     """Every read of each test root, counted from the log, with the notes on each (lines `{"note_on": date, "note":
     ...}` or `{"note_on": date, "read_and_after": ...}`: what the read was and which design steps followed it)."""
@@ -878,7 +884,7 @@ def test_log(entries: list[dict]) -> str:
                                                                else "")
         lines.append(f"- Test root {seed}: {count}; {status}")
         for e in root["reads"]:
-            labels = ", ".join(p["label"] for p in e["policies"])
+            labels = ", ".join(logged_labels(e))
             note = "".join(f" {n}" for n in notes.get(e["date"], []))
             lines.append(f"  - {e['date'][:16].replace('T', ' ')} UTC, commit {(e['commit'] or 'unknown')[:10]}"
                          f"{' with uncommitted changes' if e['dirty'] else ''}: {labels} on {len(e['scenarios'])} "
@@ -990,7 +996,7 @@ def tracks_validation() -> str:
     best = [max(planners, key=lambda p, s=s: planners[p]["scenarios"][s]["success_rate"]) for s in scenarios]
     table = [["best tracked planner", ""] + [f"{_pct(planners[p]['scenarios'][s]['success_rate'])} ({p})"
                                              for p, s in zip(best, scenarios)] + ["", ""]]
-    played = {p["label"] for e in load("test_log") if "policies" in e for p in e["policies"]}
+    played = {label for e in load("test_log") for label in logged_labels(e)}
     table += [[r["label"] + (" (played on a test read)" if r["label"] in played else ""), f"`{r['study']}`"]
              + [f"{_pct(r['rates'][s])} ({r['words'][s]})" for s in scenarios]
              + [str(len(r["reached"])), _pct(r["mean_success"])] for r in rows]

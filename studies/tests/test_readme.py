@@ -571,38 +571,42 @@ def test_the_readme_is_a_product_page_of_at_most_300_lines():
 
 
 def test_the_headline_table_says_what_its_records_say():
-    # Apart from the report's code: each cell's rates are read from the records here, the member is the one its
-    # run's own validation check ranks first, and the word is the strictest over every planner on that scenario.
+    # Apart from the report's code: every cell of the sealed look's tables is read from the look's record here,
+    # its rate from the episodes' outcomes and its word from the strictest paired comparison with every planner.
     import json
 
     from jaxplan.evaluation import comparison
 
     block = re.search(r"<!-- generated:headline-table -->(.*?)<!-- /generated:headline-table -->",
                       document("README.md"), re.S).group(1)
-    rows = [line.strip("|").split("|") for line in block.splitlines() if line.startswith("| ") and "---" not in line]
-    header, rows = [c.strip() for c in rows[0]], rows[1:]
-    results = json.loads((ROOT / "docs" / "results.json").read_text())
-    noisy = json.loads((ROOT / "docs" / "sensing" / "third" / "results.json").read_text())["results"]
-    evaluation = json.loads((ROOT / "docs" / "runs" / "mixture-pqn" / "eval.json").read_text())
-    means = {int(k.split("_")[1]): np.mean([r["success_rate"] for r in v.values()])
-             for k, v in evaluation.items() if k.startswith("seed_")}
-    member = f"pqn:mixture-pqn/seed{max(means, key=means.get)}"
-    columns = {"no noise": (results["methods"], member)}
-    columns |= {level: (noisy[level], "pqn:mixture-pqn-tracks-finetune-third/seed1") for level in header[3:]}
-    assert header[:3] == ["scenario", "no noise", "no noise, every member (seed 0, seed 1, seed 2)"]
-    assert list(columns) == [header[1], *header[3:]] and len(rows) == 7
-    for row in rows:
-        scenario, cells = row[0].strip(), [c.strip() for c in row[1:]]
-        rates = [results["methods"][f"pqn:mixture-pqn/seed{i}"]["scenarios"][scenario]["success_rate"]
-                 for i in range(3)]
-        assert cells.pop(1) == " / ".join(f"{100 * r:.1f}" for r in rates) + f" (mean {100 * np.mean(rates):.1f})"
-        for (methods, mine), cell in zip(columns.values(), cells):
-            planners = [p for p, m in methods.items() if "planner" in m["source"]]
-            entry = methods[mine]["scenarios"][scenario]
-            best = max(methods[p]["scenarios"][scenario]["success_rate"] for p in planners)
-            low = min(comparison.compare(entry, methods[p]["scenarios"][scenario]).low for p in planners)
-            assert cell == f"{100 * entry['success_rate']:.1f} / {100 * best:.1f} {comparison.verdict(low)}", \
-                (scenario, cell)
+    look = json.loads((ROOT / "studies" / "final_look" / "look" / "results.json").read_text())
+    titles = {"none": "**No noise**", **{level: f"**Sensing level {level}**" for level in ("low", "medium", "high")}}
+    assert list(look["results"]) == list(titles)
+    sections = block.split("\n**")[1:]
+    assert len(sections) == 4
+    for level, section in zip(titles, sections):
+        assert ("**" + section).startswith(titles[level])
+        methods = look["results"][level]
+        planners = {p: m["scenarios"] for p, m in methods.items() if "planner" in m["source"]}
+        members = {m["source"]["seed_index"]: m["scenarios"] for p, m in methods.items() if p not in planners}
+        assert sorted(members) == [0, 1, 2, 3, 4] and len(planners) == 4
+        rows = [[c.strip() for c in line.strip("|").split("|")] for line in section.splitlines()
+                if line.startswith("| ") and "---" not in line]
+        assert rows[0] == ["scenario", "best planner", *(f"seed {i}" for i in range(5)), "mean"]
+        assert [r[0] for r in rows[1:]] == look["scenarios"]
+        for scenario, best, *cells, mean in rows[1:]:
+            rate = {p: sc[scenario]["outcomes"].count("S") / 500 for p, sc in planners.items()}
+            top = max(rate, key=rate.get)
+            assert best == f"{100 * rate[top]:.1f} ({top})"
+            mine = []
+            for seed, cell in enumerate(cells):
+                entry = members[seed][scenario]
+                mine.append(entry["outcomes"].count("S") / 500)
+                low = min(comparison.paired(comparison.successes_of(entry["outcomes"]),
+                                            comparison.successes_of(sc[scenario]["outcomes"])).low
+                          for sc in planners.values())
+                assert cell == f"{100 * mine[-1]:.1f} {comparison.verdict(low)}", (level, scenario, cell)
+            assert mean == f"{100 * np.mean(mine):.1f}"
 
 
 def test_sweep_3s_recipe_setting_is_sweep_2s_winner_episode_for_episode_as_the_study_says():
@@ -858,3 +862,55 @@ def test_the_readme_names_the_packaged_members_as_their_provenance_does():
     text = " ".join(document("README.md").split())
     assert f"`pretrained:mixture-clean` (seed {clean['member']} of the run trained on the true state)" in text
     assert f"`pretrained:mixture-noisy` (seed {noisy['member']} of the run trained on the robot's own tracks" in text
+
+
+def test_the_readmes_reading_of_the_sealed_look_equals_its_record():
+    # README.md, Results ("What the look says") and Known limits.
+    import json
+
+    look = json.loads((ROOT / "studies" / "final_look" / "look" / "results.json").read_text())
+    assert look["complete"] and look["episodes"] == 500
+    verdicts = look["verdicts"]
+
+    def seeds(level, scenario, words):
+        return sum(cells[scenario]["word"] in words for cells in verdicts[level].values())
+
+    quiet = ("crossing", "crossing_angle", "overtaking", "clutter")
+    crowds_and_trap = ("circle_crossing", "random", "trap")
+    for level in ("none", "low"):
+        assert len(verdicts[level]) == 5
+        assert all(seeds(level, s, ("as good",)) == 5 for s in quiet)
+        assert all(seeds(level, s, ("behind",)) == 5 for s in crowds_and_trap)
+    assert all(seeds("medium", s, ("as good", "better")) == 5 for s in (*quiet, "trap"))
+    assert seeds("medium", "circle_crossing", ("behind",)) == 3 and seeds("medium", "random", ("behind",)) == 2
+    assert seeds("high", "crossing_angle", ("better",)) == 5 and seeds("high", "trap", ("better",)) == 5
+    assert seeds("high", "overtaking", ("behind",)) == 5
+    # Known limits: without noise the crowds' failures are collisions and the trap's stalls.
+    text = " ".join(document("README.md").split())
+    clean = {label: m for label, m in look["results"]["none"].items() if "planner" not in m["source"]}
+    assert sum(m["scenarios"][crowd]["outcomes"].count("T") for m in clean.values()
+               for crowd in ("circle_crossing", "random")) == 3
+    assert all("C" not in m["scenarios"]["trap"]["outcomes"] for m in clean.values())
+    assert "random (collisions, but for three timeouts) and in the trap (greedy stalls), on every seed" in text
+    assert ("without noise, and at low noise, every seed is as good as the planners on crossing, crossing_angle, "
+            "overtaking and clutter, and behind on circle_crossing, random and the trap") in text
+    assert ("behind on the crowds on three seeds of five (circle_crossing) and two (random); at high noise every seed "
+            "is better on crossing_angle and in the trap, and behind on overtaking") in text
+
+
+def test_the_sealed_look_ran_once_on_the_root_of_its_plans_commit():
+    # studies/final_look/README.md, "The look ran once".
+    import json
+
+    from jaxplan.evaluation import splits
+    from studies.final_look import look as sealed
+
+    record = json.loads((ROOT / "studies" / "final_look" / "look" / "results.json").read_text())
+    commit = sealed.plan_commit(str(ROOT / "studies" / "final_look" / "plan.json"))
+    lines = [json.loads(line) for line in (ROOT / "docs" / "test_split_log.jsonl").read_text().splitlines()]
+    logged = [line for line in lines if line.get("sealed_plan_commit")]
+    assert len(logged) == 1 and logged[0]["sealed_plan_commit"] == commit == record["plan_commit"]
+    assert record["seed"] == logged[0]["test_seed"] == splits.sealed_root(commit) and record["complete"]
+    assert logged[0]["date"] <= record["provenance"]["date"]  # on record before the first cell was written
+    assert logged[0]["commit"] == commit and not logged[0]["dirty"]
+    assert f"its\nplan committed in {commit[:7]}" in document("studies/final_look/README.md")

@@ -390,3 +390,21 @@ def test_play_noise_pairs_each_seed_with_its_greedy_play_and_the_planners(tmp_pa
     assert "**greedy play stays**: its score (the worst seed's mean) is 95.5%" in \
         report.recipe_play_noise("noise", "greedy", None)
     assert "Not yet run" in report.recipe_play_noise("missing", "greedy", None)
+
+
+def test_the_test_log_counts_each_roots_reads_and_names_every_policy():
+    read = {"date": "2026-12-18T10:00:00+00:00", "commit": "b" * 40, "dirty": False, "test_seed": 7,
+            "episodes": 200, "scenarios": ["trap"], "policies": [{"label": "pqn:run/seed1"}, {"label": "vortex_field"}]}
+    sealed = {"date": "2026-12-24T05:00:00+00:00", "commit": "c" * 40, "dirty": False, "test_seed": 9,
+              "sealed_plan_commit": "c" * 40, "episodes": 500, "scenarios": ["trap", "random"],
+              # the look's line: learned policies by their source, planners by their names
+              "policies": [{"label": "pqn:check/seed0", "run_dir": "r"}, "dynamic_window"]}
+    entries = [read, {"note_on": read["date"], "read_and_after": "the first look."}, dict(read, dirty=True),
+               {"retired": True, "test_seed": 7, "date": "2026-12-22", "note": "retired for every claim"}, sealed]
+    text = report.test_log(entries)
+    assert "- Test root 7: **2 read(s)** on record; retired for every claim (2026-12-22)" in text
+    assert "pqn:run/seed1, vortex_field on 1 scenario(s), 200 episodes each. This read: the first look." in text
+    assert "with uncommitted changes: pqn:run/seed1" in text
+    assert "- Test root 9: **1 read(s)** on record; in use" in text
+    assert "commit cccccccccc: pqn:check/seed0, dynamic_window on 2 scenario(s), 500 episodes each." in text
+    assert set(report.test_reads(entries)) == {7, 9} and not report.test_reads(entries)[9]["retired"]
