@@ -40,6 +40,7 @@ from jaxplan.evaluation.suite import (
     log_test_look,
     markdown,
     merge,
+    parse_scenarios,
     write_results,
     write_videos,
 )
@@ -86,10 +87,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--video must be in [0, min(--episodes, {VIDEO_CANDIDATES}) = "
                              f"{min(args.episodes, VIDEO_CANDIDATES)}] (episodes filmed are among those counted), "
                              f"got {args.video}")
-        suite = list(SUITE) if args.scenarios == "all" else args.scenarios.split(",")
-        unknown = [s for s in suite if s not in SUITE]
-        if unknown:
-            raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
+        suite = parse_scenarios(args.scenarios)
         network = {k: v for k, v in (("conv_impl", args.conv_impl), ("compute_dtype", args.compute_dtype)) if v}
         methods = [m for spec in args.policy for m in parse_policies(spec, args.seed_index, **network)]
         labels = [m.label for m in methods]

@@ -28,6 +28,15 @@ from jaxplan.world.registry import evaluation_suite, make
 SUITE = evaluation_suite()
 
 
+def parse_scenarios(text: str) -> list[str]:
+    """A `--scenarios` value: `all` (the suite) or comma-separated suite names; ValueError naming the allowed ones."""
+    chosen = list(SUITE) if text == "all" else text.split(",")
+    unknown = [s for s in chosen if s not in SUITE]
+    if unknown:
+        raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(SUITE)}")
+    return chosen
+
+
 HEAD_ON_SPEEDS = (0.4, 0.7, 1.0)  # m/s of the ball in the head-on grid
 
 

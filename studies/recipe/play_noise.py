@@ -69,10 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        scenarios = list(suite.SUITE) if args.scenarios == "all" else args.scenarios.split(",")
-        unknown = [s for s in scenarios if s not in suite.SUITE]
-        if unknown:
-            raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(suite.SUITE)}")
+        scenarios = suite.parse_scenarios(args.scenarios)
         if args.episodes < 2:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         for epsilon in args.epsilon:

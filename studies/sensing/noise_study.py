@@ -270,10 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         levels = args.levels.split(",")
         for level in levels:
             sensing.level_overrides(level)
-        suite = list(comparison.SUITE) if args.scenarios == "all" else args.scenarios.split(",")
-        unknown = [s for s in suite if s not in comparison.SUITE]
-        if unknown:
-            raise ValueError(f"--scenarios: unknown {unknown}; allowed: {', '.join(comparison.SUITE)}")
+        suite = comparison.parse_scenarios(args.scenarios)
         if args.episodes < 2:
             raise ValueError(f"--episodes must be >= 2, got {args.episodes}")
         runs = [spec for spec in args.policy if spec not in planners.PLANNERS]
