@@ -891,11 +891,27 @@ def test_the_readmes_reading_of_the_sealed_look_equals_its_record():
     assert sum(m["scenarios"][crowd]["outcomes"].count("T") for m in clean.values()
                for crowd in ("circle_crossing", "random")) == 3
     assert all("C" not in m["scenarios"]["trap"]["outcomes"] for m in clean.values())
-    assert "random (collisions, but for three timeouts) and in the trap (greedy stalls), on every seed" in text
+    assert "random (collisions, but for three timeouts without noise) and in the trap (greedy stalls)" in text
     assert ("without noise, and at low noise, every seed is as good as the planners on crossing, crossing_angle, "
             "overtaking and clutter, and behind on circle_crossing, random and the trap") in text
     assert ("behind on the crowds on three seeds of five (circle_crossing) and two (random); at high noise every seed "
-            "is better on crossing_angle and in the trap, and behind on overtaking") in text
+            "is better on crossing_angle and in the trap and behind on overtaking, the crowds split between better "
+            "and behind, and seed 2 is behind on crossing and clutter, seed 3 on clutter") in text
+    high = {s: [verdicts["high"][m][s]["word"] for m in sorted(verdicts["high"])] for s in look["scenarios"]}
+    for crowd in ("circle_crossing", "random"):
+        assert {"better", "behind"} <= set(high[crowd])
+    assert [i for i, w in enumerate(high["crossing"]) if w == "behind"] == [2]
+    assert [i for i, w in enumerate(high["clutter"]) if w == "behind"] == [2, 3]
+    # "behind" with a rate above the best planner's: seed 0 on circle_crossing at medium.
+    medium = look["results"]["medium"]
+    best = max(m["scenarios"]["circle_crossing"]["success_rate"] for m in medium.values() if "planner" in m["source"])
+    seed0 = next(label for label in verdicts["medium"] if label.endswith("seed0"))
+    assert medium[seed0]["scenarios"]["circle_crossing"]["success_rate"] > best
+    against = verdicts["medium"][seed0]["circle_crossing"]
+    assert against["word"] == "behind" and against["difference"] > 0 and against["low"] < -0.03
+    assert "so a seed can score above a planner and still be behind it (seed 0 on circle_crossing at medium)" in text
+    # Known limits: the low level's crowds and trap, and overtaking at high, on every seed.
+    assert all(w == "behind" for w in high["overtaking"]) and "at high noise every seed trails on overtaking" in text
 
 
 def test_the_sealed_look_ran_once_on_the_root_of_its_plans_commit():
