@@ -190,10 +190,10 @@ def worded(difference: paired_comparison.Difference) -> str:
             f"{_points(difference.high)}]{'' if difference.paired else ', unpaired'})")
 
 
-WORDS_RULE = ("**better** where the 95% interval of the difference in success (learned minus planner, in points) "
-              "lies above 0, **as good** where its lower end lies above -3 points, **behind** otherwise; paired "
-              "over the same episodes (Newcombe's square-and-add interval), or unpaired from the counts where a "
-              "record predates per-episode outcomes")
+PAIRED_WORDS_RULE = ("**better** where the 95% interval of the difference in success (learned minus planner, in "
+                     "points) lies above 0, **as good** where its lower end lies above -3 points, **behind** "
+                     "otherwise; paired over the same episodes (Newcombe's square-and-add interval)")
+WORDS_RULE = PAIRED_WORDS_RULE + ", or unpaired from the counts where a record predates per-episode outcomes"
 
 
 def _pairing(flags) -> str:
@@ -1156,7 +1156,7 @@ def look_headline(look: dict, log: list[dict]) -> str:
              f"{look['plan_commit'][:10]} before any episode was played, {look['episodes']} episodes per scenario "
              f"and level on the split derived from that commit (root {look['seed']}, read {len(reads)} time"
              f"{'' if len(reads) == 1 else 's'} by the test log), every member of each run shown. Success %, and each "
-             f"member's word against every planner at that level: {WORDS_RULE}."]
+             f"member's word against every planner at that level: {PAIRED_WORDS_RULE}."]
     pairing: list[bool] = []
     for level, methods in look["results"].items():
         planners = [label for label, m in methods.items() if "planner" in m["source"]]
@@ -1184,12 +1184,14 @@ def look_headline(look: dict, log: list[dict]) -> str:
                              *cells, _pct(mean)])
             words = [look["verdicts"][level][m][s]["word"] for m in members for s in look["scenarios"]]
             planner_reads = sorted({methods[p]["reads"] for p in planners})
+            exact = ", exact without noise" if level == "none" else ""
             lines += ["", f"**{title}**: `{run}`, every member (reading "
-                          f"{', '.join(sorted({methods[m]['reads'] for m in members}))}), against the planners "
+                          f"{', '.join(sorted({methods[m]['reads'] for m in members}))}{exact}), against the planners "
                           f"reading {', '.join(planner_reads)} "
                           f"({', '.join(f'{words.count(w)} {w}' for w in ('better', 'as good', 'behind'))} "
                           f"of {len(words)} member-scenario comparisons):", "", _table(header, rows)]
-    lines[0] += f" Words: {_pairing(pairing)}."
+    if not all(pairing):  # a look's record keeps every episode's outcome, so this never holds of a real look
+        raise ValueError(f"{SOURCES['final_look']}: a comparison is unpaired; the look keeps every episode's outcome")
     return "\n".join(lines)
 
 

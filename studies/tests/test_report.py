@@ -335,9 +335,10 @@ def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monk
     assert "| trap | 100.0 (dynamic_window) | 95.0 behind | 100.0 as good | 97.5 |" in text
     assert "| random | 99.0 (velocity_obstacle) | 80.0 behind | 99.5 as good | 89.8 |" in text
     assert "(0 better, 2 as good, 2 behind of 4 member-scenario comparisons)" in text
-    assert "every comparison paired over the same episodes" in text
+    assert "paired over the same episodes (Newcombe's square-and-add interval)." in text and "unpaired" not in text
     assert "**Sensing level medium**: the planners alone, no learned policy was planned here." in text
-    assert "every member (reading image), against the planners reading true state (" in text
+    assert "every member (reading image, exact without noise), against the planners reading true " \
+           "state (" in text
     # A second run at medium gets its own table; the switch in BLOCKS takes the look only once it is complete.
     record["results"]["medium"]["pqn:noisy/seed0"] = member("studies/recipe/noisy", 0, {"trap": 200, "random": 120})
     record["verdicts"] = look.verdicts(record)
@@ -351,6 +352,9 @@ def test_the_headline_from_the_sealed_look_shows_every_member_with_its_word(monk
     assert report.BLOCKS["headline-table"]() == "the development table"
     records["final_look"]["complete"] = True
     assert report.BLOCKS["headline-table"]().startswith("From the sealed final look")
+    record["verdicts"]["medium"]["pqn:noisy/seed0"]["trap"]["paired"] = False  # no real look has such a cell
+    with pytest.raises(ValueError, match="a comparison is unpaired"):
+        report.look_headline(record, [])
 
 
 def test_play_noise_pairs_each_seed_with_its_greedy_play_and_the_planners(tmp_path, monkeypatch):
