@@ -219,6 +219,13 @@ def against_planners(methods: dict, learned: str, scenarios: list[str]) -> dict[
     return out
 
 
+def seed_against_planners(planners: dict, results: dict, scenarios: list[str]) -> dict:
+    """One seed's `results` ({scenario: summary}) against every planner of a planners record (its "methods"),
+    as `against_planners` words it."""
+    return against_planners(dict(planners["methods"]) | {"mine": {"source": {}, "scenarios": results}}, "mine",
+                            scenarios)
+
+
 def bars(results: dict) -> str:
     """The comparison's bars, each with the figure reached and whether that meets it."""
     methods = results["methods"]
@@ -1157,7 +1164,9 @@ def look_headline(look: dict, log: list[dict]) -> str:
              f"and level on the split derived from that commit (root {look['seed']}, read {len(reads)} time"
              f"{'' if len(reads) == 1 else 's'} by the test log), every member of each run shown. Success %, and each "
              f"member's word against every planner at that level: {PAIRED_WORDS_RULE}."]
-    pairing: list[bool] = []
+    if not all(cell["paired"] for by_member in look["verdicts"].values() for cells in by_member.values()
+               for cell in cells.values()):  # a look's record keeps every episode's outcome: never so of a real look
+        raise ValueError(f"{SOURCES['final_look']}: a comparison is unpaired; the look keeps every episode's outcome")
     for level, methods in look["results"].items():
         planners = [label for label, m in methods.items() if "planner" in m["source"]]
         runs: dict[str, list[str]] = {}
@@ -1177,7 +1186,6 @@ def look_headline(look: dict, log: list[dict]) -> str:
                 cells = []
                 for m in members:
                     verdict = look["verdicts"][level][m][scenario]
-                    pairing.append(verdict["paired"])
                     cells.append(f"{_pct(methods[m]['scenarios'][scenario]['success_rate'])} {verdict['word']}")
                 mean = np.mean([methods[m]["scenarios"][scenario]["success_rate"] for m in members])
                 rows.append([scenario, f"{_pct(methods[best]['scenarios'][scenario]['success_rate'])} ({best})",
@@ -1190,8 +1198,6 @@ def look_headline(look: dict, log: list[dict]) -> str:
                           f"reading {', '.join(planner_reads)} "
                           f"({', '.join(f'{words.count(w)} {w}' for w in ('better', 'as good', 'behind'))} "
                           f"of {len(words)} member-scenario comparisons):", "", _table(header, rows)]
-    if not all(pairing):  # a look's record keeps every episode's outcome, so this never holds of a real look
-        raise ValueError(f"{SOURCES['final_look']}: a comparison is unpaired; the look keeps every episode's outcome")
     return "\n".join(lines)
 
 
@@ -1330,6 +1336,12 @@ def diagnosis(record: dict | None) -> str:
 
 
 RULE_MARGIN = 0.02  # studies/recipe/README.md, rule 3: a candidate must beat the recipe's score by 2 points
+
+
+def clears_the_margin(score: float, recipe_score: float) -> bool:
+    """Rule 3: a candidate's score at least RULE_MARGIN above the recipe's. Scores are means of whole episodes
+    over 200: a rounding error must not decide the edge."""
+    return score >= recipe_score + RULE_MARGIN - 1e-9
 RULE_TIE = 0.005  # rule 2: scores within half a point tie
 
 
@@ -1418,12 +1430,10 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
              "worst seed's mean):", "",
              _table(["setting", "seed", *scenarios, "mean"], rows)]
     if planners is not None:
-        methods = planners["methods"]
         words = []
         for label in labels:
             for seed, results in evals[label].items():
-                entries = {p: m for p, m in methods.items()} | {"mine": {"source": {}, "scenarios": results}}
-                verdicts = against_planners(entries, "mine", scenarios)
+                verdicts = seed_against_planners(planners, results, scenarios)
                 behind = [s for s, (w, _, _) in verdicts.items() if w == "behind"]
                 words.append([label, seed.replace("_", " "), str(len(scenarios) - len(behind)),
                               ", ".join(f"{s} ({worded(verdicts[s][2])} against {verdicts[s][1]})" for s in behind)
@@ -1451,8 +1461,7 @@ def recipe_sweep(name: str, recipe: dict, planners: dict | None) -> str:
     # Rule 2: scores within half a point tie, and the tie goes to the higher mean over seeds.
     tied = [label for label in candidates if score[label] >= top - RULE_TIE - 1e-9] if candidates else []
     best = max(tied, key=lambda label: np.mean(list(means[label].values())), default=None)
-    # Scores are means of whole episodes over 200: a rounding error must not decide the 2-point edge.
-    if best is not None and score[best] >= score[control] + RULE_MARGIN - 1e-9:
+    if best is not None and clears_the_margin(score[best], score[control]):
         verdict = (f"**{best} replaces the recipe**: its score is {_pct(score[best])}% against the recipe's "
                    f"{_pct(score[control])}%, at least {100 * RULE_MARGIN:.0f} points above it.")
     else:
@@ -1518,8 +1527,7 @@ def recipe_check(name: str, planners: dict | None) -> str:
     if planners is not None:
         words, behind_any = [], 0
         for seed, results in seeds.items():
-            entries = dict(planners["methods"]) | {"mine": {"source": {}, "scenarios": results}}
-            verdicts = against_planners(entries, "mine", scenarios)
+            verdicts = seed_against_planners(planners, results, scenarios)
             behind = [s for s, (w, _, _) in verdicts.items() if w == "behind"]
             behind_any += len(behind)
             words.append([seed.replace("_", " ")] + [f"{worded(verdicts[s][2])} against {verdicts[s][1]}"
@@ -1596,16 +1604,14 @@ def recipe_play_noise(name: str, check: str, planners: dict | None) -> str:
                 low += mine[s]["success_rate"] < BAR_SUCCESS
             rows.append([seed.replace("_", " "), *cells])
             if planners is not None:
-                verdicts = against_planners(dict(planners["methods"]) | {"mine": {"source": {}, "scenarios": mine}},
-                                            "mine", scenarios)
-                behind += sum(w == "behind" for w, _, _ in verdicts.values())
+                behind += sum(w == "behind" for w, _, _ in seed_against_planners(planners, mine, scenarios).values())
         against = (f"{behind} seed-scenario cell(s) behind a true-state planner" if planners is not None
                    else "no planner record")
         score = min(np.mean([entry["scenarios"][s]["success_rate"] for s in scenarios]) for entry in members.values())
         greedy_score = min(np.mean([greedy[seed][s]["success_rate"] for s in scenarios]) for seed in members)
         # Rules 2 and 3: the worst seed's mean decides; a candidate replaces the recipe 2 points above it.
-        replaces = score >= greedy_score + RULE_MARGIN - 1e-9
-        verdict = (f"**epsilon {epsilon} at play replaces greedy play**" if replaces else "**greedy play stays**")
+        verdict = (f"**epsilon {epsilon} at play replaces greedy play**" if clears_the_margin(score, greedy_score)
+                   else "**greedy play stays**")
         lines += ["", f"Epsilon {epsilon}:", "", _table(["seed", *scenarios], rows), "",
                   f"At epsilon {epsilon}: {low} seed-scenario cell(s) under 95%; {against} (paired, the "
                   f"strictest of `{SOURCES['recipe_planners']}` deciding). By the rule: {verdict}: its score (the "

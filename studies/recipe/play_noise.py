@@ -37,13 +37,13 @@ def noisy(method: suite.Method, epsilon: float) -> suite.Method:
 
 
 def play(run: str, epsilons: list[float], episodes: int, scenarios: list[str]) -> dict:
-    members = methods.learned_method(run, 0).source["members"]
+    members = methods.parse_policies(run, "all")  # every member's greedy method, each loaded once
     results: dict = {"run": run, "episodes": episodes, "scenarios": scenarios, "split": "validation",
                      "epsilons": {}}
     for epsilon in epsilons:
         by_member = results["epsilons"][str(epsilon)] = {}
-        for member in range(members):
-            method = noisy(methods.learned_method(run, member), epsilon)
+        for member, greedy in enumerate(members):
+            method = noisy(greedy, epsilon)
             cells = by_member[f"seed_{member}"] = {"source": method.source, "scenarios": {}}
             for scenario in scenarios:
                 started = time.perf_counter()
